@@ -1,0 +1,22 @@
+# vsaUT-II with the recommended upgrade (14-bit output encoder, 400 Hz). Rig file (SPEC 1.5, contract). A ROS 2 parameter file: every node and every
+# offline tool reads it. Values marked "assumed" are not published for the vsaUT-II;
+# replace them with your rig's identified values.
+/**:
+  ros__parameters:
+    rig:
+      name: vsaut2_14bit
+      spring_stiffness: 30000.0    # k [N/m], assumed (2 k l^2 = 150 Nm/rad)
+      pivot_travel: 0.05           # l [m], assumed
+      output_inertia: 0.0108       # J [kg m^2], report
+      output_damping: 0.012        # Dvsa [Nms/rad], report
+      belt_stiffness: 894.9        # Kb [Nm/rad] at the output, report
+      lever_length: 0.2            # L [m], assumed
+      wall_rest: 0.01              # xw0 [m], assumed (contact from r = 0.05 rad)
+      sample_rate: 400.0           # [Hz] recommended
+      output_encoder_bits: 14      # [-] upgraded AS5048-class encoder
+      q1_resolution: 1.0e-5        # [m], assumed
+      q2_resolution: 4.76e-5       # [rad], assumed (2000 counts/rev, gear 66)
+      command_delay: 0.005         # [s], report
+      drive_time_constant: 0.004   # [s] first-order velocity lag of the drives, assumed
+      q1_min: 0.0145               # [m] pivot travel limits, assumed (Kvsa 900 .. 0.7 Nm/rad)
+      q1_max: 0.047

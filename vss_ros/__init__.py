@@ -1,0 +1,6 @@
+"""vss_ros: a variable stiffness actuator used as a variable stiffness sensor.
+
+The modules at this level are the ROS-free core (numpy, scipy, numba); ``vss_ros.nodes``
+holds the thin rclpy wrappers.
+"""
+__version__ = '0.1.0'

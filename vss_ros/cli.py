@@ -1,0 +1,218 @@
+"""The ``vss`` command: simulate, replay, analyze, graph, param.
+
+Every subcommand takes ``--rig FILE`` (default: the bundled ``config/vsaut2.yaml``).
+Errors in the user's input end with a one-line message saying what was wrong and what to
+do, and exit status 2.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+import sys
+
+import numpy as np
+
+from vss_ros.rig import DEFAULT_RIG, load_rig
+
+
+def _progress(total: int, desc: str):
+    """A tqdm bar on a terminal (or when forced), silent otherwise."""
+    from tqdm import tqdm
+    return tqdm(total=total, desc=desc, unit='msg', leave=False,
+                disable=not sys.stderr.isatty(), mininterval=0.5)
+
+
+def _add_rig(p: argparse.ArgumentParser) -> None:
+    p.add_argument('--rig', default=str(DEFAULT_RIG),
+                   help='rig file (ROS 2 parameter file with rig.* keys); default: %(default)s')
+
+
+def _add_estimator(p: argparse.ArgumentParser) -> None:
+    g = p.add_argument_group('estimator')
+    g.add_argument('--alpha-k', type=float, default=0.0, help='update-law gain for Kw (0: off)')
+    g.add_argument('--alpha-d', type=float, default=0.0, help='update-law gain for Dw (0: off)')
+    g.add_argument('--no-belt-anticipation', action='store_true',
+                   help='use Kvsa instead of the belt-corrected Kvsa_eff')
+    g.add_argument('--wn', type=float, default=None, help='SVF bandwidth [rad/s]')
+    g.add_argument('--svf-damping', type=float, default=None, help='SVF damping ratio a')
+    g.add_argument('--estimator-params', default=None,
+                   help='ROS 2 parameter file with estimator.* keys (as the node reads)')
+
+
+def _estimator_config(args):
+    from vss_ros.ekf import EstimatorConfig
+    from vss_ros.pipeline import SvfConfig
+    from vss_ros.settings import load_estimator_settings
+    cfg, svf = (load_estimator_settings(args.estimator_params) if args.estimator_params
+                else (EstimatorConfig(), SvfConfig()))
+    cfg = cfg.replace(alpha_k=args.alpha_k, alpha_d=args.alpha_d,
+                      belt_anticipation=not args.no_belt_anticipation)
+    svf = SvfConfig(wn=args.wn if args.wn is not None else svf.wn,
+                    a=args.svf_damping if args.svf_damping is not None else svf.a)
+    return cfg, svf
+
+
+def cmd_simulate(args) -> int:
+    from vss_ros.bag import write_recording
+    from vss_ros.profiles import Profile
+    from vss_ros_sim.effects import Effects, parse_effect
+    from vss_ros_sim.plant import simulate, Wall
+    rig = load_rig(args.rig)
+    effects = Effects()
+    for e in args.effect or ():
+        effects = parse_effect(e, effects)
+    profile = Profile(kind=args.profile, center=args.center, amplitude=args.amplitude,
+                      frequency=args.frequency, seed=args.seed)
+    rec = simulate(rig, args.duration, kvsa_reference=args.kvsa,
+                   wall=Wall(args.wall_stiffness, args.wall_damping), profile=profile,
+                   effects=effects)
+    if args.drop_rate > 0.0:
+        rng = np.random.default_rng(args.seed + 7919)
+        drop = rng.random(rec.t.shape[0]) < args.drop_rate
+        drop[0] = False
+        rec.y[drop] = np.nan
+        rec.meta['drop_rate'] = args.drop_rate
+    bar = _progress(rec.t.shape[0], 'writing bag')
+    write_recording(args.out, rig, rec, progress=bar.update)
+    bar.close()
+    print(f'wrote {args.out}: {args.duration:g} s at {rig.sample_rate:g} Hz, Kvsa reference '
+          f'{args.kvsa:g} Nm/rad, wall {args.wall_stiffness:g} N/m / {args.wall_damping:g} '
+          f'N s/m, profile {args.profile}, effects: {effects.active() or "none"}')
+    return 0
+
+
+def cmd_replay(args) -> int:
+    from vss_ros.bag import read_recording
+    from vss_ros.replay import replay, summarise, write_estimates_bag, write_estimates_csv
+    rig = load_rig(args.rig)
+    cfg, svf = _estimator_config(args)
+    data = read_recording(args.bag, rig, check_rig=not args.ignore_rig_mismatch)
+    result = replay(data, rig, cfg, svf)
+    summary = summarise(result)
+    truth = data.truth or {}
+
+    def _truth(name):
+        col = truth.get(name)
+        return float(col[~np.isnan(col)][-1]) if col is not None else None
+
+    print(f'{data.path}: {data.t.shape[0]} samples ({data.t[-1] - data.t[0]:.1f} s), '
+          f'{data.missing} missing (predicted only), first contact at '
+          f'{result.first_contact() if result.first_contact() is not None else "never"} s')
+    print('  ' + summary['kw'].line(_truth('kw')))
+    print('  ' + summary['dw'].line(_truth('dw')))
+    print('  ' + summary['kvsa'].line())
+    if args.out:
+        bar = _progress(result.t.shape[0], 'writing estimates')
+        write_estimates_bag(args.out, rig, result, progress=bar.update)
+        bar.close()
+        print(f'  estimates bag: {args.out}')
+    csv = args.csv or (str(Path(args.out).with_suffix('.csv')) if args.out else None)
+    if csv:
+        write_estimates_csv(csv, result)
+        print(f'  estimates csv: {csv}')
+    if args.json:
+        Path(args.json).write_text(json.dumps(
+            {k: {'value': v.value, 'low95': v.low, 'high95': v.high,
+                 'identifiable': v.identifiable} for k, v in summary.items()}, indent=2))
+    return 0
+
+
+def cmd_analyze(args) -> int:
+    from vss_ros.analysis.cli import run_analyze
+    return run_analyze(args)
+
+
+def cmd_graph(args) -> int:
+    from vss_ros.graph import run_graph
+    return run_graph(args)
+
+
+def cmd_param(args) -> int:
+    from vss_ros.param_tool import run_param
+    return run_param(args)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    ap = argparse.ArgumentParser(prog='vss', description='vss_ros: a variable stiffness '
+                                 'actuator as a stiffness sensor (offline tools).')
+    sub = ap.add_subparsers(dest='command', required=True)
+
+    p = sub.add_parser('simulate', help='simulate the rig and write a rosbag2 recording')
+    _add_rig(p)
+    p.add_argument('--out', required=True, help='output bag directory (must not exist)')
+    p.add_argument('--duration', type=float, default=30.0, help='[s]')
+    p.add_argument('--kvsa', type=float, default=400.0, help='Kvsa reference [Nm/rad]')
+    p.add_argument('--wall-stiffness', type=float, default=1000.0, help='Kw [N/m]')
+    p.add_argument('--wall-damping', type=float, default=2.0, help='Dw [N s/m]')
+    p.add_argument('--profile', default='sine', choices=('sine', 'multisine', 'random', 'hold'))
+    p.add_argument('--center', type=float, default=0.15, help='q2 centre [rad]')
+    p.add_argument('--amplitude', type=float, default=0.05, help='q2 amplitude [rad]')
+    p.add_argument('--frequency', type=float, default=0.5, help='[Hz]')
+    p.add_argument('--seed', type=int, default=0)
+    p.add_argument('--effect', action='append', metavar='NAME:KEY=VALUE',
+                   help='switch an effect on, e.g. backlash:width=0.012 (repeatable)')
+    p.add_argument('--drop-rate', type=float, default=0.0,
+                   help='fraction of joint_states samples lost (communication drop-outs)')
+    p.set_defaults(func=cmd_simulate)
+
+    p = sub.add_parser('replay', help='run SVF + EKF + update law over a recording')
+    p.add_argument('bag')
+    _add_rig(p)
+    _add_estimator(p)
+    p.add_argument('--out', help='write the estimates to this bag (and a .csv beside it)')
+    p.add_argument('--csv', help='write the estimates to this CSV file')
+    p.add_argument('--json', help='write the final estimates with intervals to this file')
+    p.add_argument('--ignore-rig-mismatch', action='store_true')
+    p.set_defaults(func=cmd_replay)
+
+    p = sub.add_parser('analyze', help='what the simulation gets wrong: name the cause, '
+                       'extend the model, measure the gain')
+    p.add_argument('bags', nargs='+', metavar='BAG')
+    _add_rig(p)
+    p.add_argument('--wall-stiffness', type=float, default=None, help='known Kw [N/m]')
+    p.add_argument('--wall-damping', type=float, default=None, help='known Dw [N s/m]')
+    p.add_argument('--json', required=True, help='write the result (SPEC 4.2) here')
+    p.add_argument('--report', default=None, help='write an HTML report with plots here')
+    p.add_argument('--ignore-rig-mismatch', action='store_true')
+    p.set_defaults(func=cmd_analyze)
+
+    p = sub.add_parser('graph', help='run the live ROS 2 graph on the simulated plant')
+    _add_rig(p)
+    p.add_argument('--duration', type=float, default=20.0, help='[s] of simulated time')
+    p.add_argument('--kvsa', type=float, default=400.0)
+    p.add_argument('--wall-stiffness', type=float, default=1000.0)
+    p.add_argument('--wall-damping', type=float, default=2.0)
+    p.add_argument('--record', default=None, help='record the topics to this bag')
+    p.add_argument('--processes', action='store_true',
+                   help='one process per node instead of one composed process')
+    p.add_argument('--rate-factor', type=float, default=1.0,
+                   help='simulated seconds per wall-clock second (1: real time)')
+    p.set_defaults(func=cmd_graph)
+
+    p = sub.add_parser('param', help='get, set or list parameters of a running node')
+    p.add_argument('action', choices=('get', 'set', 'list'))
+    p.add_argument('node', help='node name, e.g. /vsa/estimator')
+    p.add_argument('name', nargs='?')
+    p.add_argument('value', nargs='?')
+    p.add_argument('--timeout', type=float, default=5.0)
+    p.set_defaults(func=cmd_param)
+    return ap
+
+
+def main(argv: list[str] | None = None) -> int:
+    from vss_ros.bag import BagError
+    from vss_ros.ekf import ConfigError
+    from vss_ros.rig import RigError
+    from vss_ros_sim.effects import EffectError
+    args = build_parser().parse_args(argv)
+    try:
+        return int(args.func(args) or 0)
+    except (BagError, RigError, ConfigError, EffectError, ValueError) as exc:
+        print(f'vss {args.command}: error: {exc}', file=sys.stderr)
+        return 2
+
+
+
+if __name__ == '__main__':
+    sys.exit(main())

@@ -1,0 +1,467 @@
+"""Extended Kalman filter with the update law (SPEC 2.2, 2.3): 7 states.
+
+``x = [r, r_dot, q1, q2, Kvsa, Kw, Dw]`` (rad, rad/s, m, rad, Nm/rad, N/m, N s/m),
+inputs ``u = [u1, u2]`` (m/s, rad/s), sample time ``Ts``.
+
+Order of operations at sample k (the timing pitfall of SPEC 2.2): the prior for t(k) is
+corrected with the measurements taken at t(k) (``update``), the posterior is the estimate
+stamped t(k), then it is predicted to t(k+1) (``predict``) with the command in effect over
+that interval.
+
+Pure kernels ``ekf_update`` / ``ekf_predict`` work in place on arrays and are compiled with
+numba; the live node steps them one sample at a time through ``Estimator`` and the offline
+replay runs them in a compiled loop (``run_batch``): the same code in both.
+
+Deviations from the report, each measured in ``benchmarks/accuracy.py``:
+- the output dynamics are integrated with ``n_substeps`` symplectic Euler sub-steps (the
+  report's single forward-Euler step adds negative damping at the 33 Hz output resonance,
+  which the filter then books as wall damping); ``n_substeps = 1`` is the report's form.
+- the measurement noise of the output encoder is inflated by the number of samples one
+  quantisation error persists, ``step / (|r_dot| Ts)`` (quantisation is not white noise
+  when the output moves less than a step per sample), so the covariance stays honest.
+- out of contact Kw and Dw are frozen (zero gain, zero process noise): they are not
+  observable there, so they hold instead of drifting.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, fields, replace
+import math
+
+from numba import njit
+import numpy as np
+
+from vss_ros.model import (d2k0_dq1, dk0_dq1, kvsa, P_DVSA, P_J, P_K, P_KB, P_L, P_LEVER,
+                           P_XW0, zero_deflection_stiffness)
+from vss_ros.rig import Rig
+
+N_STATES = 7
+STATE_NAMES = ('r', 'r_dot', 'q1', 'q2', 'kvsa', 'kw', 'dw')
+IR, IRD, IQ1, IQ2, IK, IKW, IDW = range(N_STATES)
+
+# kernel configuration vector
+(C_TS, C_NSUB, C_BELT, C_ALPHA_K, C_ALPHA_D, C_RSTEP, C_Q1STEP, C_Q2STEP, C_QUANT,
+ C_QUANT_MAX, C_R_RDOT, C_USE_KVSA, C_TAU, C_ALPHA_BOOST, C_Q_BOOST, C_KVSA_FLOOR) = range(16)
+N_CFG = 16
+# aux vector: time in contact [s], NIS sum, NIS count, contact flag of last predict
+A_TC, A_NIS, A_NNIS, A_CONTACT = range(4)
+
+
+class ConfigError(ValueError):
+    """An estimator setting out of its range."""
+
+
+@dataclass(frozen=True)
+class EstimatorConfig:
+    """Tuning of the estimator; every value is live-tunable in the estimator node.
+
+    Noise values are standard deviations of continuous white noise (per sqrt(s)).
+    """
+
+    belt_anticipation: bool = True
+    alpha_k: float = 0.0            # update-law gain for Kw [1/(Nm s^2)]; 0 disables
+    alpha_d: float = 0.0            # update-law gain for Dw; 0 disables
+    n_substeps: int = 8             # symplectic Euler sub-steps per sample (1: report form)
+    torque_noise: float = 0.002     # unmodelled torque on the output [Nm/sqrt(Hz)]
+    q_velocity_noise: float = 2e-3  # q1 [m/s / sqrt(Hz)] and q2 [rad/s/sqrt(Hz)] drive error
+    kvsa_noise: float = 5.0         # Kvsa random walk [Nm/rad/sqrt(s)]
+    kw_noise: float = 0.5           # Kw random walk [N/m/sqrt(s)]
+    dw_noise: float = 0.05          # Dw random walk [N s/m/sqrt(s)]
+    svf_velocity_noise: float = math.inf  # std of the SVF r_dot measurement [rad/s]; inf: unused
+    use_kvsa_measurement: bool = True
+    quantisation_aware: bool = True
+    quantisation_max_inflation: float = 200.0
+    schedule_tau: float = 2.0       # [s] in contact over which boosts decay to 1
+    alpha_boost: float = 1.0        # alpha multiplier at first contact
+    q_boost: float = 100.0          # Kw/Dw process-noise multiplier at first contact
+    kw0: float = 0.0                # initial Kw [N/m] (no prior knowledge: 0)
+    dw0: float = 0.0                # initial Dw [N s/m]
+    kw0_std: float = 3000.0         # initial Kw standard deviation [N/m]
+    dw0_std: float = 50.0           # initial Dw standard deviation [N s/m]
+
+    def __post_init__(self) -> None:
+        for f in fields(self):
+            v = getattr(self, f.name)
+            if isinstance(v, bool) or f.name in ('belt_anticipation', 'use_kvsa_measurement',
+                                                  'quantisation_aware'):
+                if not isinstance(v, bool):
+                    raise ConfigError(f'{f.name} must be true or false, got {v!r}')
+                continue
+            if not isinstance(v, (int, float)) or math.isnan(v):
+                raise ConfigError(f'{f.name} must be a number, got {v!r}')
+            if f.name == 'svf_velocity_noise':
+                if v <= 0.0:
+                    raise ConfigError('svf_velocity_noise must be > 0 (inf disables it), '
+                                      f'got {v}')
+                continue
+            if math.isinf(v):
+                raise ConfigError(f'{f.name} must be finite, got {v}')
+            if f.name in ('kw0', 'dw0'):
+                continue
+            if v < 0.0:
+                raise ConfigError(f'{f.name} must be >= 0, got {v}')
+        if int(self.n_substeps) != self.n_substeps or not 1 <= self.n_substeps <= 64:
+            raise ConfigError(f'n_substeps must be an integer 1..64, got {self.n_substeps}')
+        if self.schedule_tau <= 0.0:
+            raise ConfigError(f'schedule_tau must be > 0 s, got {self.schedule_tau}')
+        if self.alpha_boost < 1.0 or self.q_boost < 1.0:
+            raise ConfigError('alpha_boost and q_boost must be >= 1 (they decay to 1)')
+        if self.quantisation_max_inflation < 1.0:
+            raise ConfigError('quantisation_max_inflation must be >= 1')
+        if self.kw0_std <= 0.0 or self.dw0_std <= 0.0:
+            raise ConfigError('kw0_std and dw0_std must be > 0')
+
+    def replace(self, **changes) -> EstimatorConfig:
+        return replace(self, **changes)
+
+
+def kernel_config(rig: Rig, cfg: EstimatorConfig) -> np.ndarray:
+    """Pack rig and tuning into the kernels' configuration vector."""
+    c = np.zeros(N_CFG)
+    c[C_TS] = rig.ts
+    c[C_NSUB] = cfg.n_substeps
+    c[C_BELT] = 1.0 if cfg.belt_anticipation else 0.0
+    c[C_ALPHA_K] = cfg.alpha_k
+    c[C_ALPHA_D] = cfg.alpha_d
+    c[C_RSTEP] = rig.r_resolution
+    c[C_Q1STEP] = rig.q1_resolution
+    c[C_Q2STEP] = rig.q2_resolution
+    c[C_QUANT] = 1.0 if cfg.quantisation_aware else 0.0
+    c[C_QUANT_MAX] = cfg.quantisation_max_inflation
+    c[C_R_RDOT] = cfg.svf_velocity_noise
+    c[C_USE_KVSA] = 1.0 if cfg.use_kvsa_measurement else 0.0
+    c[C_TAU] = cfg.schedule_tau
+    c[C_ALPHA_BOOST] = cfg.alpha_boost
+    c[C_Q_BOOST] = cfg.q_boost
+    c[C_KVSA_FLOOR] = 1e-3
+    return c
+
+
+def process_noise(cfg: EstimatorConfig, rig: Rig) -> np.ndarray:
+    """Continuous process-noise spectral densities, diagonal (units^2 per s)."""
+    q = np.zeros(N_STATES)
+    q[IR] = 0.0
+    q[IRD] = (cfg.torque_noise / rig.output_inertia) ** 2
+    q[IQ1] = (cfg.q_velocity_noise * 0.01) ** 2
+    q[IQ2] = cfg.q_velocity_noise ** 2
+    q[IK] = cfg.kvsa_noise ** 2
+    q[IKW] = cfg.kw_noise ** 2
+    q[IDW] = cfg.dw_noise ** 2
+    return q
+
+
+def initial_state(z: np.ndarray, rig: Rig, cfg: EstimatorConfig) -> tuple[np.ndarray, np.ndarray]:
+    """(x0, P0) from the first measurement ``z = [r, q1, q2, ...]``."""
+    x = np.zeros(N_STATES)
+    x[IR], x[IQ1], x[IQ2] = z[0], z[1], z[2]
+    x[IK] = kvsa(z[1], z[2] - z[0], rig.spring_stiffness, rig.pivot_travel)
+    x[IKW], x[IDW] = cfg.kw0, cfg.dw0
+    p = np.array([rig.r_resolution ** 2, 0.5 ** 2, rig.q1_resolution ** 2,
+                  rig.q2_resolution ** 2, (0.1 * x[IK] + 1.0) ** 2,
+                  cfg.kw0_std ** 2, cfg.dw0_std ** 2])
+    return x, np.diag(p)
+
+
+@njit(cache=True)
+def _scalar_update(x, P, j, y, R, freeze_wall, K):
+    """Direct-state measurement of state j: Joseph-form update, in place.
+
+    h = e_j, so S = P[j, j] + R and K = P[:, j] / S. The Joseph form
+    P <- (I - K h) P (I - K h)' + K R K' stays symmetric PSD in floating point and is valid
+    for any gain, which lets us zero the wall entries of K out of contact.
+    """
+    n = x.shape[0]
+    S = P[j, j] + R
+    for a in range(n):
+        K[a] = P[a, j] / S
+    if freeze_wall:
+        K[IKW] = 0.0
+        K[IDW] = 0.0
+    Pj = P[j, :].copy()
+    for a in range(n):
+        x[a] += K[a] * y
+    for a in range(n):
+        for b in range(n):
+            P[a, b] = P[a, b] - K[a] * Pj[b] - Pj[a] * K[b] + K[a] * K[b] * (Pj[j] + R)
+    return S
+
+
+@njit(cache=True)
+def ekf_update(x, P, z, cfg, phys, aux, y_out, s_out):
+    """Correct the prior at t(k) with ``z = [r, q1, q2, r_dot_svf]`` (NaN: missing).
+
+    Writes the innovations and their variances to ``y_out``/``s_out`` (5 entries: r, q1, q2,
+    r_dot, Kvsa; NaN where unused) and accumulates the NIS in ``aux``.
+    """
+    K = np.empty(x.shape[0])
+    freeze = aux[A_CONTACT] == 0.0
+    for i in range(5):
+        y_out[i] = np.nan
+        s_out[i] = np.nan
+    rstep = cfg[C_RSTEP]
+    ts = cfg[C_TS]
+    # output encoder: quantisation-aware variance
+    if not math.isnan(z[0]):
+        R = rstep * rstep / 12.0
+        if cfg[C_QUANT] > 0.0:
+            speed = abs(x[IRD]) * ts
+            n_corr = rstep / speed if speed > 0.0 else cfg[C_QUANT_MAX]
+            R *= min(max(n_corr, 1.0), cfg[C_QUANT_MAX])
+        y = z[0] - x[IR]
+        y_out[0] = y
+        s_out[0] = _scalar_update(x, P, IR, y, R, freeze, K)
+    if not math.isnan(z[1]):
+        y = z[1] - x[IQ1]
+        y_out[1] = y
+        s_out[1] = _scalar_update(x, P, IQ1, y, cfg[C_Q1STEP] ** 2 / 12.0, freeze, K)
+    if not math.isnan(z[2]):
+        y = z[2] - x[IQ2]
+        y_out[2] = y
+        s_out[2] = _scalar_update(x, P, IQ2, y, cfg[C_Q2STEP] ** 2 / 12.0, freeze, K)
+    if not math.isnan(z[3]) and not math.isinf(cfg[C_R_RDOT]):
+        y = z[3] - x[IRD]
+        y_out[3] = y
+        s_out[3] = _scalar_update(x, P, IRD, y, cfg[C_R_RDOT] ** 2, freeze, K)
+    if cfg[C_USE_KVSA] > 0.0 and not (math.isnan(z[0]) or math.isnan(z[1])
+                                      or math.isnan(z[2])):
+        k, lp = phys[P_K], phys[P_L]
+        phi = z[2] - z[0]
+        km = kvsa(z[1], phi, k, lp)
+        k0 = zero_deflection_stiffness(z[1], k, lp)
+        # encoder noise propagated through Kvsa(q1, q2, r)
+        dq1 = dk0_dq1(z[1], k, lp) * math.cos(2.0 * phi)
+        dphi = 2.0 * k0 * math.sin(2.0 * phi)
+        R = (dq1 ** 2 * cfg[C_Q1STEP] ** 2 + dphi ** 2 * (cfg[C_Q2STEP] ** 2 + rstep ** 2)) / 12.0
+        R += (cfg[C_KVSA_FLOOR] * (1.0 + abs(km))) ** 2
+        y = km - x[IK]
+        y_out[4] = y
+        s_out[4] = _scalar_update(x, P, IK, y, R, freeze, K)
+    nis = 0.0
+    for i in range(3):
+        if not math.isnan(y_out[i]):
+            nis += y_out[i] * y_out[i] / s_out[i]
+            aux[A_NNIS] += 1.0
+    aux[A_NIS] += nis
+
+
+@njit(cache=True)
+def _matmul(A, B, out):
+    n = A.shape[0]
+    for i in range(n):
+        for j in range(n):
+            acc = 0.0
+            for m in range(n):
+                acc += A[i, m] * B[m, j]
+            out[i, j] = acc
+
+
+@njit(cache=True)
+def ekf_predict(x, P, u, ul, cfg, phys, qc, aux):
+    """Predict from t(k) to t(k+1) in place.
+
+    ``u = [u1, u2]`` is the command in effect over the interval, ``ul = [T_w_dot, r_dot,
+    r_ddot]`` the update-law inputs from the SVF (NaN: update law off this step), ``qc``
+    the continuous process-noise densities (``process_noise``).
+    """
+    n = N_STATES
+    ts = cfg[C_TS]
+    nsub = int(cfg[C_NSUB])
+    h = ts / nsub
+    k, lp, J, dvsa, kb = phys[P_K], phys[P_L], phys[P_J], phys[P_DVSA], phys[P_KB]
+    L, xw0 = phys[P_LEVER], phys[P_XW0]
+    belt = cfg[C_BELT] > 0.0
+    u1, u2 = u[0], u[1]
+    contact = 1.0 if x[IR] * L - xw0 > 0.0 else 0.0
+    aux[A_CONTACT] = contact
+    F = np.eye(n)
+    Fh = np.eye(n)
+    tmp = np.empty((n, n))
+    for _ in range(nsub):
+        r, rd, q1, q2, kv, kw, dw = x[0], x[1], x[2], x[3], x[4], x[5], x[6]
+        c = 1.0 if r * L - xw0 > 0.0 else 0.0
+        if belt:
+            kvp = kv if kv > 1e-9 else 1e-9
+            ke = kvp * kb / (kvp + kb)
+            dke = kb * kb / ((kvp + kb) ** 2)
+        else:
+            ke, dke = kv, 1.0
+        phi = q2 - r
+        acc = (ke * phi - dvsa * rd - c * (kw * (r * L - xw0) * L + dw * rd * L * L)) / J
+        rd_new = rd + h * acc
+        r_new = r + h * rd_new
+        # Kvsa rate through q1, q2, r (SPEC 2.2) and its partials
+        k0 = zero_deflection_stiffness(q1, k, lp)
+        k0p = dk0_dq1(q1, k, lp)
+        k0pp = d2k0_dq1(q1, k, lp)
+        cs, sn = math.cos(2.0 * phi), math.sin(2.0 * phi)
+        w = u2 - rd
+        kdot = k0p * cs * u1 - 2.0 * k0 * sn * w
+        dkd_drd = 2.0 * k0 * sn
+        dkd_dq1 = k0pp * cs * u1 - 2.0 * k0p * sn * w
+        dkd_dq2 = -2.0 * k0p * sn * u1 - 4.0 * k0 * cs * w
+        # Jacobian of this sub-step
+        for i in range(n):
+            for j in range(n):
+                Fh[i, j] = 1.0 if i == j else 0.0
+        g = np.zeros(n)  # d acc / d x
+        g[IR] = (-ke - c * kw * L * L) / J
+        g[IRD] = (-dvsa - c * dw * L * L) / J
+        g[IQ2] = ke / J
+        g[IK] = dke * phi / J
+        g[IKW] = -c * (r * L - xw0) * L / J
+        g[IDW] = -c * rd * L * L / J
+        for j in range(n):
+            Fh[IRD, j] += h * g[j]
+            Fh[IR, j] += h * h * g[j]
+        Fh[IR, IRD] += h
+        Fh[IK, IRD] += h * dkd_drd
+        Fh[IK, IQ1] += h * dkd_dq1
+        Fh[IK, IQ2] += h * dkd_dq2
+        Fh[IK, IR] -= h * dkd_dq2
+        _matmul(Fh, F, tmp)
+        F[:, :] = tmp
+        x[IR] = r_new
+        x[IRD] = rd_new
+        x[IQ1] = q1 + h * u1
+        x[IQ2] = q2 + h * u2
+        x[IK] = kv + h * kdot
+    # wall parameters: update law (frozen out of contact)
+    tau = cfg[C_TAU]
+    boost_decay = math.exp(-aux[A_TC] / tau)
+    if contact > 0.0:
+        aux[A_TC] += ts
+        if not math.isnan(ul[0]):
+            ab = 1.0 + (cfg[C_ALPHA_BOOST] - 1.0) * boost_decay
+            ak, ad = cfg[C_ALPHA_K] * ab, cfg[C_ALPHA_D] * ab
+            tdot, rd_s, rdd_s = ul[0], ul[1], ul[2]
+            kw, dw = x[IKW], x[IDW]
+            L2 = L * L
+            e = tdot - L2 * (kw * rd_s + dw * rdd_s)
+            x[IKW] = kw + ts * ak * e * rd_s
+            x[IDW] = dw + ts * ad * e * rdd_s
+            # rows of the wall states: d(Kw+, Dw+)/d(Kw, Dw) through e
+            for i in range(n):
+                for j in range(n):
+                    Fh[i, j] = 1.0 if i == j else 0.0
+            Fh[IKW, IKW] = 1.0 - ts * ak * L2 * rd_s * rd_s
+            Fh[IKW, IDW] = -ts * ak * L2 * rd_s * rdd_s
+            Fh[IDW, IKW] = -ts * ad * L2 * rd_s * rdd_s
+            Fh[IDW, IDW] = 1.0 - ts * ad * L2 * rdd_s * rdd_s
+            _matmul(Fh, F, tmp)
+            F[:, :] = tmp
+    # P <- F P F' + Q Ts
+    _matmul(F, P, tmp)
+    for i in range(n):
+        for j in range(n):
+            acc = 0.0
+            for m in range(n):
+                acc += tmp[i, m] * F[j, m]
+            P[i, j] = acc
+    qb = 1.0 + (cfg[C_Q_BOOST] - 1.0) * boost_decay
+    for i in range(n):
+        q = qc[i] * ts
+        if i == IKW or i == IDW:
+            q = q * qb * contact
+        P[i, i] += q
+    # keep P exactly symmetric
+    for i in range(n):
+        for j in range(i + 1, n):
+            s = 0.5 * (P[i, j] + P[j, i])
+            P[i, j] = s
+            P[j, i] = s
+    return F
+
+
+@njit(cache=True)
+def run_batch(x0, P0, Z, U, UL, cfg, phys, qc):
+    """Run the filter over whole recordings (offline replay).
+
+    ``Z`` (n, 4) measurements at t(k) (NaN rows: sample missing, predict only), ``U`` (n, 2)
+    commands in effect from t(k) to t(k+1), ``UL`` (n, 3) update-law inputs. Returns the
+    posterior states (n, 7), their covariance diagonals (n, 7), innovations (n, 5), the
+    Kw/Dw covariance (n,) and the contact flags (n,).
+    """
+    n = Z.shape[0]
+    x = x0.copy()
+    P = P0.copy()
+    aux = np.zeros(4)
+    aux[A_CONTACT] = 1.0 if x[IR] * phys[P_LEVER] - phys[P_XW0] > 0.0 else 0.0
+    X = np.empty((n, N_STATES))
+    Pd = np.empty((n, N_STATES))
+    Y = np.empty((n, 5))
+    S = np.empty((n, 5))
+    Cw = np.empty(n)
+    contact = np.empty(n)
+    y = np.empty(5)
+    s = np.empty(5)
+    for kk in range(n):
+        ekf_update(x, P, Z[kk], cfg, phys, aux, y, s)
+        X[kk] = x
+        for i in range(N_STATES):
+            Pd[kk, i] = P[i, i]
+        Cw[kk] = P[IKW, IDW]
+        Y[kk] = y
+        S[kk] = s
+        contact[kk] = aux[A_CONTACT]
+        ekf_predict(x, P, U[kk], UL[kk], cfg, phys, qc, aux)
+    return X, Pd, Y, S, Cw, contact
+
+
+class Estimator:
+    """Streaming estimator for the live node: the same kernels as ``run_batch``.
+
+    ``step(z, u, ul)`` takes the measurements at t(k), returns the posterior at t(k), and
+    predicts to t(k+1) with command ``u`` and update-law inputs ``ul``.
+    """
+
+    def __init__(self, rig: Rig, config: EstimatorConfig | None = None) -> None:
+        self.rig = rig
+        self.phys = rig.physics_array()
+        self.configure(config or EstimatorConfig())
+        self.reset()
+
+    def configure(self, config: EstimatorConfig) -> None:
+        """Apply new tuning; state and covariance carry over."""
+        self.config = config
+        self.cfg = kernel_config(self.rig, config)
+        self.qc = process_noise(config, self.rig)
+
+    def reset(self) -> None:
+        """Forget everything: the next sample initialises the state (Kw = kw0 again)."""
+        self.x: np.ndarray | None = None
+        self.P: np.ndarray | None = None
+        self.aux = np.zeros(4)
+        self.y = np.full(5, np.nan)
+        self.s = np.full(5, np.nan)
+        self.samples = 0
+
+    @property
+    def initialised(self) -> bool:
+        return self.x is not None
+
+    def step(self, z: np.ndarray, u: np.ndarray, ul: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """One sample. ``z = [r, q1, q2, r_dot_svf]`` (NaN: missing) -> (x, P) at t(k)."""
+        z = np.asarray(z, dtype=np.float64)
+        if self.x is None:
+            if np.isnan(z[:3]).any():
+                raise ValueError('the first sample must contain r, q1 and q2')
+            self.x, self.P = initial_state(z, self.rig, self.config)
+            self.aux[A_CONTACT] = float(z[0] * self.rig.lever_length > self.rig.wall_rest)
+        ekf_update(self.x, self.P, z, self.cfg, self.phys, self.aux, self.y, self.s)
+        x, P = self.x.copy(), self.P.copy()
+        self.predict(u, ul)
+        self.samples += 1
+        return x, P
+
+    def predict(self, u: np.ndarray, ul: np.ndarray) -> None:
+        """Predict only (a missing sample)."""
+        ekf_predict(self.x, self.P, np.asarray(u, dtype=np.float64),
+                    np.asarray(ul, dtype=np.float64), self.cfg, self.phys, self.qc, self.aux)
+
+    @property
+    def contact(self) -> bool:
+        return bool(self.aux[A_CONTACT])
+
+    @property
+    def nis_mean(self) -> float:
+        """Mean normalised innovation squared per scalar measurement (1 when consistent)."""
+        return self.aux[A_NIS] / self.aux[A_NNIS] if self.aux[A_NNIS] else math.nan

@@ -1,0 +1,147 @@
+"""The estimation pipeline over whole recordings: alignment, SVF, update-law inputs, EKF.
+
+This is what ``vss replay`` runs; the live nodes run the same kernels sample by sample
+(``svf.svf_step``, ``update_law.wall_torque_rate``, ``ekf.ekf_update/ekf_predict``) with the
+same alignment rules (``command_index``, ``grid_index``).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+import math
+
+from numba import njit
+import numpy as np
+
+from vss_ros.ekf import EstimatorConfig, initial_state, IDW, IKW, kernel_config, \
+    process_noise, run_batch, STATE_NAMES
+from vss_ros.rig import Rig
+from vss_ros.svf import discretise, svf_run
+from vss_ros.update_law import wall_torque_rate
+
+Z95 = 1.959963984540054
+
+
+@dataclass(frozen=True)
+class SvfConfig:
+    """SVF tuning: bandwidth ``wn`` [rad/s] and damping ratio ``a``."""
+
+    wn: float = 2.0 * math.pi * 15.0
+    a: float = 0.9
+
+
+def command_lag(rig: Rig) -> float:
+    """Time [s] from a command being sent to it acting: drive delay plus drive lag."""
+    return rig.command_delay + rig.drive_time_constant
+
+
+def command_index(t_sample: np.ndarray, t_cmd: np.ndarray, rig: Rig) -> np.ndarray:
+    """Index of the command in effect over [t(k), t(k+1)) for each sample (-1: none yet).
+
+    A command acts ``command_lag`` after it was sent; the one in effect at the middle of the
+    interval is used.
+    """
+    edge = np.asarray(t_sample) + 0.5 * rig.ts - command_lag(rig)
+    return np.searchsorted(np.asarray(t_cmd), edge + 1e-9, side='right') - 1
+
+
+def grid_index(t: np.ndarray, t0: float, ts: float) -> np.ndarray:
+    """Sample slot of each stamp on the uniform grid t0 + k ts."""
+    return np.rint((np.asarray(t) - t0) / ts).astype(np.int64)
+
+
+@njit(cache=True)
+def _ul_inputs(svf_out, phys, belt):
+    n = svf_out.shape[0]
+    UL = np.empty((n, 3))
+    for k in range(n):
+        UL[k] = wall_torque_rate(svf_out[k], phys, belt)
+    return UL
+
+
+def hold_missing(y: np.ndarray) -> np.ndarray:
+    """Zero-order hold over NaN rows (what the SVF sees while samples are missing)."""
+    out = y.copy()
+    for k in range(1, out.shape[0]):
+        bad = np.isnan(out[k])
+        out[k, bad] = out[k - 1, bad]
+    return out
+
+
+@dataclass
+class EstimateResult:
+    """Estimator output over a recording: posterior at each sample time.
+
+    t (n,) [s]; x (n, 7) states (``STATE_NAMES``); var (n, 7) variances; innov (n, 5)
+    innovations (r, q1, q2, r_dot, Kvsa); contact (n,) bool; svf (n, 4, 3).
+    """
+
+    t: np.ndarray
+    x: np.ndarray
+    var: np.ndarray
+    innov: np.ndarray
+    innov_var: np.ndarray
+    contact: np.ndarray
+    svf: np.ndarray
+    cov_kw_dw: np.ndarray
+
+    @property
+    def kw(self) -> np.ndarray:
+        return self.x[:, IKW]
+
+    @property
+    def dw(self) -> np.ndarray:
+        return self.x[:, IDW]
+
+    def final(self, name: str) -> tuple[float, float, float]:
+        """(estimate, 95 % low, 95 % high) of a state at the last sample."""
+        i = STATE_NAMES.index(name)
+        v, sd = self.x[-1, i], math.sqrt(max(self.var[-1, i], 0.0))
+        return float(v), float(v - Z95 * sd), float(v + Z95 * sd)
+
+    def first_contact(self) -> float | None:
+        idx = np.flatnonzero(self.contact)
+        return float(self.t[idx[0]]) if idx.size else None
+
+
+def estimate(rig: Rig, t: np.ndarray, y: np.ndarray, u_t: np.ndarray, u: np.ndarray,
+             config: EstimatorConfig | None = None, svf: SvfConfig | None = None,
+             svf_states: np.ndarray | None = None) -> EstimateResult:
+    """Run SVF + EKF + update law over a recording.
+
+    Parameters
+    ----------
+    t : (n,) sample stamps [s], uniformly spaced at the rig rate (NaN rows in ``y`` are
+        missing samples: predict only).
+    y : (n, 3) encoder readings [r (rad), q1 (m), q2 (rad)].
+    u_t, u : command stamps [s] and setpoints (m, 2) [m/s, rad/s] as sent.
+    svf_states : optional (n, 4, 3) SVF output as recorded live (else recomputed).
+    """
+    config = config or EstimatorConfig()
+    svf = svf or SvfConfig()
+    y = np.asarray(y, dtype=np.float64)
+    n = y.shape[0]
+    if svf_states is None:
+        Ad, Bd = discretise(svf.wn, svf.a, rig.ts)
+        svf_states = svf_run(Ad, Bd, np.ascontiguousarray(hold_missing(y)))
+    ci = command_index(t, u_t, rig)
+    U = np.where(ci[:, None] >= 0, np.asarray(u)[np.clip(ci, 0, None)], 0.0)
+    phys = rig.physics_array()
+    UL = _ul_inputs(svf_states, phys, config.belt_anticipation)
+    missing = np.isnan(y).any(axis=1)
+    UL[missing] = np.nan
+    Z = np.column_stack([y, svf_states[:, 1, 0]])
+    Z[missing] = np.nan
+    first = int(np.flatnonzero(~missing)[0])
+    x0, P0 = initial_state(Z[first], rig, config)
+    X, Pd, Y, S, Cw, contact = run_batch(x0, P0, np.ascontiguousarray(Z[first:]),
+                                         np.ascontiguousarray(U[first:]),
+                                         np.ascontiguousarray(UL[first:]),
+                                         kernel_config(rig, config), phys,
+                                         process_noise(config, rig))
+    pad = first
+    if pad:
+        def _p(a):
+            return np.concatenate([np.full((pad,) + a.shape[1:], np.nan), a])
+        X, Pd, Y, S, Cw, contact = map(_p, (X, Pd, Y, S, Cw, contact))
+    return EstimateResult(t=np.asarray(t), x=X, var=Pd, innov=Y, innov_var=S,
+                          contact=contact > 0.5, svf=svf_states, cov_kw_dw=Cw)

@@ -1,0 +1,87 @@
+"""Offline replay: run the estimator over a recorded bag, write estimates, summarise."""
+from __future__ import annotations
+
+from dataclasses import dataclass
+import math
+from pathlib import Path
+
+import numpy as np
+
+from vss_ros.bag import BagData, BagWriter, joint_state, TOPIC_ESTIMATE, TOPIC_SVF
+from vss_ros.ekf import EstimatorConfig, STATE_NAMES
+from vss_ros.pipeline import estimate, EstimateResult, SvfConfig
+from vss_ros.rig import Rig
+
+SVF_NAMES = ('r', 'r_dot', 'r_ddot', 'r_dddot', 'q1', 'q1_dot', 'q2', 'q2_dot')
+
+
+def svf_message_values(svf_states: np.ndarray) -> np.ndarray:
+    """(4, 3) SVF states -> the 8 labelled values of ``SVF_NAMES``."""
+    s = svf_states
+    return np.array([s[0, 0], s[1, 0], s[2, 0], s[3, 0], s[0, 1], s[1, 1], s[0, 2], s[1, 2]])
+
+
+@dataclass(frozen=True)
+class Interval:
+    """An estimate with its 95 % interval, and whether the data identify it."""
+
+    name: str
+    value: float
+    low: float
+    high: float
+    unit: str
+
+    @property
+    def identifiable(self) -> bool:
+        """The interval excludes zero and is narrower than the estimate itself."""
+        half = 0.5 * (self.high - self.low)
+        return self.low > 0.0 and half < 0.5 * abs(self.value)
+
+    def line(self, truth: float | None = None) -> str:
+        s = (f'{self.name} = {self.value:.4g} {self.unit}  '
+             f'(95 % interval {self.low:.4g} .. {self.high:.4g})')
+        if truth is not None and math.isfinite(truth) and truth != 0.0:
+            s += f'  truth {truth:.4g}, error {100.0 * (self.value - truth) / truth:+.2f} %'
+        if not self.identifiable:
+            s += ('  NOT IDENTIFIABLE at this resolution and excitation: the interval '
+                  'contains 0 or is wider than the estimate')
+        return s
+
+
+def summarise(result: EstimateResult) -> dict[str, Interval]:
+    out = {}
+    for name, unit in (('kw', 'N/m'), ('dw', 'N s/m'), ('kvsa', 'Nm/rad')):
+        v, lo, hi = result.final(name)
+        out[name] = Interval(name, v, lo, hi, unit)
+    return out
+
+
+def replay(data: BagData, rig: Rig, config: EstimatorConfig | None = None,
+           svf: SvfConfig | None = None) -> EstimateResult:
+    """Run SVF + EKF + update law over a recording read by ``bag.read_recording``."""
+    return estimate(rig, data.t, data.y, data.u_t, data.u, config, svf)
+
+
+def write_estimates_bag(path: str | Path, rig: Rig, result: EstimateResult,
+                        progress=None) -> Path:
+    """Estimates (``/vsa/estimate``: position = value, effort = variance) and ``/vsa/svf``."""
+    with BagWriter(path, rig, {'source': 'vss replay'}) as w:
+        for k in range(result.t.shape[0]):
+            if np.isnan(result.x[k, 0]):
+                continue
+            tk = float(result.t[k])
+            w.write(TOPIC_ESTIMATE, tk, joint_state(tk, STATE_NAMES, result.x[k],
+                                                    effort=result.var[k]))
+            w.write(TOPIC_SVF, tk, joint_state(tk, SVF_NAMES,
+                                               svf_message_values(result.svf[k])))
+            if progress is not None:
+                progress(1)
+    return Path(path)
+
+
+def write_estimates_csv(path: str | Path, result: EstimateResult) -> Path:
+    header = ['t'] + list(STATE_NAMES) + [f'var_{n}' for n in STATE_NAMES] + ['contact']
+    table = np.column_stack([result.t, result.x, result.var, result.contact.astype(float)])
+    np.savetxt(path, table, delimiter=',', header=','.join(header), comments='',
+               fmt='%.10g')
+    return Path(path)

@@ -1,0 +1,323 @@
+"""Closed-loop plant simulation of the rig (SPEC 1): drives, belt, spring, output, wall.
+
+Mechanics are integrated with a fine step (``substeps`` per sample, symplectic Euler with
+an implicit stick-slip friction update); sensors are sampled and quantised at the rig
+rate. Commands take effect ``command_delay`` after they are sent, through a first-order
+drive lag. Every effect of the catalogue (``effects.Effects``) can be switched on.
+
+The compiled kernel ``mech_step`` is shared by the batch closed loop (``simulate``) and the
+real-time plant node (``Plant``), so a recording of either is the same physics.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+import math
+
+from numba import njit
+import numpy as np
+
+from vss_ros.controller import ControllerGains, controller_step, q1_reference
+from vss_ros.model import (dead_zone, P_DVSA, P_J, P_K, P_KB, P_L, P_LEVER, P_XW0,
+                           series_deflection, spring_torque_limited, wall_force,
+                           zero_deflection_stiffness)
+from vss_ros.profiles import Profile
+from vss_ros.rig import Rig
+from vss_ros_sim.effects import (E_BACKLASH, E_COULOMB, E_DELAY, E_ECC, E_ECC_HARM, E_FRAME,
+                                 E_HC, E_KSTOP, E_LIMIT, E_RB, Effects)
+
+# mechanical state
+S_Q1, S_Q2, S_V1, S_V2, S_R, S_RD, S_STRETCH, S_PHI = range(8)
+N_S = 8
+# extra plant constants appended to the physics vector
+X_TAU_D, X_Q1MIN, X_Q1MAX = 7, 8, 9
+TRUTH_NAMES = ('r', 'r_dot', 'q1', 'q2', 'q2s', 'phi', 'kvsa', 'kvsa_eff', 'tau_s',
+               'wall_force', 'contact')
+N_TRUTH = len(TRUTH_NAMES)
+
+
+@dataclass(frozen=True)
+class Wall:
+    """The environment: stiffness [N/m] (N/m^n for Hunt-Crossley), damping [N s/m]."""
+
+    stiffness: float = 1000.0
+    damping: float = 2.0
+
+    def __post_init__(self) -> None:
+        if not (math.isfinite(self.stiffness) and self.stiffness >= 0.0):
+            raise ValueError(f'wall stiffness must be >= 0 N/m, got {self.stiffness!r}')
+        if not (math.isfinite(self.damping) and self.damping >= 0.0):
+            raise ValueError(f'wall damping must be >= 0 N s/m, got {self.damping!r}')
+
+
+def plant_constants(rig: Rig) -> np.ndarray:
+    return np.concatenate([rig.physics_array(),
+                           [rig.drive_time_constant, rig.q1_min, rig.q1_max]])
+
+
+@njit(cache=True)
+def _output_torque(s, r, rd, q2, k0, p, eff, wall, rb_dt, commit):
+    """Net torque on the output [Nm] without dry friction, at output state (r, rd)."""
+    phi = series_deflection(q2 - r, k0, p[P_KB], 0.5 * eff[E_BACKLASH], rb_dt,
+                            s[S_STRETCH], eff[E_LIMIT], eff[E_KSTOP])
+    if commit:
+        s[S_STRETCH] = dead_zone(q2 - r - phi, 0.5 * eff[E_BACKLASH])
+        s[S_PHI] = phi
+    tau_s = spring_torque_limited(k0, phi, eff[E_LIMIT], eff[E_KSTOP])
+    L = p[P_LEVER]
+    fw = wall_force(r * L - p[P_XW0], L * rd, wall[0], wall[1], eff[E_HC])
+    return tau_s - (p[P_DVSA] + eff[E_FRAME]) * rd - fw * L
+
+
+@njit(cache=True)
+def _kick(rd, impulse, friction_impulse):
+    """Velocity after a torque impulse [rad/s], with implicit stick-slip dry friction."""
+    v = rd + impulse
+    if friction_impulse > 0.0:
+        if abs(v) <= friction_impulse:
+            return 0.0
+        return v - friction_impulse if v > 0.0 else v + friction_impulse
+    return v
+
+
+@njit(cache=True)
+def mech_step(s, u, p, eff, wall, dt):
+    """Advance the mechanics by ``dt`` [s] with effective drive setpoints ``u`` (in place).
+
+    Stoermer-Verlet (kick-drift-kick) for the output: second order, so the sampled position
+    carries no half-step time shift (a first-order scheme's shift of dt/2 shows up as fake
+    wall damping of about Kvsa dt / (2 L^2) in the estimates).
+    """
+    tau_d = p[X_TAU_D]
+    a = 1.0 - math.exp(-dt / tau_d) if tau_d > 0.0 else 1.0
+    q2_old = s[S_Q2]
+    s[S_V1] += a * (u[0] - s[S_V1])
+    s[S_V2] += a * (u[1] - s[S_V2])
+    q1 = s[S_Q1] + dt * s[S_V1]
+    if q1 < p[X_Q1MIN]:
+        q1 = p[X_Q1MIN]
+    elif q1 > p[X_Q1MAX]:
+        q1 = p[X_Q1MAX]
+    s[S_Q1] = q1
+    s[S_Q2] += dt * s[S_V2]
+    k0 = zero_deflection_stiffness(q1, p[P_K], p[P_L])
+    rb_dt = eff[E_RB] / dt
+    J = p[P_J]
+    hf = 0.5 * dt / J * eff[E_COULOMB]
+    r = s[S_R]
+    tau0 = _output_torque(s, r, s[S_RD], q2_old, k0, p, eff, wall, rb_dt, False)
+    rd_half = _kick(s[S_RD], 0.5 * dt / J * tau0, hf)
+    r_new = r + dt * rd_half
+    tau1 = _output_torque(s, r_new, rd_half, s[S_Q2], k0, p, eff, wall, rb_dt, True)
+    s[S_RD] = _kick(rd_half, 0.5 * dt / J * tau1, hf)
+    s[S_R] = r_new
+
+
+@njit(cache=True)
+def truth_of(s, p, eff, wall, out):
+    """Ground-truth quantities (``TRUTH_NAMES``) of mechanical state ``s``."""
+    q1, q2, r, rd, phi = s[S_Q1], s[S_Q2], s[S_R], s[S_RD], s[S_PHI]
+    k0 = zero_deflection_stiffness(q1, p[P_K], p[P_L])
+    kt = k0 * math.cos(2.0 * phi)
+    if abs(phi) > eff[E_LIMIT]:
+        kt += eff[E_KSTOP]
+    half = 0.5 * eff[E_BACKLASH]
+    engaged = abs(q2 - r - phi) > half or half == 0.0
+    kb = p[P_KB]
+    if not engaged:
+        keff = 0.0
+    elif math.isinf(kb):
+        keff = kt
+    else:
+        keff = kt * kb / (kt + kb)
+    L = p[P_LEVER]
+    out[0], out[1], out[2], out[3] = r, rd, q1, q2
+    out[4] = r + phi
+    out[5] = phi
+    out[6] = kt
+    out[7] = keff
+    out[8] = spring_torque_limited(k0, phi, eff[E_LIMIT], eff[E_KSTOP])
+    out[9] = wall_force(r * L - p[P_XW0], L * rd, wall[0], wall[1], eff[E_HC])
+    out[10] = 1.0 if r * L - p[P_XW0] > 0.0 else 0.0
+
+
+@njit(cache=True)
+def quantise(x, step):
+    return step * math.floor(x / step + 0.5)
+
+
+@njit(cache=True)
+def measure(s, hist, head, steps_delay, frac, eff, res, out):
+    """Encoder readings [r, q1, q2] of the state, the output one ``sensor_delay`` late.
+
+    ``hist`` is a ring buffer of r at the fine steps, ``head`` its newest index; the delay
+    is ``steps_delay + frac`` fine steps (linear interpolation).
+    """
+    n = hist.shape[0]
+    if steps_delay == 0 and frac == 0.0:
+        r = s[S_R]
+    else:
+        i0 = (head - steps_delay) % n
+        i1 = (head - steps_delay - 1) % n
+        r = (1.0 - frac) * hist[i0] + frac * hist[i1]
+    if eff[E_ECC] > 0.0:
+        r += eff[E_ECC] * math.sin(eff[E_ECC_HARM] * r)
+    out[0] = quantise(r, res[0])
+    out[1] = quantise(s[S_Q1], res[1])
+    out[2] = quantise(s[S_Q2], res[2])
+
+
+@njit(cache=True)
+def _closed_loop(n, sub, ts, delay_cmd, p, eff, wall, res, gains, q1ref, q2ref, q2refd, s,
+                 nhist, steps_delay, frac):
+    dt = ts / sub
+    hist = np.full(nhist, s[S_R])
+    head = 0
+    Y = np.empty((n, 3))
+    U = np.empty((n, 2))
+    T = np.empty((n, N_TRUTH))
+    integ = np.zeros(2)
+    ref = np.empty(3)
+    tr = np.empty(N_TRUTH)
+    ueff = np.zeros(2)
+    for k in range(n):
+        measure(s, hist, head, steps_delay, frac, eff, res, Y[k])
+        truth_of(s, p, eff, wall, tr)
+        T[k] = tr
+        ref[0], ref[1], ref[2] = q1ref[k], q2ref[k], q2refd[k]
+        U[k] = controller_step(integ, ref, Y[k, 1:], gains, ts)
+        for j in range(sub):
+            t = k * ts + j * dt
+            m = int(math.floor((t - delay_cmd) / ts + 1e-9))
+            if m >= 0:
+                ueff[0], ueff[1] = U[m, 0], U[m, 1]
+            else:
+                ueff[0], ueff[1] = 0.0, 0.0
+            mech_step(s, ueff, p, eff, wall, dt)
+            head = (head + 1) % nhist
+            hist[head] = s[S_R]
+    return Y, U, T
+
+
+@dataclass
+class Recording:
+    """A simulated (or loaded) experiment: sample times and the contract signals.
+
+    t (n,) [s]; y (n, 3) encoder readings [r, q1, q2]; u (n, 2) setpoints [u1, u2] sent at
+    t; truth (n, N_TRUTH) ground truth (``TRUTH_NAMES``) or None; meta: scenario settings.
+    """
+
+    t: np.ndarray
+    y: np.ndarray
+    u: np.ndarray
+    truth: np.ndarray | None = None
+    u_t: np.ndarray | None = None
+    meta: dict = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        if self.u_t is None:
+            self.u_t = self.t.copy()
+
+
+def initial_state(rig: Rig, q1: float, q2: float = 0.0, r: float = 0.0) -> np.ndarray:
+    s = np.zeros(N_S)
+    s[S_Q1], s[S_Q2], s[S_R] = q1, q2, r
+    return s
+
+
+def simulate(rig: Rig, duration: float, *, kvsa_reference: float | np.ndarray = 400.0,
+             wall: Wall | None = None, profile: Profile | None = None,
+             effects: Effects | None = None, substeps: int | None = None,
+             gains: ControllerGains | None = None) -> Recording:
+    """Simulate the closed-loop rig for ``duration`` seconds.
+
+    ``kvsa_reference`` [Nm/rad] is a number or one value per sample (stiffness steps).
+    ``substeps`` defaults to a mechanics step of at most 0.25 ms.
+    """
+    wall = wall or Wall()
+    profile = profile or Profile()
+    effects = effects or Effects()
+    gains = gains or ControllerGains()
+    if not (math.isfinite(duration) and duration > 0.0):
+        raise ValueError(f'duration must be > 0 s, got {duration!r}')
+    ts = rig.ts
+    n = int(round(duration * rig.sample_rate))
+    sub = substeps or max(1, int(math.ceil(ts / 2.5e-4)))
+    t = np.arange(n) * ts
+    kref = np.broadcast_to(np.asarray(kvsa_reference, dtype=np.float64), (n,))
+    q1ref = np.array([q1_reference(rig, float(k)) for k in np.unique(kref)])
+    q1ref = q1ref[np.searchsorted(np.unique(kref), kref)]
+    q2ref, q2refd = profile.evaluate(t)
+    p = plant_constants(rig)
+    eff = effects.array()
+    dt = ts / sub
+    dsteps = effects.sensor_delay / dt
+    steps_delay = int(math.floor(dsteps))
+    frac = dsteps - steps_delay
+    nhist = steps_delay + 3
+    s = initial_state(rig, q1ref[0], q2ref[0], q2ref[0])
+    res = np.array([rig.r_resolution, rig.q1_resolution, rig.q2_resolution])
+    Y, U, T = _closed_loop(n, sub, ts, rig.command_delay, p, eff,
+                           np.array([wall.stiffness, wall.damping]), res, gains.array(),
+                           q1ref, q2ref, np.ascontiguousarray(q2refd), s, nhist,
+                           steps_delay, frac)
+    meta = {'rig': rig.name, 'duration': duration, 'substeps': sub,
+            'kvsa_reference': float(kref[0]) if np.all(kref == kref[0]) else 'schedule',
+            'wall': {'stiffness': wall.stiffness, 'damping': wall.damping},
+            'profile': {'kind': profile.kind, 'center': profile.center,
+                        'amplitude': profile.amplitude, 'frequency': profile.frequency,
+                        'seed': profile.seed},
+            'effects': effects.active()}
+    return Recording(t=t, y=Y, u=U, truth=T, meta=meta)
+
+
+class Plant:
+    """Real-time stepping of the same mechanics for the plant node.
+
+    ``advance(commands)`` runs one sample period; ``commands`` gives the effective setpoint
+    for each sub-step (the node resolves the command delay from stamps).
+    """
+
+    def __init__(self, rig: Rig, *, wall: Wall | None = None, effects: Effects | None = None,
+                 q1: float | None = None, substeps: int | None = None) -> None:
+        self.rig = rig
+        self.wall = wall or Wall()
+        self.effects = effects or Effects()
+        self.sub = substeps or max(1, int(math.ceil(rig.ts / 2.5e-4)))
+        self.dt = rig.ts / self.sub
+        self.p = plant_constants(rig)
+        self.res = np.array([rig.r_resolution, rig.q1_resolution, rig.q2_resolution])
+        self.s = initial_state(rig, q1 if q1 is not None else q1_reference(rig, 400.0))
+        self.set_effects(self.effects)
+        self.time = 0.0
+
+    def set_effects(self, effects: Effects) -> None:
+        self.effects = effects
+        self.eff = effects.array()
+        dsteps = effects.sensor_delay / self.dt
+        self.steps_delay = int(math.floor(dsteps))
+        self.frac = dsteps - self.steps_delay
+        self.hist = np.full(self.steps_delay + 3, self.s[S_R])
+        self.head = 0
+
+    def set_wall(self, wall: Wall) -> None:
+        self.wall = wall
+
+    def advance(self, commands: np.ndarray) -> None:
+        w = np.array([self.wall.stiffness, self.wall.damping])
+        for j in range(self.sub):
+            mech_step(self.s, commands[j], self.p, self.eff, w, self.dt)
+            self.head = (self.head + 1) % self.hist.shape[0]
+            self.hist[self.head] = self.s[S_R]
+        self.time += self.rig.ts
+
+    def measure(self) -> np.ndarray:
+        out = np.empty(3)
+        measure(self.s, self.hist, self.head, self.steps_delay, self.frac, self.eff,
+                self.res, out)
+        return out
+
+    def truth(self) -> np.ndarray:
+        out = np.empty(N_TRUTH)
+        truth_of(self.s, self.p, self.eff, np.array([self.wall.stiffness, self.wall.damping]),
+                 out)
+        return out

@@ -40,8 +40,9 @@ IR, IRD, IQ1, IQ2, IK, IKW, IDW = range(N_STATES)
 
 # kernel configuration vector
 (C_TS, C_NSUB, C_BELT, C_ALPHA_K, C_ALPHA_D, C_RSTEP, C_Q1STEP, C_Q2STEP, C_QUANT,
- C_QUANT_MAX, C_R_RDOT, C_USE_KVSA, C_TAU, C_ALPHA_BOOST, C_Q_BOOST, C_KVSA_FLOOR) = range(16)
-N_CFG = 16
+ C_QUANT_MAX, C_R_RDOT, C_USE_KVSA, C_TAU, C_ALPHA_BOOST, C_Q_BOOST, C_KVSA_FLOOR,
+ C_IV) = range(17)
+N_CFG = 17
 # aux vector: time in contact [s], NIS sum, NIS count, contact flag of last predict
 A_TC, A_NIS, A_NNIS, A_CONTACT = range(4)
 
@@ -60,6 +61,7 @@ class EstimatorConfig:
     belt_anticipation: bool = True
     alpha_k: float = 0.0            # update-law gain for Kw [1/(Nm s^2)]; 0 disables
     alpha_d: float = 0.0            # update-law gain for Dw; 0 disables
+    ul_instrument: bool = False     # instrumental-variable update law (see ekf_predict)
     n_substeps: int = 8             # symplectic Euler sub-steps per sample (1: report form)
     torque_noise: float = 0.002     # unmodelled torque on the output [Nm/sqrt(Hz)]
     q_velocity_noise: float = 2e-3  # q1 [m/s / sqrt(Hz)] and q2 [rad/s/sqrt(Hz)] drive error
@@ -82,7 +84,7 @@ class EstimatorConfig:
         for f in fields(self):
             v = getattr(self, f.name)
             if isinstance(v, bool) or f.name in ('belt_anticipation', 'use_kvsa_measurement',
-                                                  'quantisation_aware'):
+                                                  'quantisation_aware', 'ul_instrument'):
                 if not isinstance(v, bool):
                     raise ConfigError(f'{f.name} must be true or false, got {v!r}')
                 continue
@@ -133,6 +135,7 @@ def kernel_config(rig: Rig, cfg: EstimatorConfig) -> np.ndarray:
     c[C_ALPHA_BOOST] = cfg.alpha_boost
     c[C_Q_BOOST] = cfg.q_boost
     c[C_KVSA_FLOOR] = 1e-3
+    c[C_IV] = 1.0 if cfg.ul_instrument else 0.0
     return c
 
 
@@ -255,11 +258,19 @@ def _matmul(A, B, out):
 
 
 @njit(cache=True)
+def _project(old, new):
+    if new >= 0.0:
+        return new
+    return old if old < 0.0 else 0.0
+
+
+@njit(cache=True)
 def ekf_predict(x, P, u, ul, cfg, phys, qc, aux):
     """Predict from t(k) to t(k+1) in place.
 
     ``u = [u1, u2]`` is the command in effect over the interval, ``ul = [T_w_dot, r_dot,
-    r_ddot]`` the update-law inputs from the SVF (NaN: update law off this step), ``qc``
+    r_ddot, q2_dot, q2_ddot]`` the update-law inputs from the SVF (NaN: update law off this
+    step; ``update_law.wall_torque_rate``), ``qc``
     the continuous process-noise densities (``process_noise``).
     """
     n = N_STATES
@@ -285,8 +296,15 @@ def ekf_predict(x, P, u, ul, cfg, phys, qc, aux):
         else:
             ke, dke = kv, 1.0
         phi = q2 - r
-        acc = (ke * phi - dvsa * rd - c * (kw * (r * L - xw0) * L + dw * rd * L * L)) / J
-        rd_new = rd + h * acc
+        # the dynamics see a passive wall (Kw, Dw >= 0): an estimate that strays negative stays
+        # visible in the state, but cannot make the predicted output unstable; the Jacobian
+        # keeps the unclamped slope so the data can pull the estimate back
+        dwp = dw if dw > 0.0 else 0.0
+        kwp = kw if kw > 0.0 else 0.0
+        # damping taken implicitly (stable for any Dw the filter may try), the rest explicit
+        a0 = (ke * phi - c * kwp * (r * L - xw0) * L) / J
+        den = 1.0 + h * (dvsa + c * dwp * L * L) / J
+        rd_new = (rd + h * a0) / den
         r_new = r + h * rd_new
         # Kvsa rate through q1, q2, r (SPEC 2.2) and its partials
         k0 = zero_deflection_stiffness(q1, k, lp)
@@ -302,17 +320,16 @@ def ekf_predict(x, P, u, ul, cfg, phys, qc, aux):
         for i in range(n):
             for j in range(n):
                 Fh[i, j] = 1.0 if i == j else 0.0
-        g = np.zeros(n)  # d acc / d x
-        g[IR] = (-ke - c * kw * L * L) / J
-        g[IRD] = (-dvsa - c * dw * L * L) / J
-        g[IQ2] = ke / J
-        g[IK] = dke * phi / J
-        g[IKW] = -c * (r * L - xw0) * L / J
-        g[IDW] = -c * rd * L * L / J
+        g = np.zeros(n)  # d rd_new / d x
+        g[IR] = h * (-ke - c * kwp * L * L) / J / den
+        g[IRD] = 1.0 / den
+        g[IQ2] = h * ke / J / den
+        g[IK] = h * dke * phi / J / den
+        g[IKW] = -h * c * (r * L - xw0) * L / J / den
+        g[IDW] = -h * c * L * L / J * rd_new / den
         for j in range(n):
-            Fh[IRD, j] += h * g[j]
-            Fh[IR, j] += h * h * g[j]
-        Fh[IR, IRD] += h
+            Fh[IRD, j] = g[j]
+            Fh[IR, j] += h * g[j]
         Fh[IK, IRD] += h * dkd_drd
         Fh[IK, IQ1] += h * dkd_dq1
         Fh[IK, IQ2] += h * dkd_dq2
@@ -333,21 +350,30 @@ def ekf_predict(x, P, u, ul, cfg, phys, qc, aux):
             ab = 1.0 + (cfg[C_ALPHA_BOOST] - 1.0) * boost_decay
             ak, ad = cfg[C_ALPHA_K] * ab, cfg[C_ALPHA_D] * ab
             tdot, rd_s, rdd_s = ul[0], ul[1], ul[2]
+            # regressors: r_dot, r_ddot (SPEC 2.3), or their instruments q2_dot, q2_ddot.
+            # T_w_dot contains -Kvsa_eff r_dot, so with a noisy SVF r_dot the product e r_dot
+            # has a bias -Kvsa_eff var(r_dot) that drags Kw far down (errors in variables);
+            # the motor-side q2 derivatives move with r_dot but carry none of its noise.
+            if cfg[C_IV] > 0.0:
+                pk, pd = ul[3], ul[4]
+            else:
+                pk, pd = rd_s, rdd_s
             kw, dw = x[IKW], x[IDW]
             L2 = L * L
             e = tdot - L2 * (kw * rd_s + dw * rdd_s)
-            x[IKW] = kw + ts * ak * e * rd_s
-            x[IDW] = dw + ts * ad * e * rdd_s
-            # rows of the wall states: d(Kw+, Dw+)/d(Kw, Dw) through e
-            for i in range(n):
-                for j in range(n):
-                    Fh[i, j] = 1.0 if i == j else 0.0
-            Fh[IKW, IKW] = 1.0 - ts * ak * L2 * rd_s * rd_s
-            Fh[IKW, IDW] = -ts * ak * L2 * rd_s * rdd_s
-            Fh[IDW, IKW] = -ts * ad * L2 * rd_s * rdd_s
-            Fh[IDW, IDW] = 1.0 - ts * ad * L2 * rdd_s * rdd_s
-            _matmul(Fh, F, tmp)
-            F[:, :] = tmp
+            # normalised gradient step: the discrete update law stays stable for any alpha
+            # (the Euler step of the continuous law diverges once Ts alpha L^2 r_ddot^2 > 2,
+            # which SVF noise at 10 bit reaches); the continuous-time Lyapunov argument of
+            # SPEC 2.3 holds with the positive, time-varying gain alpha / norm.
+            norm = 1.0 + ts * L2 * (ak * abs(pk * rd_s) + ad * abs(pd * rdd_s))
+            gk, gd = ts * ak / norm, ts * ad / norm
+            # projection onto the passive wall (Kw, Dw >= 0): the law never pushes an
+            # estimate below zero (standard parameter projection of adaptive control)
+            x[IKW] = _project(kw, kw + gk * e * pk)
+            x[IDW] = _project(dw, dw + gd * e * pd)
+            # The law enters as a known input: its dependence on Kw, Dw through e is left
+            # out of F on purpose. Kept in, the contraction 1 - g L^2 r_dot^2 shrinks P as if
+            # the law brought information, and the intervals become overconfident.
     # P <- F P F' + Q Ts
     _matmul(F, P, tmp)
     for i in range(n):
@@ -376,7 +402,7 @@ def run_batch(x0, P0, Z, U, UL, cfg, phys, qc):
     """Run the filter over whole recordings (offline replay).
 
     ``Z`` (n, 4) measurements at t(k) (NaN rows: sample missing, predict only), ``U`` (n, 2)
-    commands in effect from t(k) to t(k+1), ``UL`` (n, 3) update-law inputs. Returns the
+    commands in effect from t(k) to t(k+1), ``UL`` (n, 5) update-law inputs. Returns the
     posterior states (n, 7), their covariance diagonals (n, 7), innovations (n, 5), the
     Kw/Dw covariance (n,) and the contact flags (n,).
     """

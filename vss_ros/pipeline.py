@@ -16,7 +16,7 @@ from vss_ros.ekf import EstimatorConfig, initial_state, IDW, IKW, kernel_config,
     process_noise, run_batch, STATE_NAMES
 from vss_ros.rig import Rig
 from vss_ros.svf import discretise, svf_run
-from vss_ros.update_law import wall_torque_rate
+from vss_ros.update_law import N_UL, wall_torque_rate
 
 Z95 = 1.959963984540054
 
@@ -52,7 +52,7 @@ def grid_index(t: np.ndarray, t0: float, ts: float) -> np.ndarray:
 @njit(cache=True)
 def _ul_inputs(svf_out, phys, belt):
     n = svf_out.shape[0]
-    UL = np.empty((n, 3))
+    UL = np.empty((n, N_UL))
     for k in range(n):
         UL[k] = wall_torque_rate(svf_out[k], phys, belt)
     return UL

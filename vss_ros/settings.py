@@ -29,6 +29,8 @@ class Param:
 PARAMETERS = (
     Param('alpha_k', '1/(Nm s^2)', 0.0, 1e7, 'update-law gain for Kw; 0 disables it'),
     Param('alpha_d', '1/(Nm)', 0.0, 1e7, 'update-law gain for Dw; 0 disables it'),
+    Param('ul_instrument', '-', None, None,
+          'instrumental-variable update law: regress on q2 rates, not the noisy r rates'),
     Param('belt_anticipation', '-', None, None, 'use Kvsa_eff = Kvsa Kb / (Kvsa + Kb)'),
     Param('n_substeps', '-', 1, 64, 'output-dynamics sub-steps per sample (1: report form)',
           integer=True),

@@ -46,7 +46,11 @@ def discretise(wn: float, a: float, ts: float) -> tuple[np.ndarray, np.ndarray]:
 
 
 def group_delay(wn: float, a: float) -> float:
-    """Low-frequency group delay [s] of the filter: 4 a / Wn."""
+    """Low-frequency group delay [s] of the continuous filter: 4 a / Wn.
+
+    The discrete filter's row k (states after taking in sample k) lags the input at t(k) by
+    ``4 a / Wn - Ts / 2``: the zero-order hold costs half a sample, the step gains one.
+    """
     return 4.0 * a / wn
 
 

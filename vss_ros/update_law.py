@@ -8,17 +8,23 @@ same delay), is compared with the rate the wall estimate predicts,
 """
 from __future__ import annotations
 
+import math
+
 from numba import njit
 import numpy as np
 
 from vss_ros.model import (dk0_dq1, P_DVSA, P_J, P_K, P_KB, P_L, series_stiffness,
                            zero_deflection_stiffness)
-import math
+
+N_UL = 5
 
 
 @njit(cache=True)
 def wall_torque_rate(svf: np.ndarray, phys: np.ndarray, belt: bool) -> np.ndarray:
-    """UL inputs ``[T_w_dot, r_dot, r_ddot]`` from SVF states.
+    """UL inputs ``[T_w_dot, r_dot, r_ddot, q2_dot, q2_ddot]`` from SVF states.
+
+    The last two are the instruments of the instrumental-variable form of the law (see
+    ``ekf.ekf_predict``): clean signals in phase with r_dot, r_ddot.
 
     Parameters
     ----------
@@ -41,8 +47,10 @@ def wall_torque_rate(svf: np.ndarray, phys: np.ndarray, belt: bool) -> np.ndarra
         ke_dot = kb * kb / ((kv + kb) ** 2) * kv_dot
     else:
         ke, ke_dot = kv, kv_dot
-    out = np.empty(3)
+    out = np.empty(N_UL)
     out[0] = ke_dot * phi + ke * (q2d - rd) - dvsa * rdd - J * rddd
     out[1] = rd
     out[2] = rdd
+    out[3] = q2d
+    out[4] = svf[2, 2]
     return out

@@ -1,0 +1,85 @@
+"""EKF + update law: Jacobians, covariance invariants, contact and missing-sample handling."""
+import math
+
+import numpy as np
+from numpy.testing import assert_allclose
+import pytest
+
+from vss_ros.ekf import (Estimator, EstimatorConfig, ConfigError, ekf_predict, kernel_config,
+                         process_noise, IKW, IDW, IR)
+from vss_ros.rig import load_rig
+
+RIG = load_rig()
+
+
+def _predict(x, cfg, u=(0.001, 0.2), ul=(0.05, 0.1, 0.3, 0.12, 0.35)):
+    phys = RIG.physics_array()
+    x = np.array(x, dtype=float)
+    P = np.eye(7)
+    aux = np.zeros(4)
+    F = ekf_predict(x, P, np.array(u), np.array(ul), kernel_config(RIG, cfg), phys,
+                    process_noise(cfg, RIG), aux)
+    return x, F
+
+
+@pytest.mark.parametrize('cfg', [EstimatorConfig(),
+                                 EstimatorConfig(n_substeps=1, belt_anticipation=False),
+                                 EstimatorConfig(kvsa_noise=0.0)])
+def test_prediction_jacobian_matches_finite_differences(cfg):
+    x0 = np.array([0.137, 0.12, 0.019, 0.15, 395.0, 800.0, 3.0])
+    _, F = _predict(x0, cfg)
+    num = np.zeros((7, 7))
+    for j in range(7):
+        h = 1e-6 * max(1.0, abs(x0[j]))
+        xp, xm = x0.copy(), x0.copy()
+        xp[j] += h
+        xm[j] -= h
+        num[:, j] = (_predict(xp, cfg)[0] - _predict(xm, cfg)[0]) / (2 * h)
+    assert_allclose(F, num, rtol=1e-5, atol=1e-8)
+
+
+def test_covariance_stays_symmetric_positive_definite():
+    est = Estimator(RIG)
+    rng = np.random.default_rng(1)
+    for k in range(2000):
+        t = k * RIG.ts
+        r = 0.137 + 0.04 * math.sin(math.pi * t)
+        z = np.array([round(r / RIG.r_resolution) * RIG.r_resolution, 0.019, r + 0.013,
+                      np.nan])
+        _, P = est.step(z + [rng.normal(0, 1e-5), 0, 0, 0], [0.0, 0.0], [np.nan] * 5)
+        assert_allclose(P, P.T, atol=0.0)
+    assert np.linalg.eigvalsh(P).min() > 0.0
+
+
+def test_out_of_contact_the_wall_estimate_holds():
+    est = Estimator(RIG, EstimatorConfig(kw0=700.0, dw0=3.0))
+    for k in range(1000):
+        # r = 0.02 rad: r L = 4 mm < xw0 = 10 mm, no contact
+        x, P = est.step([0.02 + 1e-3 * math.sin(k * 0.1), 0.019, 0.021, np.nan],
+                        [0.0, 0.1 * math.cos(k * 0.1)], [1.0, 0.5, 0.5, 0.5, 0.5])
+    assert not est.contact
+    assert x[IKW] == 700.0 and x[IDW] == 3.0
+    assert P[IKW, IKW] == pytest.approx(EstimatorConfig().kw0_std ** 2)
+
+
+def test_missing_sample_predicts_only():
+    est = Estimator(RIG)
+    est.step([0.1, 0.019, 0.11, np.nan], [0.0, 0.1], [np.nan] * 5)
+    x_before = est.x.copy()
+    P_before = est.P.copy()
+    est.predict([0.0, 0.1], [np.nan] * 5)
+    assert est.x[3] == pytest.approx(x_before[3] + 0.1 * RIG.ts)
+    assert est.P[IR, IR] > P_before[IR, IR]
+
+
+@pytest.mark.parametrize('bad,match', [
+    (dict(alpha_k=-1.0), 'alpha_k must be >= 0'),
+    (dict(alpha_d=math.nan), 'alpha_d must be a number'),
+    (dict(n_substeps=0), 'n_substeps'),
+    (dict(belt_anticipation=1), 'belt_anticipation must be true or false'),
+    (dict(svf_velocity_noise=0.0), 'svf_velocity_noise must be > 0'),
+    (dict(schedule_tau=0.0), 'schedule_tau'),
+])
+def test_bad_settings_are_refused_with_the_reason(bad, match):
+    with pytest.raises(ConfigError, match=match):
+        EstimatorConfig(**bad)

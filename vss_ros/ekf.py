@@ -61,7 +61,7 @@ class EstimatorConfig:
     belt_anticipation: bool = True
     alpha_k: float = 0.0            # update-law gain for Kw [1/(Nm s^2)]; 0 disables
     alpha_d: float = 0.0            # update-law gain for Dw; 0 disables
-    ul_instrument: bool = False     # instrumental-variable update law (see ekf_predict)
+    ul_instrument: bool = True      # instrumental-variable update law (see ekf_predict)
     n_substeps: int = 8             # symplectic Euler sub-steps per sample (1: report form)
     torque_noise: float = 0.002     # unmodelled torque on the output [Nm/sqrt(Hz)]
     q_velocity_noise: float = 2e-3  # q1 [m/s / sqrt(Hz)] and q2 [rad/s/sqrt(Hz)] drive error

@@ -78,9 +78,9 @@ def joint_state(t: float, names, position=(), velocity=(), effort=(), frame: str
     T = TYPESTORE.types
     header = T['std_msgs/msg/Header'](stamp=_stamp(t), frame_id=frame)
     return T[JOINT_STATE](header=header, name=list(names),
-                          position=np.asarray(position, dtype=np.float64),
-                          velocity=np.asarray(velocity, dtype=np.float64),
-                          effort=np.asarray(effort, dtype=np.float64))
+                          position=np.ascontiguousarray(position, dtype=np.float64),
+                          velocity=np.ascontiguousarray(velocity, dtype=np.float64),
+                          effort=np.ascontiguousarray(effort, dtype=np.float64))
 
 
 class BagWriter:
@@ -99,12 +99,13 @@ class BagWriter:
         self.writer.open()
         self.connections: dict[str, object] = {}
 
-    def write(self, topic: str, t: float, msg) -> None:
+    def write(self, topic: str, t: float, msg, log_time: float | None = None) -> None:
+        """Write ``msg``; the bag's log time is ``log_time`` (default: ``t``) [s]."""
         conn = self.connections.get(topic)
         if conn is None:
             conn = self.writer.add_connection(topic, JOINT_STATE, typestore=TYPESTORE)
             self.connections[topic] = conn
-        self.writer.write(conn, int(round(t * 1e9)),
+        self.writer.write(conn, int(round((t if log_time is None else log_time) * 1e9)),
                           TYPESTORE.serialize_cdr(msg, JOINT_STATE))
 
     def write_raw(self, topic: str, msgtype: str, t_ns: int, data: bytes) -> None:

@@ -1,0 +1,57 @@
+"""The vss command as a user runs it: simulate a bag, replay it, and its error messages."""
+import json
+import os
+from pathlib import Path
+import subprocess
+import sys
+
+import pytest
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def vss(*args, check=True):
+    env = dict(os.environ, PYTHONPATH=str(ROOT))
+    proc = subprocess.run([sys.executable, '-m', 'vss_ros.cli', *map(str, args)],
+                          capture_output=True, text=True, env=env, timeout=300)
+    if check:
+        assert proc.returncode == 0, proc.stdout + proc.stderr
+    return proc
+
+
+def test_simulate_then_replay_recovers_the_wall(tmp_path):
+    bag = tmp_path / 'rec'
+    vss('simulate', '--out', bag, '--duration', 20, '--wall-stiffness', 1000,
+        '--drop-rate', 0.02)
+    out = vss('replay', bag, '--out', tmp_path / 'est', '--json', tmp_path / 'est.json')
+    assert 'kw = ' in out.stdout and 'missing (predicted only)' in out.stdout
+    res = json.loads((tmp_path / 'est.json').read_text())
+    assert abs(res['kw']['value'] - 1000.0) < 20.0
+    assert res['kw']['low95'] <= 1000.0 <= res['kw']['high95']
+    assert not res['dw']['identifiable']  # 10 bit: the report could not get Dw either
+    assert (tmp_path / 'est.csv').read_text().startswith('t,r,r_dot')
+    assert (tmp_path / 'est' / 'metadata.yaml').exists()
+
+
+def test_replay_of_a_14_bit_bag_with_the_10_bit_rig_says_which_keys_differ(tmp_path):
+    bag = tmp_path / 'rec'
+    vss('simulate', '--out', bag, '--duration', 2, '--rig', ROOT / 'config/vsaut2_14bit.yaml')
+    proc = vss('replay', bag, check=False)
+    assert proc.returncode == 2
+    assert 'rig.output_encoder_bits: 10.0 vs 14.0' in proc.stderr
+    assert 'Pass --rig' in proc.stderr
+
+
+@pytest.mark.parametrize('args,message', [
+    (['simulate', '--out', 'x', '--effect', 'gremlins:size=1'], "unknown effect 'gremlins'"),
+    (['simulate', '--out', 'x', '--effect', 'backlash:w=1'], 'takes width='),
+    (['replay', 'no_such_bag'], 'does not exist'),
+    (['replay', 'b', '--rig', 'no_such.yaml'], 'rig file no_such.yaml does not exist'),
+    (['simulate', '--out', 'x', '--duration', '-1'], 'duration must be > 0'),
+])
+def test_bad_input_gets_a_clear_error(tmp_path, args, message):
+    proc = subprocess.run([sys.executable, '-m', 'vss_ros.cli', *args], capture_output=True,
+                          text=True, cwd=tmp_path,
+                          env=dict(os.environ, PYTHONPATH=str(ROOT)), timeout=120)
+    assert proc.returncode == 2
+    assert message in proc.stderr

@@ -11,15 +11,7 @@ from vss_ros.bag import BagData, BagWriter, joint_state, TOPIC_ESTIMATE, TOPIC_S
 from vss_ros.ekf import EstimatorConfig, STATE_NAMES
 from vss_ros.pipeline import estimate, EstimateResult, SvfConfig
 from vss_ros.rig import Rig
-
-SVF_NAMES = ('r', 'r_dot', 'r_ddot', 'r_dddot', 'q1', 'q1_dot', 'q2', 'q2_dot')
-
-
-def svf_message_values(svf_states: np.ndarray) -> np.ndarray:
-    """(4, 3) SVF states -> the 8 labelled values of ``SVF_NAMES``."""
-    s = svf_states
-    return np.array([s[0, 0], s[1, 0], s[2, 0], s[3, 0], s[0, 1], s[1, 1], s[0, 2], s[1, 2]])
-
+from vss_ros.svf import flatten, SVF_NAMES
 
 @dataclass(frozen=True)
 class Interval:
@@ -73,7 +65,7 @@ def write_estimates_bag(path: str | Path, rig: Rig, result: EstimateResult,
             w.write(TOPIC_ESTIMATE, tk, joint_state(tk, STATE_NAMES, result.x[k],
                                                     effort=result.var[k]))
             w.write(TOPIC_SVF, tk, joint_state(tk, SVF_NAMES,
-                                               svf_message_values(result.svf[k])))
+                                               flatten(result.svf[k])))
             if progress is not None:
                 progress(1)
     return Path(path)

@@ -13,6 +13,18 @@ import numpy as np
 from scipy.linalg import expm
 
 ORDER = 4
+CHANNELS = ('r', 'q1', 'q2')
+SVF_NAMES = tuple(f'{c}{d}' for c in CHANNELS for d in ('', '_dot', '_ddot', '_dddot'))
+
+
+def flatten(states: np.ndarray) -> np.ndarray:
+    """(4, 3) states -> the 12 values labelled ``SVF_NAMES`` (channel-major)."""
+    return np.asarray(states).T.reshape(-1)
+
+
+def unflatten(values) -> np.ndarray:
+    """Inverse of ``flatten``."""
+    return np.asarray(values, dtype=np.float64).reshape(len(CHANNELS), ORDER).T.copy()
 
 
 def continuous_matrices(wn: float, a: float) -> tuple[np.ndarray, np.ndarray]:

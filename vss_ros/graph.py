@@ -1,0 +1,192 @@
+"""``vss graph``: the whole live graph on the simulated plant, recorded, summarised, replayed.
+
+By default the five nodes (plant_sim, controller, svf, estimator, recorder) are composed in
+one process on one single-threaded executor: intra-process hops cost no extra process
+wake-ups, which on a 2-core machine keeps the sample-to-estimate latency lowest (see
+``benchmarks/graph_latency.py``). ``--processes`` runs each node as its own process through the
+same entry points ``ros2 run`` uses.
+"""
+from __future__ import annotations
+
+import os
+from pathlib import Path
+import random
+import subprocess
+import sys
+import tempfile
+import time
+
+import numpy as np
+
+
+def localhost_env(env: dict | None = None) -> dict:
+    """DDS stays on this machine (SPEC 6): loopback discovery, a domain of this run's own."""
+    env = os.environ if env is None else env
+    env['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+    env.setdefault('ROS_DOMAIN_ID', str(random.SystemRandom().randint(1, 100)))
+    return env
+
+
+class Monitor:
+    """Collects the live estimates and the ground truth for the summary (a helper node)."""
+
+    def __init__(self, node) -> None:
+        from rclpy.qos import qos_profile_sensor_data
+        from sensor_msgs.msg import JointState
+        from vss_ros.nodes.conversions import to_sec
+        self.to_sec = to_sec
+        self.est: list[tuple] = []
+        self.truth: dict[float, tuple] = {}
+        node.create_subscription(JointState, '/vsa/estimate', self._on_est,
+                                 qos_profile_sensor_data)
+        node.create_subscription(JointState, '/vsa/ground_truth', self._on_truth, 10)
+
+    def _on_est(self, msg) -> None:
+        self.est.append((self.to_sec(msg.header.stamp), *msg.position, *msg.effort))
+
+    def _on_truth(self, msg) -> None:
+        names = list(msg.name)
+        self.truth[round(self.to_sec(msg.header.stamp), 6)] = (
+            msg.position[names.index('kw')], msg.position[names.index('dw')],
+            msg.position[names.index('contact')])
+
+    def arrays(self):
+        e = np.array(self.est) if self.est else np.zeros((0, 15))
+        return e
+
+
+def _node_params(args, rig_file: str) -> dict[str, list]:
+    from rclpy.parameter import Parameter
+    common = [Parameter('rig_file', value=rig_file)]
+    return {
+        'plant': common + [Parameter('wall_stiffness', value=float(args.wall_stiffness)),
+                           Parameter('wall_damping', value=float(args.wall_damping)),
+                           Parameter('rate_factor', value=float(args.rate_factor)),
+                           Parameter('start_delay', value=1.5),
+                           Parameter('initial_kvsa', value=float(args.kvsa))],
+        'controller': common + [Parameter('kvsa_reference', value=float(args.kvsa))],
+        'svf': common,
+        'estimator': common,
+        'recorder': common + [Parameter('output', value=str(args.record))],
+    }
+
+
+def run_graph(args) -> int:
+    localhost_env()
+    import rclpy
+    from rclpy.executors import SingleThreadedExecutor
+    from vss_ros.bag import read_recording
+    from vss_ros.ekf import IKW
+    from vss_ros.nodes.controller_node import ControllerNode
+    from vss_ros.nodes.estimator_node import EstimatorNode
+    from vss_ros.nodes.recorder_node import RecorderNode
+    from vss_ros.nodes.svf_node import SvfNode
+    from vss_ros.replay import replay
+    from vss_ros.rig import load_rig
+    from vss_ros_sim.plant_sim_node import PlantSimNode
+
+    rig = load_rig(args.rig)
+    rig_file = str(Path(args.rig).resolve())
+    if args.record is None:
+        args.record = str(Path(tempfile.mkdtemp(prefix='vss_graph_')) / 'live')
+    if Path(args.record).exists():
+        print(f'vss graph: error: {args.record} exists already; choose another --record',
+              file=sys.stderr)
+        return 2
+    params = _node_params(args, rig_file)
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx)
+    procs: list[subprocess.Popen] = []
+    nodes = []
+    try:
+        monitor_node = rclpy.create_node('graph_monitor', namespace='/vsa', context=ctx)
+        monitor = Monitor(monitor_node)
+        recorder = RecorderNode(context=ctx, parameter_overrides=params['recorder'])
+        nodes = [monitor_node, recorder]
+        if args.processes:
+            procs = _start_processes(params)
+            plant = None
+        else:
+            plant = PlantSimNode(context=ctx, parameter_overrides=params['plant'])
+            nodes += [plant, ControllerNode(context=ctx, parameter_overrides=params['controller']),
+                      SvfNode(context=ctx, parameter_overrides=params['svf']),
+                      EstimatorNode(context=ctx, parameter_overrides=params['estimator'])]
+        ex = SingleThreadedExecutor(context=ctx)
+        for n in nodes:
+            ex.add_node(n)
+        recorder.discover_until(ex, 3.0 if args.processes else 1.0)
+        mode = 'separate processes' if args.processes else 'one composed process'
+        print(f'vss graph: plant_sim, controller, svf, estimator, recorder in {mode} '
+              f'(ROS_DOMAIN_ID={os.environ["ROS_DOMAIN_ID"]}, discovery LOCALHOST); '
+              f'{args.duration:g} s simulated at {args.rate_factor:g}x real time; '
+              f'wall {args.wall_stiffness:g} N/m, Kvsa {args.kvsa:g} Nm/rad')
+        t_start = time.monotonic()
+        next_print = 1.0
+        deadline = t_start + args.duration / args.rate_factor * 3.0 + 30.0
+        while time.monotonic() < deadline:
+            ex.spin_once(timeout_sec=0.01)
+            e = monitor.est
+            t_sim = e[-1][0] if e else 0.0
+            if t_sim >= next_print:
+                kw, var = e[-1][1 + IKW], e[-1][8 + IKW]
+                print(f'  t = {t_sim:5.1f} s   Kw = {kw:8.1f} +- {1.96 * np.sqrt(var):6.1f} N/m '
+                      f'(truth {args.wall_stiffness:g})', flush=True)
+                next_print += 1.0
+            if t_sim >= args.duration:
+                break
+        for n in nodes:
+            if n is not recorder:
+                ex.remove_node(n)
+        bag = recorder.close()
+    finally:
+        for p in procs:
+            p.terminate()
+        for p in procs:
+            try:
+                p.wait(timeout=10)
+            except subprocess.TimeoutExpired:
+                p.kill()
+        for n in nodes:
+            n.destroy_node()
+        rclpy.try_shutdown(context=ctx)
+    return _summary(args, rig, monitor, bag, read_recording, replay, IKW)
+
+
+def _summary(args, rig, monitor, bag, read_recording, replay, IKW) -> int:
+    e = monitor.arrays()
+    if e.shape[0] == 0:
+        print('vss graph: error: no estimates were published', file=sys.stderr)
+        return 1
+    t, kw = e[:, 0], e[:, 1 + IKW]
+    truth_kw = args.wall_stiffness
+    contact_t = [tt for tt, (_kw, _dw, c) in sorted(monitor.truth.items()) if c > 0.5]
+    t_contact = contact_t[0] if contact_t else None
+    outside = np.flatnonzero(np.abs(kw - truth_kw) > 0.02 * truth_kw)
+    t_conv = (t[outside[-1]] if outside.size else t[0]) - (t_contact or 0.0)
+    print(f'live: {e.shape[0]} estimates; final Kw = {kw[-1]:.1f} N/m '
+          f'(truth {truth_kw:g}, error {100 * (kw[-1] - truth_kw) / truth_kw:+.2f} %), within 2 % '
+          f'{t_conv:.2f} s after first contact at {t_contact} s')
+    data = read_recording(bag, rig)
+    res = replay(data, rig)
+    slots = np.rint((t - data.t[0]) * rig.sample_rate).astype(int)
+    ok = (slots >= 0) & (slots < res.t.shape[0])
+    diff = np.abs(res.kw[slots[ok]] - kw[ok])
+    print(f'recorded {bag}: {data.t.shape[0]} samples, {data.missing} missing; offline replay '
+          f'of the bag matches the live Kw within {diff.max():.3g} N/m (max over '
+          f'{ok.sum()} samples)')
+    return 0
+
+
+def _start_processes(params) -> list:
+    """Each node in its own process, through the console entry points' modules."""
+    procs = []
+    modules = {'plant': 'vss_ros_sim.plant_sim_node', 'controller': 'vss_ros.nodes.controller_node',
+               'svf': 'vss_ros.nodes.svf_node', 'estimator': 'vss_ros.nodes.estimator_node'}
+    env = localhost_env(dict(os.environ))
+    for key, module in modules.items():
+        ros_args = ['--ros-args', '-r', '__ns:=/vsa']
+        for p in params[key]:
+            v = p.value
+            ros_args += ['-p', f'{p.name}:={v}']
+        procs.append(subprocess.Popen([sys.executable, '-m', module, *ros_args], env=env))
+    return procs

@@ -1,0 +1,94 @@
+"""What every node shares: the rig parameters, parameter descriptors, the main() pattern."""
+from __future__ import annotations
+
+from dataclasses import fields
+import math
+
+from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
+                                ParameterType, SetParametersResult)
+import rclpy
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+
+from vss_ros.rig import DEFAULT_RIG, load_rig, Rig, rig_from_parameters, RigError
+
+NAMESPACE = '/vsa'
+
+
+def declare_rig(node: Node) -> Rig:
+    """Declare ``rig_file`` and the read-only ``rig.*`` parameters; return the rig.
+
+    The rig comes from ``rig_file`` (default: the bundled one); ``rig.*`` values given at
+    launch (``--params-file myrig.yaml``) override it, so a rig file passed either way works.
+    """
+    path = node.declare_parameter(
+        'rig_file', str(DEFAULT_RIG),
+        ParameterDescriptor(description='rig file (ROS 2 parameter file with rig.* keys)',
+                            read_only=True)).value
+    base = load_rig(path)
+    values = {}
+    for f in fields(Rig):
+        default = getattr(base, f.name)
+        desc = ParameterDescriptor(description=f'rig parameter {f.name} (SPEC 1.5)',
+                                   read_only=True)
+        if f.name == 'output_encoder_bits':
+            value = node.declare_parameter(f'rig.{f.name}', int(default), desc).value
+        elif f.name == 'name':
+            value = node.declare_parameter(f'rig.{f.name}', str(default), desc).value
+        else:
+            value = node.declare_parameter(f'rig.{f.name}', float(default), desc).value
+        values[f'rig.{f.name}'] = value
+    try:
+        return rig_from_parameters(values)
+    except RigError as exc:
+        raise SystemExit(f'{node.get_name()}: bad rig parameters: {exc}') from None
+
+
+def double(description: str, unit: str, low: float, high: float,
+           read_only: bool = False) -> ParameterDescriptor:
+    return ParameterDescriptor(
+        type=ParameterType.PARAMETER_DOUBLE, description=f'{description} [{unit}]',
+        floating_point_range=[FloatingPointRange(from_value=float(low), to_value=float(high))],
+        read_only=read_only)
+
+
+def integer(description: str, low: int, high: int) -> ParameterDescriptor:
+    return ParameterDescriptor(type=ParameterType.PARAMETER_INTEGER, description=description,
+                               integer_range=[IntegerRange(from_value=low, to_value=high,
+                                                           step=1)])
+
+
+def boolean(description: str) -> ParameterDescriptor:
+    return ParameterDescriptor(type=ParameterType.PARAMETER_BOOL, description=description)
+
+
+def string(description: str) -> ParameterDescriptor:
+    return ParameterDescriptor(type=ParameterType.PARAMETER_STRING, description=description)
+
+
+def refuse(reason: str) -> SetParametersResult:
+    return SetParametersResult(successful=False, reason=reason)
+
+
+def accept() -> SetParametersResult:
+    return SetParametersResult(successful=True)
+
+
+def finite(value) -> bool:
+    return isinstance(value, (int, float)) and not isinstance(value, bool) \
+        and math.isfinite(value)
+
+
+def spin_node(node_class, args=None, **kwargs) -> None:
+    """The ros2/demos main(): init, construct, spin, clean up whatever happens."""
+    rclpy.init(args=args)
+    node = None
+    try:
+        node = node_class(**kwargs)
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()

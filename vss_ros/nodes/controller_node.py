@@ -1,0 +1,100 @@
+"""controller: Kvsa reference -> q1 setpoint, q2 motion profile, PI loops -> /vsa/command.
+
+Runs once per ``joint_states`` sample and stamps the command with that sample's stamp (the
+time it was computed for). Time for the profile is the joint_states stamp, so the controller
+follows the plant's clock whether it runs in real time or faster. ``stop`` sends zero
+velocity; NaN or stale inputs also stop the motion (the report's runaway: a drive that keeps
+its last velocity walks to the end stops).
+"""
+from __future__ import annotations
+
+import numpy as np
+from rclpy.node import Node
+from rclpy.qos import qos_profile_sensor_data
+from sensor_msgs.msg import JointState
+
+from vss_ros.controller import controller_step, ControllerGains, q1_reference
+from vss_ros.nodes.common import accept, boolean, declare_rig, double, refuse, spin_node, string
+from vss_ros.nodes.conversions import joint_state, JointReader, to_sec
+from vss_ros.profiles import KINDS, Profile, ProfileError
+
+PROFILE_PARAMS = ('profile', 'center', 'amplitude', 'frequency', 'ramp', 'seed')
+GAIN_PARAMS = ('kp1', 'ki1', 'kp2', 'ki2', 'u1_max', 'u2_max')
+
+
+class ControllerNode(Node):
+    def __init__(self, **kwargs) -> None:
+        super().__init__('controller', namespace=kwargs.pop('namespace', '/vsa'), **kwargs)
+        self.rig = declare_rig(self)
+        self.declare_parameter('kvsa_reference', 400.0,
+                               double('zero-deflection stiffness reference', 'Nm/rad', 1.0,
+                                      900.0))
+        self.declare_parameter('profile', 'sine', string(f'q2 profile: {", ".join(KINDS)}'))
+        self.declare_parameter('center', 0.15, double('q2 profile centre', 'rad', -1.0, 1.0))
+        self.declare_parameter('amplitude', 0.05, double('q2 profile amplitude', 'rad', 0.0, 0.5))
+        self.declare_parameter('frequency', 0.5, double('q2 profile frequency', 'Hz', 0.01, 20.0))
+        self.declare_parameter('ramp', 1.0, double('approach ramp duration', 's', 0.01, 60.0))
+        self.declare_parameter('seed', 0)
+        g = ControllerGains()
+        for name, unit, high in (('kp1', '1/s', 500.0), ('ki1', '1/s^2', 5000.0),
+                                 ('kp2', '1/s', 500.0), ('ki2', '1/s^2', 5000.0),
+                                 ('u1_max', 'm/s', 0.1), ('u2_max', 'rad/s', 20.0)):
+            self.declare_parameter(name, float(getattr(g, name)),
+                                   double(f'controller {name}', unit, 0.0, high))
+        self.declare_parameter('stop', False, boolean('send zero velocity'))
+        self.add_on_set_parameters_callback(self._validate)
+        self.add_post_set_parameters_callback(self._apply)
+        self.read = JointReader(('q1', 'q2'))
+        self.integ = np.zeros(2)
+        self.t0: float | None = None
+        self._apply([])
+        self.pub = self.create_publisher(JointState, 'command', qos_profile_sensor_data)
+        self.create_subscription(JointState, 'joint_states', self._on_joints,
+                                 qos_profile_sensor_data)
+
+    def _profile(self, overrides: dict | None = None) -> Profile:
+        v = {n: (overrides or {}).get(n, self.get_parameter(n).value) for n in PROFILE_PARAMS}
+        return Profile(kind=v['profile'], center=v['center'], amplitude=v['amplitude'],
+                       frequency=v['frequency'], ramp=v['ramp'], seed=int(v['seed']))
+
+    def _validate(self, params):
+        overrides = {p.name: p.value for p in params if p.name in PROFILE_PARAMS}
+        if overrides:
+            try:
+                self._profile(overrides)
+            except (ProfileError, TypeError) as exc:
+                return refuse(str(exc))
+        return accept()
+
+    def _apply(self, params) -> None:
+        self.profile = self._profile()
+        self.q1_ref = q1_reference(self.rig, self.get_parameter('kvsa_reference').value)
+        self.gains = ControllerGains(**{n: self.get_parameter(n).value
+                                        for n in GAIN_PARAMS}).array()
+        if any(p.name == 'stop' and p.value for p in params):
+            self.integ[:] = 0.0
+
+    def _on_joints(self, msg: JointState) -> None:
+        t = to_sec(msg.header.stamp)
+        try:
+            q = self.read(msg)
+        except ValueError as exc:
+            self.get_logger().warn(f'joint_states unusable: {exc}', throttle_duration_sec=2.0)
+            return
+        if self.get_parameter('stop').value or not np.isfinite(q).all():
+            u = np.zeros(2)
+        else:
+            if self.t0 is None:
+                self.t0 = t
+            q2, q2d = self.profile.evaluate(t - self.t0)
+            ref = np.array([self.q1_ref, float(q2), float(q2d)])
+            u = controller_step(self.integ, ref, q, self.gains, self.rig.ts)
+        self.pub.publish(joint_state(t, ('q1', 'q2'), velocity=u))
+
+
+def main(args=None) -> None:
+    spin_node(ControllerNode, args)
+
+
+if __name__ == '__main__':
+    main()

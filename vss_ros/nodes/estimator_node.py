@@ -1,0 +1,287 @@
+"""estimator: EKF + update law over joint_states, command and svf -> estimate, diagnostics.
+
+Inputs are synchronised by stamp on the rig's sample grid, never by arrival order: sample k
+is processed when its joint_states and its svf message (same stamp) are both in, or, if the
+svf message has not come within ``svf_wait_samples`` later samples, without it (the update
+law and the SVF velocity are skipped for that sample; WARN). A joint_states sample missing
+from the grid is a prediction-only step (WARN). No joint_states for ``stale_timeout`` s is an
+ERROR on ``/diagnostics``. The command used from t(k) to t(k+1) is chosen with the same rule as
+the offline replay (``pipeline.command_index``), so a recorded run replays to the same numbers.
+
+Output ``estimate`` (sensor_msgs/JointState): name = ``ekf.STATE_NAMES`` (r, r_dot, q1, q2,
+kvsa, kw, dw), position = posterior mean, effort = posterior variance, stamp = sample time.
+"""
+from __future__ import annotations
+
+from bisect import bisect_right
+import math
+import time
+
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+import numpy as np
+from rclpy.node import Node
+from rclpy.qos import qos_profile_sensor_data
+from sensor_msgs.msg import JointState
+from std_srvs.srv import SetBool, Trigger
+
+from vss_ros.ekf import Estimator, EstimatorConfig, IDW, IKW, STATE_NAMES
+from vss_ros.nodes.common import accept, boolean, declare_rig, double, integer, refuse, spin_node
+from vss_ros.nodes.conversions import joint_state, JointReader, status, to_sec
+from vss_ros.pipeline import command_lag
+from vss_ros.settings import check, defaults, PARAMETERS, to_configs
+from vss_ros.svf import SVF_NAMES, unflatten
+from vss_ros.update_law import N_UL, wall_torque_rate
+
+TUNABLES = tuple(p for p in PARAMETERS if p.name not in ('wn', 'svf_damping'))
+NO_UL = np.full(N_UL, np.nan)
+
+
+class EstimatorNode(Node):
+    def __init__(self, **kwargs) -> None:
+        super().__init__('estimator', namespace=kwargs.pop('namespace', '/vsa'), **kwargs)
+        self.rig = declare_rig(self)
+        init = defaults()
+        for p in TUNABLES:
+            value = init[p.name]
+            if p.low is None:
+                self.declare_parameter(p.name, bool(value), boolean(p.description))
+            elif p.integer:
+                self.declare_parameter(p.name, int(value),
+                                       integer(p.description, int(p.low), int(p.high)))
+            else:
+                self.declare_parameter(p.name, float(value),
+                                       double(p.description, p.unit, p.low, p.high))
+        self.declare_parameter('stale_timeout', 0.5,
+                               double('inputs older than this are stale (ERROR)', 's', 0.01,
+                                      60.0))
+        self.declare_parameter('svf_wait_samples', 2,
+                               integer('samples to wait for an svf message', 0, 100))
+        self.add_on_set_parameters_callback(self._validate)
+        self.add_post_set_parameters_callback(self._apply)
+        self.est = Estimator(self.rig, self._config())
+        self.phys = self.rig.physics_array()
+        self.read_joints = JointReader(('r', 'q1', 'q2'))
+        self.read_cmd = JointReader(('q1', 'q2'), 'velocity')
+        self.read_svf = JointReader(SVF_NAMES)
+        self.enabled = True
+        self._reset_streams()
+        self.pub = self.create_publisher(JointState, 'estimate', qos_profile_sensor_data)
+        self.pub_diag = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
+        self.create_subscription(JointState, 'joint_states', self._on_joints,
+                                 qos_profile_sensor_data)
+        self.create_subscription(JointState, 'command', self._on_command,
+                                 qos_profile_sensor_data)
+        self.create_subscription(JointState, 'svf', self._on_svf, qos_profile_sensor_data)
+        self.create_service(Trigger, '~/reset', self._srv_reset)
+        self.create_service(SetBool, '~/enable', self._srv_enable)
+        self.create_timer(1.0, self._diagnostics)
+
+    # parameters -----------------------------------------------------------------------
+    def _config(self) -> EstimatorConfig:
+        values = {p.name: self.get_parameter(p.name).value for p in TUNABLES}
+        return to_configs(values)[0]
+
+    def _validate(self, params):
+        values = {p.name: self.get_parameter(p.name).value for p in TUNABLES}
+        for p in params:
+            if p.name in values:
+                reason = check(p.name, p.value)
+                if reason:
+                    return refuse(reason)
+                values[p.name] = p.value
+        try:
+            to_configs(values)
+        except ValueError as exc:
+            return refuse(str(exc))
+        return accept()
+
+    def _apply(self, params) -> None:
+        if any(p.name in {t.name for t in TUNABLES} for p in params):
+            self.est.configure(self._config())
+            changed = ', '.join(f'{p.name}={p.value}' for p in params)
+            self.get_logger().info(f'estimator retuned: {changed}')
+
+    # services ---------------------------------------------------------------------------
+    def _reset_streams(self) -> None:
+        self.t0: float | None = None
+        self.next_slot = 0
+        self.samples: dict[int, np.ndarray] = {}
+        self.svf: dict[int, np.ndarray] = {}
+        self.max_slot = -1
+        self.cmd_t: list[float] = []
+        self.cmd_u: list[np.ndarray] = []
+        self.stats = {'processed': 0, 'missing_joint_states': 0, 'missing_svf': 0,
+                      'late_svf': 0, 'bad_messages': 0}
+        self.window = {'joint_states': 0, 'svf': 0, 'missing_joint_states': 0,
+                       'missing_svf': 0}
+        self.last_joint_wall = time.monotonic()
+        self.last_svf_wall = time.monotonic()
+
+    def _srv_reset(self, request, response):
+        self.est.reset()
+        self._reset_streams()
+        response.success = True
+        response.message = 'estimator reset: the next sample starts from Kw = kw0, Dw = dw0'
+        self.get_logger().info(response.message)
+        return response
+
+    def _srv_enable(self, request, response):
+        if request.data and not self.enabled:
+            self.est.reset()
+            self._reset_streams()
+        self.enabled = bool(request.data)
+        response.success = True
+        response.message = 'estimator enabled (fresh start)' if self.enabled else \
+            'estimator disabled: inputs are ignored until enabled again'
+        return response
+
+    # inputs -----------------------------------------------------------------------------
+    def _slot(self, t: float) -> int:
+        if self.t0 is None:
+            self.t0 = t
+        return int(round((t - self.t0) * self.rig.sample_rate))
+
+    def _on_joints(self, msg: JointState) -> None:
+        if not self.enabled:
+            return
+        try:
+            z = self.read_joints(msg)
+        except ValueError as exc:
+            self.stats['bad_messages'] += 1
+            self.get_logger().warn(f'joint_states unusable: {exc}', throttle_duration_sec=2.0)
+            return
+        self.last_joint_wall = time.monotonic()
+        self.window['joint_states'] += 1
+        k = self._slot(to_sec(msg.header.stamp))
+        if k < self.next_slot or not np.isfinite(z).all():
+            self.stats['bad_messages'] += 1
+            return
+        self.samples[k] = z
+        self.max_slot = max(self.max_slot, k)
+        self._drain()
+
+    def _on_svf(self, msg: JointState) -> None:
+        if not self.enabled:
+            return
+        try:
+            values = self.read_svf(msg)
+        except ValueError as exc:
+            self.stats['bad_messages'] += 1
+            self.get_logger().warn(f'svf unusable: {exc}', throttle_duration_sec=2.0)
+            return
+        self.last_svf_wall = time.monotonic()
+        self.window['svf'] += 1
+        if self.t0 is None:
+            return
+        k = self._slot(to_sec(msg.header.stamp))
+        if k < self.next_slot:
+            self.stats['late_svf'] += 1
+            return
+        self.svf[k] = unflatten(values)
+        self._drain()
+
+    def _on_command(self, msg: JointState) -> None:
+        try:
+            u = self.read_cmd(msg)
+        except ValueError as exc:
+            self.stats['bad_messages'] += 1
+            self.get_logger().warn(f'command unusable: {exc}', throttle_duration_sec=2.0)
+            return
+        if not np.isfinite(u).all():
+            self.stats['bad_messages'] += 1
+            return
+        t = to_sec(msg.header.stamp)
+        i = bisect_right(self.cmd_t, t)
+        self.cmd_t.insert(i, t)
+        self.cmd_u.insert(i, u)
+        if len(self.cmd_t) > 4096:  # keep a few seconds
+            del self.cmd_t[:2048], self.cmd_u[:2048]
+
+    def _command_for(self, t: float) -> np.ndarray:
+        i = bisect_right(self.cmd_t, t + 0.5 * self.rig.ts - command_lag(self.rig) + 1e-9) - 1
+        return self.cmd_u[i] if i >= 0 else np.zeros(2)
+
+    # the estimator step -------------------------------------------------------------------
+    def _drain(self) -> None:
+        wait = self.get_parameter('svf_wait_samples').value
+        while self.next_slot <= self.max_slot:
+            k = self.next_slot
+            z = self.samples.get(k)
+            s = self.svf.get(k)
+            t = self.t0 + k * self.rig.ts
+            if z is not None and (s is not None or self.max_slot - k >= wait):
+                self._step(t, z, s)
+            elif z is None and self.max_slot > k:
+                self.stats['missing_joint_states'] += 1
+                self.window['missing_joint_states'] += 1
+                self.get_logger().warn(f'joint_states sample at t={t:.3f} s missing: '
+                                       'predict only', throttle_duration_sec=2.0)
+                if self.est.initialised:
+                    self.est.predict(self._command_for(t), NO_UL)
+            else:
+                return
+            self.samples.pop(k, None)
+            self.svf.pop(k, None)
+            self.next_slot += 1
+
+    def _step(self, t: float, z: np.ndarray, svf: np.ndarray | None) -> None:
+        if svf is None:
+            self.stats['missing_svf'] += 1
+            self.window['missing_svf'] += 1
+            self.get_logger().warn(f'no svf message for t={t:.3f} s: update law and SVF '
+                                   'velocity skipped this sample', throttle_duration_sec=2.0)
+            zz = np.array([z[0], z[1], z[2], np.nan])
+            ul = NO_UL
+        else:
+            zz = np.array([z[0], z[1], z[2], svf[1, 0]])
+            ul = wall_torque_rate(svf, self.phys, self.est.config.belt_anticipation)
+        x, P = self.est.step(zz, self._command_for(t), ul)
+        self.stats['processed'] += 1
+        self.pub.publish(joint_state(t, STATE_NAMES, x, effort=np.diag(P)))
+        self.last_x, self.last_var = x, np.diag(P)
+
+    # diagnostics ------------------------------------------------------------------------
+    def _diagnostics(self) -> None:
+        now = time.monotonic()
+        timeout = self.get_parameter('stale_timeout').value
+        stale = [name for name, last in (('joint_states', self.last_joint_wall),
+                                         ('svf', self.last_svf_wall))
+                 if now - last > timeout]
+        w = self.window
+        if not self.enabled:
+            level, message = DiagnosticStatus.OK, 'disabled'
+        elif stale:
+            level = DiagnosticStatus.ERROR
+            message = (f'stale inputs: {", ".join(stale)} silent for more than {timeout:g} s; '
+                       'is the plant or bridge running?')
+        elif w['missing_joint_states'] or w['missing_svf']:
+            level = DiagnosticStatus.WARN
+            message = (f'{w["missing_joint_states"]} joint_states and {w["missing_svf"]} svf '
+                       'messages missing in the last second: predicted only')
+        else:
+            level, message = DiagnosticStatus.OK, 'estimating'
+        values = {'joint_states_rate': w['joint_states'], 'svf_rate': w['svf'],
+                  'contact': self.est.contact if self.est.initialised else False,
+                  'nis_mean': f'{self.est.nis_mean:.3f}', **self.stats}
+        if self.est.initialised and hasattr(self, 'last_x'):
+            values['kw'] = f'{self.last_x[IKW]:.2f}'
+            values['kw_std'] = f'{math.sqrt(max(self.last_var[IKW], 0.0)):.2f}'
+            values['dw'] = f'{self.last_x[IDW]:.3f}'
+            values['dw_std'] = f'{math.sqrt(max(self.last_var[IDW], 0.0)):.3f}'
+        arr = DiagnosticArray()
+        arr.header.stamp = self.get_clock().now().to_msg()
+        arr.status = [status(f'{self.get_fully_qualified_name()}: inputs', level, message,
+                             values)]
+        self.pub_diag.publish(arr)
+        self.latest_status = arr.status[0]
+        for key in w:
+            w[key] = 0
+
+
+def main(args=None) -> None:
+    spin_node(EstimatorNode, args)
+
+
+if __name__ == '__main__':
+    main()
+

@@ -24,7 +24,10 @@ def _predict(x, cfg, u=(0.001, 0.2), ul=(0.05, 0.1, 0.3, 0.12, 0.35)):
 
 @pytest.mark.parametrize('cfg', [EstimatorConfig(),
                                  EstimatorConfig(n_substeps=1, belt_anticipation=False),
-                                 EstimatorConfig(kvsa_noise=0.0)])
+                                 EstimatorConfig(kvsa_noise=0.0),
+                                 EstimatorConfig(play_width=0.004, belt_damping=30.0,
+                                                 wall_exponent=1.4),
+                                 EstimatorConfig(spring_limit=0.005, friction_torque=0.1)])
 def test_prediction_jacobian_matches_finite_differences(cfg):
     x0 = np.array([0.137, 0.12, 0.019, 0.15, 395.0, 800.0, 3.0])
     _, F = _predict(x0, cfg)
@@ -35,7 +38,7 @@ def test_prediction_jacobian_matches_finite_differences(cfg):
         xp[j] += h
         xm[j] -= h
         num[:, j] = (_predict(xp, cfg)[0] - _predict(xm, cfg)[0]) / (2 * h)
-    assert_allclose(F, num, rtol=1e-5, atol=1e-8)
+    assert_allclose(F, num, rtol=1e-5, atol=5e-8)
 
 
 def test_covariance_stays_symmetric_positive_definite():

@@ -41,8 +41,8 @@ IR, IRD, IQ1, IQ2, IK, IKW, IDW = range(N_STATES)
 # kernel configuration vector
 (C_TS, C_NSUB, C_BELT, C_ALPHA_K, C_ALPHA_D, C_RSTEP, C_Q1STEP, C_Q2STEP, C_QUANT,
  C_QUANT_MAX, C_R_RDOT, C_USE_KVSA, C_TAU, C_ALPHA_BOOST, C_Q_BOOST, C_KVSA_FLOOR,
- C_IV) = range(17)
-N_CFG = 17
+ C_IV, C_PLAY, C_FRICTION, C_RB, C_LIMIT, C_KSTOP, C_EXPONENT) = range(23)
+N_CFG = 23
 # aux vector: time in contact [s], NIS sum, NIS count, contact flag of last predict
 A_TC, A_NIS, A_NNIS, A_CONTACT = range(4)
 
@@ -75,6 +75,14 @@ class EstimatorConfig:
     schedule_tau: float = 2.0       # [s] in contact over which boosts decay to 1
     alpha_boost: float = 1.0        # alpha multiplier at first contact
     q_boost: float = 100.0          # Kw/Dw process-noise multiplier at first contact
+    # extended model (vss analyze): the effects the estimator can learn; defaults: nominal
+    play_width: float = 0.0         # backlash between motor 2 and the lever [rad]
+    friction_torque: float = 0.0    # dry friction at the output [Nm]
+    belt_damping: float = 0.0       # Rb parallel to the belt [Nms/rad]
+    spring_limit: float = math.inf  # spring bottoms out beyond this deflection [rad]
+    stop_stiffness: float = 5000.0  # stiffness of the bottomed-out spring [Nm/rad]
+    wall_exponent: float = 1.0      # Hunt-Crossley exponent (1: Kelvin-Voigt)
+    sensor_delay: float = 0.0       # output-encoder lag [s]: the motor signals are aligned to it
     kw0: float = 0.0                # initial Kw [N/m] (no prior knowledge: 0)
     dw0: float = 0.0                # initial Dw [N s/m]
     kw0_std: float = 3000.0         # initial Kw standard deviation [N/m]
@@ -90,6 +98,10 @@ class EstimatorConfig:
                 continue
             if not isinstance(v, (int, float)) or math.isnan(v):
                 raise ConfigError(f'{f.name} must be a number, got {v!r}')
+            if f.name == 'spring_limit':
+                if v <= 0.0:
+                    raise ConfigError(f'spring_limit must be > 0 (inf: none), got {v}')
+                continue
             if f.name == 'svf_velocity_noise':
                 if v <= 0.0:
                     raise ConfigError('svf_velocity_noise must be > 0 (inf disables it), '
@@ -111,6 +123,8 @@ class EstimatorConfig:
             raise ConfigError('quantisation_max_inflation must be >= 1')
         if self.kw0_std <= 0.0 or self.dw0_std <= 0.0:
             raise ConfigError('kw0_std and dw0_std must be > 0')
+        if not 1.0 <= self.wall_exponent <= 2.0:
+            raise ConfigError(f'wall_exponent must be within 1..2, got {self.wall_exponent}')
 
     def replace(self, **changes) -> EstimatorConfig:
         return replace(self, **changes)
@@ -136,6 +150,12 @@ def kernel_config(rig: Rig, cfg: EstimatorConfig) -> np.ndarray:
     c[C_Q_BOOST] = cfg.q_boost
     c[C_KVSA_FLOOR] = 1e-3
     c[C_IV] = 1.0 if cfg.ul_instrument else 0.0
+    c[C_PLAY] = cfg.play_width
+    c[C_FRICTION] = cfg.friction_torque
+    c[C_RB] = cfg.belt_damping
+    c[C_LIMIT] = cfg.spring_limit
+    c[C_KSTOP] = cfg.stop_stiffness
+    c[C_EXPONENT] = cfg.wall_exponent
     return c
 
 
@@ -301,10 +321,61 @@ def ekf_predict(x, P, u, ul, cfg, phys, qc, aux):
         # keeps the unclamped slope so the data can pull the estimate back
         dwp = dw if dw > 0.0 else 0.0
         kwp = kw if kw > 0.0 else 0.0
+        # play (dead zone on the total deflection), spring torque through the belt
+        half = 0.5 * cfg[C_PLAY]
+        if phi > half:
+            pe, dpe = phi - half, 1.0
+        elif phi < -half:
+            pe, dpe = phi + half, 1.0
+        else:
+            pe, dpe = 0.0, 0.0
+        tau_s = ke * pe
+        dtau_dpe = ke
+        dtau_dk = dke * pe
+        if not math.isinf(cfg[C_LIMIT]):
+            # the spring's share of the total deflection reaches the limit at lt
+            lt = cfg[C_LIMIT] * (kvp + kb) / kb if belt else cfg[C_LIMIT]
+            if abs(pe) > lt:
+                kst = kv + cfg[C_KSTOP]
+                kss = kst * kb / (kst + kb) if belt else kst
+                sg = 1.0 if pe > 0.0 else -1.0
+                ex = pe - sg * lt
+                tau_s += (kss - ke) * ex
+                dtau_dpe = kss
+                dkss = kb * kb / ((kst + kb) ** 2) if belt else 1.0
+                dlt = cfg[C_LIMIT] / kb if belt else 0.0
+                dtau_dk += (dkss - dke) * ex - (kss - ke) * sg * dlt
+        # belt damping seen at the output, for slow motion: Rb (Kvsa / (Kvsa + Kb))^2
+        de, dde = 0.0, 0.0
+        if cfg[C_RB] > 0.0 and dpe > 0.0:
+            kvq = kv if kv > 1e-9 else 1e-9
+            if belt:
+                fr = kvq / (kvq + kb)
+                de = cfg[C_RB] * fr * fr
+                dde = cfg[C_RB] * 2.0 * fr * kb / ((kvq + kb) ** 2)
+            else:
+                de = cfg[C_RB]
+        # wall: Kelvin-Voigt, or Hunt-Crossley with exponent n
+        delta = r * L - xw0
+        nexp = cfg[C_EXPONENT]
+        if c > 0.0 and nexp != 1.0:
+            dn = delta ** nexp
+            ddn = nexp * delta ** (nexp - 1.0)
+            dmul, ddmul = dn, ddn
+        else:
+            dn, ddn, dmul, ddmul = delta, 1.0, 1.0, 0.0
         # damping taken implicitly (stable for any Dw the filter may try), the rest explicit
-        a0 = (ke * phi - c * kwp * (r * L - xw0) * L) / J
-        den = 1.0 + h * (dvsa + c * dwp * L * L) / J
+        a0 = (tau_s + de * u2 - c * kwp * dn * L) / J
+        den = 1.0 + h * (dvsa + de + c * dwp * dmul * L * L) / J
         rd_new = (rd + h * a0) / den
+        stuck = False
+        fimp = h * cfg[C_FRICTION] / (J * den)
+        if fimp > 0.0:
+            # implicit stick-slip, as in the plant
+            if abs(rd_new) <= fimp:
+                rd_new, stuck = 0.0, True
+            else:
+                rd_new = rd_new - fimp if rd_new > 0.0 else rd_new + fimp
         r_new = r + h * rd_new
         # Kvsa rate through q1, q2, r (SPEC 2.2) and its partials
         k0 = zero_deflection_stiffness(q1, k, lp)
@@ -321,12 +392,14 @@ def ekf_predict(x, P, u, ul, cfg, phys, qc, aux):
             for j in range(n):
                 Fh[i, j] = 1.0 if i == j else 0.0
         g = np.zeros(n)  # d rd_new / d x
-        g[IR] = h * (-ke - c * kwp * L * L) / J / den
-        g[IRD] = 1.0 / den
-        g[IQ2] = h * ke / J / den
-        g[IK] = h * dke * phi / J / den
-        g[IKW] = -h * c * (r * L - xw0) * L / J / den
-        g[IDW] = -h * c * L * L / J * rd_new / den
+        if not stuck:
+            g[IR] = h * (-dtau_dpe * dpe - c * kwp * ddn * L * L
+                         - c * dwp * ddmul * L * L * L * rd_new) / J / den
+            g[IRD] = 1.0 / den
+            g[IQ2] = h * dtau_dpe * dpe / J / den
+            g[IK] = h * (dtau_dk + dde * (u2 - rd_new)) / J / den
+            g[IKW] = -h * c * dn * L / J / den
+            g[IDW] = -h * c * dmul * L * L / J * rd_new / den
         for j in range(n):
             Fh[IRD, j] = g[j]
             Fh[IR, j] += h * g[j]

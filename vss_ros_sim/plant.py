@@ -99,7 +99,12 @@ def mech_step(s, u, p, eff, wall, dt):
         q1 = p[X_Q1MAX]
     s[S_Q1] = q1
     s[S_Q2] += dt * s[S_V2]
-    k0 = zero_deflection_stiffness(q1, p[P_K], p[P_L])
+    _output_step(s, zero_deflection_stiffness(q1, p[P_K], p[P_L]), q2_old, p, eff, wall, dt)
+
+
+@njit(cache=True)
+def _output_step(s, k0, q2_old, p, eff, wall, dt):
+    """The output's Verlet step over ``dt`` while q2 moves from ``q2_old`` to ``s[S_Q2]``."""
     rb_dt = eff[E_RB] / dt
     J = p[P_J]
     hf = 0.5 * dt / J * eff[E_COULOMB]
@@ -110,6 +115,47 @@ def mech_step(s, u, p, eff, wall, dt):
     tau1 = _output_torque(s, r_new, rd_half, s[S_Q2], k0, p, eff, wall, rb_dt, True)
     s[S_RD] = _kick(rd_half, 0.5 * dt / J * tau1, hf)
     s[S_R] = r_new
+
+
+@njit(cache=True)
+def output_response(q1, q2, r0, ts, sub, p, eff, wall):
+    """Output angle the encoder would read [rad] when q1, q2 follow the measured samples.
+
+    The measured motor positions drive the same output blocks as the plant (belt, play,
+    spring, wall, friction), linearly interpolated between samples; the reading lags by the
+    sensor delay. Starts at rest at ``r0``. This is the model side of the output error that
+    ``vss analyze`` minimises.
+    """
+    n = q1.shape[0]
+    dt = ts / sub
+    s = np.zeros(N_S)
+    s[S_Q1], s[S_Q2], s[S_R] = q1[0], q2[0], r0
+    nd = eff[E_DELAY] / dt
+    steps_delay = int(math.floor(nd))
+    frac = nd - steps_delay
+    nhist = steps_delay + 3
+    hist = np.full(nhist, r0)
+    head = 0
+    out = np.empty(n)
+    for k in range(n):
+        if steps_delay == 0 and frac == 0.0:
+            out[k] = s[S_R]
+        else:
+            out[k] = ((1.0 - frac) * hist[(head - steps_delay) % nhist]
+                      + frac * hist[(head - steps_delay - 1) % nhist])
+        if k == n - 1:
+            break
+        k0a = zero_deflection_stiffness(q1[k], p[P_K], p[P_L])
+        k0b = zero_deflection_stiffness(q1[k + 1], p[P_K], p[P_L])
+        for j in range(sub):
+            a = (j + 1.0) / sub
+            q2_old = s[S_Q2]
+            s[S_Q2] = q2[k] + a * (q2[k + 1] - q2[k])
+            s[S_Q1] = q1[k] + a * (q1[k + 1] - q1[k])
+            _output_step(s, k0a + a * (k0b - k0a), q2_old, p, eff, wall, dt)
+            head = (head + 1) % nhist
+            hist[head] = s[S_R]
+    return out
 
 
 @njit(cache=True)

@@ -1,0 +1,472 @@
+"""What the simulation gets wrong (SPEC 4): output error of the nominal model, the cause
+from the catalogue, the extended model, and the gain.
+
+Method
+------
+1. *Output error.* The measured q1, q2 of each recording drive the plant's output blocks
+   (``vss_ros_sim.plant.output_response``: belt, play, spring, wall, friction, delay); the
+   simulated reading is compared with the measured r, in encoder steps. Missing samples and
+   the first second (start-up transient) are left out.
+2. *Noise floor.* A correct model leaves only the encoder's quantisation, variance
+   ``step^2 / 12``. The nominal model's residual variance over that floor is the discrepancy.
+3. *Candidates.* Each catalogue cause adds its parameter to the model; it is fitted with the
+   wall (Kw, Dw, shared by the recordings unless given) by least squares on interleaved 2 s
+   blocks, then scored on the held-out blocks. Held-out error guards against a flexible cause
+   fitting noise; a likelihood ratio with an effective sample size (residuals are
+   autocorrelated: quantisation errors persist for many samples) gives significance and
+   weights (confidences).
+4. *Decision.* ``none`` when no candidate improves the held-out error significantly and the
+   nominal model sits at the noise floor; ``unexplained`` when a significant discrepancy is
+   left that the best candidate does not bring down to the floor; otherwise the best cause.
+   The thresholds are calibrated on clean recordings (``benchmarks/discrepancy.py``).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+import math
+
+import numpy as np
+from scipy.optimize import least_squares
+
+from vss_ros.bag import BagData
+from vss_ros.rig import Rig
+from vss_ros_sim.effects import CATALOGUE, Effects
+from vss_ros_sim.plant import output_response, plant_constants
+
+CANDIDATES = tuple(CATALOGUE)
+BLOCK = 2.0          # [s] interleaved fit / held-out blocks
+SETTLE = 1.0         # [s] start-up transient left out
+SUBSTEP_10BIT = 1.25e-3  # [s] output-simulation step at 10 bit; finer for finer encoders
+
+# decision thresholds (calibrated on clean recordings, see benchmarks/discrepancy.py)
+MIN_GAIN = 0.04      # held-out MSE reduction a cause must bring
+MIN_LR = 12.0        # likelihood-ratio statistic (effective samples) a cause must reach
+FLOOR_RATIO = 1.30   # nominal MSE / quantisation floor below which the nominal model is fine
+LEFT_FRACTION = 0.35  # excess left by the best cause above which the data are unexplained
+
+
+@dataclass
+class Experiment:
+    """One recording prepared for the output-error fits."""
+
+    name: str
+    t: np.ndarray
+    r: np.ndarray          # measured r [rad] (NaN: missing)
+    q1: np.ndarray         # measured q1 [m], gaps held
+    q2: np.ndarray         # measured q2 [rad], gaps held
+    use: np.ndarray        # samples that enter the residual
+    train: np.ndarray      # of those, the fit blocks
+    kvsa: float            # median zero-deflection stiffness [Nm/rad]
+    data: BagData | None = None
+
+
+def _fill(x: np.ndarray) -> np.ndarray:
+    out = x.copy()
+    bad = np.isnan(out)
+    if bad.any():
+        idx = np.flatnonzero(~bad)
+        out[bad] = np.interp(np.flatnonzero(bad), idx, out[idx])
+    return out
+
+
+def prepare(data: BagData, rig: Rig) -> Experiment:
+    from vss_ros.model import zero_deflection_stiffness
+    y = data.y
+    t = data.t - data.t[0]
+    use = ~np.isnan(y[:, 0]) & (t >= SETTLE)
+    train = use & ((np.floor(t / BLOCK).astype(int) % 2) == 0)
+    q1 = _fill(y[:, 1])
+    k0 = zero_deflection_stiffness(float(np.median(q1)), rig.spring_stiffness,
+                                   rig.pivot_travel)
+    return Experiment(name=str(data.path), t=t, r=y[:, 0], q1=q1, q2=_fill(y[:, 2]), use=use,
+                      train=train, kvsa=float(k0), data=data)
+
+
+@dataclass(frozen=True)
+class ParamSpec:
+    key: str
+    low: float
+    high: float
+    grid: tuple
+
+
+def _specs(rig: Rig, exps: list[Experiment]) -> dict[str, ParamSpec]:
+    step = rig.r_resolution
+    # largest total deflection seen, to place the saturation grid where it can act
+    dmax = max(float(np.nanmax(np.abs(e.q2 - e.r))) for e in exps)
+    return {
+        'backlash': ParamSpec('width', 0.0, 0.2, tuple(step * f for f in (0.5, 1, 2, 4, 8))),
+        'coulomb_friction': ParamSpec('torque', 0.0, 10.0, (0.05, 0.2, 0.5, 1.0, 2.0, 4.0)),
+        'sensor_delay': ParamSpec('delay', 0.0, 0.2, (0.002, 0.005, 0.01, 0.02, 0.04, 0.08)),
+        'belt_damping': ParamSpec('damping', 0.0, 500.0, (1.0, 5.0, 20.0, 50.0, 150.0)),
+        'spring_saturation': ParamSpec('limit', 1e-4, max(dmax, 2e-4),
+                                       tuple(dmax * f for f in (0.2, 0.35, 0.5, 0.65, 0.8,
+                                                                0.95))),
+        'hunt_crossley': ParamSpec('exponent', 1.0, 2.0, (1.1, 1.25, 1.5, 1.75, 2.0)),
+    }
+
+
+@dataclass
+class Fit:
+    """A fitted model: its cause, parameters and residual statistics (steps^2 units)."""
+
+    cause: str
+    value: float | None
+    kw: float
+    dw: float
+    mse_train: float
+    mse_test: float
+    mse_all: float = math.nan
+    residuals: list = field(default_factory=list)
+    simulated: list = field(default_factory=list)
+
+    @property
+    def parameters(self) -> dict:
+        if self.cause == 'none' or self.value is None:
+            return {}
+        return {CATALOGUE[self.cause][1]: float(self.value)}
+
+
+class OutputErrorModel:
+    """Output-error residuals of a set of experiments for a cause and its parameter."""
+
+    def __init__(self, rig: Rig, exps: list[Experiment], wall_stiffness: float | None,
+                 wall_damping: float | None) -> None:
+        self.rig = rig
+        self.exps = exps
+        self.p = plant_constants(rig)
+        # Verlet's error goes with dt^2: keep it a small fraction of an encoder step
+        dt = SUBSTEP_10BIT * math.sqrt(rig.r_resolution / (2.0 * math.pi / 1024.0))
+        self.sub = max(1, int(math.ceil(rig.ts / dt)))
+        self.step = rig.r_resolution
+        self.kw_known = wall_stiffness
+        self.dw_known = wall_damping
+
+    def effects(self, cause: str, value: float | None) -> Effects:
+        if cause == 'none' or value is None:
+            return Effects()
+        return Effects().with_effect(cause, value)
+
+    def simulate(self, cause, value, kw, dw) -> list[np.ndarray]:
+        eff = self.effects(cause, value).array()
+        wall = np.array([kw, dw])
+        out = []
+        for e in self.exps:
+            r0 = e.r[np.flatnonzero(~np.isnan(e.r))[0]]
+            out.append(output_response(e.q1, e.q2, r0, self.rig.ts, self.sub, self.p, eff, wall))
+        return out
+
+    def residuals(self, cause, value, kw, dw, which: str) -> np.ndarray:
+        sims = self.simulate(cause, value, kw, dw)
+        parts = []
+        for e, s in zip(self.exps, sims):
+            mask = e.train if which == 'train' else (e.use & ~e.train if which == 'test'
+                                                     else e.use)
+            parts.append((e.r[mask] - s[mask]) / self.step)
+        return np.concatenate(parts)
+
+    # parameter vector: [effect value?] + [kw?, dw?]
+    def unpack(self, cause, theta):
+        i = 0
+        value = None
+        if cause != 'none':
+            value = float(theta[0])
+            i = 1
+        kw = self.kw_known if self.kw_known is not None else float(theta[i])
+        i += self.kw_known is None
+        dw = self.dw_known if self.dw_known is not None else float(theta[i])
+        return value, kw, dw
+
+    def fit(self, cause: str, spec: ParamSpec | None, kw0: float, dw0: float) -> Fit:
+        wall0, lo_w, hi_w = [], [], []
+        if self.kw_known is None:
+            wall0.append(kw0)
+            lo_w.append(0.0)
+            hi_w.append(1e7)
+        if self.dw_known is None:
+            wall0.append(dw0)
+            lo_w.append(0.0)
+            hi_w.append(1e4)
+
+        def cost(theta):
+            value, kw, dw = self.unpack(cause, theta)
+            return self.residuals(cause, value, kw, dw, 'train')
+
+        starts = []
+        if spec is None:
+            starts = [np.array(wall0)]
+            lo, hi = lo_w, hi_w
+        else:
+            lo, hi = [spec.low] + lo_w, [spec.high] + hi_w
+            scored = []
+            for g in spec.grid:
+                theta = np.array([g] + wall0)
+                if cause == 'hunt_crossley' and self.kw_known is None:
+                    theta[1] = self._hc_kw(kw0, g)
+                r = cost(theta)
+                scored.append((float(np.mean(r ** 2)), theta))
+            scored.sort(key=lambda s: s[0])
+            # refine the best grid point, and the second if it is nearly as good
+            starts = [scored[0][1]]
+            if len(scored) > 1 and scored[1][0] < 1.1 * scored[0][0]:
+                starts.append(scored[1][1])
+        best = None
+        for theta0 in starts:
+            if len(theta0) == 0:
+                res_x = theta0
+            else:
+                theta0 = np.clip(theta0, np.array(lo) + 1e-12, np.array(hi) - 1e-12)
+                sol = least_squares(cost, theta0, bounds=(lo, hi), x_scale='jac',
+                                    diff_step=1e-3, max_nfev=30)
+                res_x = sol.x
+            r = cost(res_x)
+            mse = float(np.mean(r ** 2))
+            if best is None or mse < best[0]:
+                best = (mse, res_x)
+        value, kw, dw = self.unpack(cause, best[1])
+        test = self.residuals(cause, value, kw, dw, 'test')
+        return Fit(cause=cause, value=value, kw=kw, dw=dw, mse_train=best[0],
+                   mse_test=float(np.mean(test ** 2)))
+
+    def _hc_kw(self, kw_lin: float, n: float) -> float:
+        """Kw [N/m^n] giving the linear wall's force at the typical penetration."""
+        L, xw0 = self.rig.lever_length, self.rig.wall_rest
+        d = np.concatenate([e.r[e.use] * L - xw0 for e in self.exps])
+        d = float(np.median(d[d > 0])) if np.any(d > 0) else 0.01
+        return kw_lin * d ** (1.0 - n)
+
+    def finish(self, fit: Fit) -> Fit:
+        """Residuals and simulated output over all samples for the report."""
+        sims = self.simulate(fit.cause, fit.value, fit.kw, fit.dw)
+        fit.simulated = sims
+        fit.residuals = [e.r - s for e, s in zip(self.exps, sims)]
+        allr = np.concatenate([(e.r - s)[e.use] / self.step for e, s in zip(self.exps, sims)])
+        fit.mse_all = float(np.mean(allr ** 2))
+        return fit
+
+
+def effective_samples(res: np.ndarray) -> float:
+    """Samples / (1 + 2 sum of autocorrelations up to the first negative one)."""
+    x = res - res.mean()
+    n = x.shape[0]
+    if n < 10:
+        return float(n)
+    f = np.fft.rfft(x, 2 * n)
+    ac = np.fft.irfft(f * np.conj(f))[:n]
+    ac = ac / ac[0]
+    neg = np.flatnonzero(ac[1:] <= 0.0)
+    m = int(neg[0]) + 1 if neg.size else n
+    tau = float(ac[1:m].sum())
+    return n / (1.0 + 2.0 * max(tau, 0.0))
+
+
+@dataclass
+class Analysis:
+    """Result of ``analyze`` (the JSON of SPEC 4.2 is ``to_json``)."""
+
+    cause: str
+    parameters: dict
+    confidence: float
+    nominal: Fit
+    extended: Fit
+    candidates: list
+    floor: float                 # quantisation floor [steps^2]
+    n_eff: float
+    others: list = field(default_factory=list)
+    kw_nominal: list = field(default_factory=list)
+    kw_extended: list = field(default_factory=list)
+    kvsa: list = field(default_factory=list)
+    wall_stiffness: float | None = None
+    step: float = math.nan
+    exps: list = field(default_factory=list)
+    notes: list = field(default_factory=list)
+
+    def residual_rms(self, fit: Fit) -> float:
+        return math.sqrt(fit.mse_all) * self.step
+
+    def kw_error(self, kws: list) -> float | None:
+        if self.wall_stiffness is None or not kws:
+            return None
+        return float(np.mean([abs(k - self.wall_stiffness) / self.wall_stiffness for k in kws]))
+
+    def to_json(self) -> dict:
+        nom, ext = self.residual_rms(self.nominal), self.residual_rms(self.extended)
+        return {
+            'cause': self.cause,
+            'parameters': self.parameters,
+            'confidence': round(float(self.confidence), 4),
+            'residual_rms': {'nominal': nom, 'extended': ext},
+            'gain': {'residual_rms_reduction': (1.0 - ext / nom) if nom > 0 else 0.0,
+                     'kw_error_nominal': self.kw_error(self.kw_nominal),
+                     'kw_error_extended': self.kw_error(self.kw_extended)},
+            'candidates': [{'cause': c['fit'].cause, 'parameters': c['fit'].parameters,
+                            'residual_rms': math.sqrt(c['fit'].mse_test) * self.step,
+                            'score': round(float(c['score']), 4),
+                            'heldout_mse_ratio': c['fit'].mse_test / self.floor,
+                            'lr_statistic': c['lr']} for c in self.candidates],
+            'others': self.others,
+            'noise_floor_rms': math.sqrt(self.floor) * self.step,
+            'nominal_heldout_mse_ratio': self.nominal.mse_test / self.floor,
+            'effective_samples': self.n_eff,
+            'wall': {'stiffness': self.extended.kw, 'damping': self.extended.dw},
+            'per_recording': [{'bag': e.name, 'kvsa': e.kvsa,
+                               'kw_nominal': kn, 'kw_extended': ke}
+                              for e, kn, ke in zip(self.exps, self.kw_nominal or
+                                                   [None] * len(self.exps),
+                                                   self.kw_extended or [None] * len(self.exps))],
+            'notes': self.notes,
+        }
+
+
+def analyze(datas: list[BagData], rig: Rig, wall_stiffness: float | None = None,
+            wall_damping: float | None = None, kw_start: float | None = None,
+            second_cause: bool = True, workers: int | None = None) -> Analysis:
+    """Name the cause of the discrepancy between the nominal model and the recordings."""
+    exps = [prepare(d, rig) for d in datas]
+    model = OutputErrorModel(rig, exps, wall_stiffness, wall_damping)
+    kw0 = wall_stiffness if wall_stiffness is not None else (kw_start or 1000.0)
+    dw0 = wall_damping if wall_damping is not None else 2.0
+    floor = 1.0 / 12.0
+    nominal = model.fit('none', None, kw0, dw0)
+    test_nom = model.residuals('none', None, nominal.kw, nominal.dw, 'test')
+    n_eff = effective_samples(test_nom)
+    specs = _specs(rig, exps)
+    cands = []
+    for fit in _fit_all(model, specs, nominal, workers):
+        lr = n_eff * math.log(nominal.mse_test / fit.mse_test) if fit.mse_test > 0 else 0.0
+        cands.append({'fit': fit, 'lr': float(lr),
+                      'gain': 1.0 - fit.mse_test / nominal.mse_test})
+    # weights: held-out likelihood with the effective sample size, BIC parameter penalty
+    logw = [-0.5 * n_eff * math.log(nominal.mse_test)]
+    logw += [-0.5 * n_eff * math.log(c['fit'].mse_test) - 0.5 * math.log(max(n_eff, 2.0))
+             for c in cands]
+    logw = np.array(logw)
+    w = np.exp(logw - logw.max())
+    w /= w.sum()
+    for c, wc in zip(cands, w[1:]):
+        c['score'] = float(wc)
+    cands.sort(key=lambda c: c['fit'].mse_test)
+    best = cands[0]
+    ratio_nom = nominal.mse_test / floor
+    ratio_best = best['fit'].mse_test / floor
+    significant = best['lr'] > MIN_LR and best['gain'] > MIN_GAIN
+    notes = []
+    if not significant and ratio_nom < FLOOR_RATIO:
+        cause, conf, ext = 'none', float(w[0] / (w[0] + best['score'])), nominal
+        notes.append(f'the nominal model leaves {ratio_nom:.2f} x the quantisation floor; '
+                     f'no cause improves the held-out error significantly')
+    else:
+        left = (ratio_best - 1.0) / max(ratio_nom - 1.0, 1e-12)
+        if ratio_best > FLOOR_RATIO and left > LEFT_FRACTION:
+            cause = 'unexplained'
+            conf = float(min(1.0, left))
+            ext = best['fit']
+            notes.append(f'nominal error {ratio_nom:.2f} x the floor; the best candidate '
+                         f'({best["fit"].cause}) leaves {ratio_best:.2f} x, '
+                         f'{100 * left:.0f} % of the excess: no catalogued cause explains it')
+        elif not significant:
+            cause, conf, ext = 'unexplained', 0.5, best['fit']
+            notes.append(f'nominal error {ratio_nom:.2f} x the floor, but no candidate '
+                         'improves the held-out error significantly')
+        else:
+            cause = best['fit'].cause
+            conf = best['score'] / (best['score'] + w[0] + sum(c['score'] for c in cands[1:]))
+            conf = float(conf * min(1.0, (1.0 - left) / (1.0 - LEFT_FRACTION)))
+            ext = best['fit']
+    others = []
+    if second_cause and cause not in ('none', 'unexplained') and len(cands) > 1:
+        others = _second_cause(model, specs, best['fit'], cands, n_eff, floor)
+    model.finish(nominal)
+    if ext is not nominal:
+        ext = _refit_all(model, specs, ext)
+        model.finish(ext)
+    return Analysis(cause=cause, parameters=ext.parameters if cause not in
+                    ('none', 'unexplained') else {}, confidence=conf, nominal=nominal,
+                    extended=ext, candidates=cands, floor=floor, n_eff=n_eff, others=others,
+                    kvsa=[e.kvsa for e in exps], wall_stiffness=wall_stiffness,
+                    step=rig.r_resolution, exps=exps, notes=notes)
+
+
+_POOL_STATE: dict = {}
+
+
+def _fit_one(cause: str) -> Fit:
+    st = _POOL_STATE
+    return st['model'].fit(cause, st['specs'][cause], st['kw'], st['dw'])
+
+
+def _fit_all(model, specs, nominal: Fit, workers: int | None) -> list[Fit]:
+    """Fit every candidate; in ``workers`` forked processes (default: the CPU count)."""
+    import multiprocessing as mp
+    import os
+    _POOL_STATE.update(model=model, specs=specs, kw=nominal.kw, dw=nominal.dw)
+    workers = workers or min(len(CANDIDATES), os.cpu_count() or 1)
+    try:
+        if workers > 1 and 'fork' in mp.get_all_start_methods():
+            with mp.get_context('fork').Pool(workers) as pool:
+                return pool.map(_fit_one, CANDIDATES, chunksize=1)
+        return [_fit_one(c) for c in CANDIDATES]
+    finally:
+        _POOL_STATE.clear()
+
+
+def _refit_all(model: OutputErrorModel, specs, fit: Fit) -> Fit:
+    """Final parameters of the extended model from all samples (fit blocks and held-out)."""
+    spec = specs[fit.cause]
+    theta0 = [fit.value]
+    lo, hi = [spec.low], [spec.high]
+    if model.kw_known is None:
+        theta0.append(fit.kw)
+        lo.append(0.0)
+        hi.append(1e7)
+    if model.dw_known is None:
+        theta0.append(fit.dw)
+        lo.append(0.0)
+        hi.append(1e4)
+
+    def cost(theta):
+        value, kw, dw = model.unpack(fit.cause, theta)
+        return model.residuals(fit.cause, value, kw, dw, 'all')
+    theta0 = np.clip(theta0, np.array(lo) + 1e-12, np.array(hi) - 1e-12)
+    sol = least_squares(cost, theta0, bounds=(lo, hi), x_scale='jac', diff_step=1e-3,
+                        max_nfev=20)
+    value, kw, dw = model.unpack(fit.cause, sol.x)
+    return Fit(cause=fit.cause, value=value, kw=kw, dw=dw, mse_train=fit.mse_train,
+               mse_test=fit.mse_test)
+
+
+def _second_cause(model, specs, first: Fit, cands, n_eff, floor) -> list:
+    """A second cause on top of the first, when it brings a significant held-out gain."""
+    from vss_ros_sim.effects import Effects as _E
+    out = []
+    base_eff = _E().with_effect(first.cause, first.value)
+    for c in cands[1:3]:
+        cause2 = c['fit'].cause
+        spec2 = specs[cause2]
+        best = None
+        for g in spec2.grid:
+            eff = base_eff.with_effect(cause2, g)
+            mse = _mse_with(model, eff, first.kw, first.dw, 'train')
+            if best is None or mse < best[0]:
+                best = (mse, g)
+        eff = base_eff.with_effect(cause2, best[1])
+        mse_test = _mse_with(model, eff, first.kw, first.dw, 'test')
+        lr = n_eff * math.log(first.mse_test / mse_test) if mse_test > 0 else 0.0
+        if lr > 2 * MIN_LR and 1.0 - mse_test / first.mse_test > 2 * MIN_GAIN:
+            out.append({'cause': cause2, 'parameters': {CATALOGUE[cause2][1]: float(best[1])},
+                        'heldout_gain': 1.0 - mse_test / first.mse_test})
+    return out
+
+
+def _mse_with(model: OutputErrorModel, eff: Effects, kw, dw, which) -> float:
+    sims = []
+    arr = eff.array()
+    wall = np.array([kw, dw])
+    parts = []
+    for e in model.exps:
+        r0 = e.r[np.flatnonzero(~np.isnan(e.r))[0]]
+        s = output_response(e.q1, e.q2, r0, model.rig.ts, model.sub, model.p, arr, wall)
+        sims.append(s)
+        mask = e.train if which == 'train' else e.use & ~e.train
+        parts.append((e.r[mask] - s[mask]) / model.step)
+    return float(np.mean(np.concatenate(parts) ** 2))

@@ -32,7 +32,7 @@ from vss_ros.settings import check, defaults, PARAMETERS, to_configs
 from vss_ros.svf import SVF_NAMES, unflatten
 from vss_ros.update_law import N_UL, wall_torque_rate
 
-TUNABLES = tuple(p for p in PARAMETERS if p.name not in ('wn', 'svf_damping'))
+TUNABLES = tuple(p for p in PARAMETERS if p.name not in ('wn', 'svf_damping', 'sensor_delay'))
 NO_UL = np.full(N_UL, np.nan)
 
 

@@ -58,6 +58,19 @@ def _ul_inputs(svf_out, phys, belt):
     return UL
 
 
+def align_to_sensor_delay(t: np.ndarray, y: np.ndarray, u_t: np.ndarray, delay: float):
+    """Delay the motor signals by the output encoder's lag, so all describe one instant.
+
+    The estimate at t(k) then describes the rig at t(k) - delay (causal, as live).
+    """
+    y = y.copy()
+    for j in (1, 2):
+        ok = ~np.isnan(y[:, j])
+        vals = np.interp(np.asarray(t) - delay, np.asarray(t)[ok], y[ok, j])
+        y[:, j] = np.where(np.isnan(y[:, 0]), np.nan, vals)
+    return y, np.asarray(u_t) + delay
+
+
 def hold_missing(y: np.ndarray) -> np.ndarray:
     """Zero-order hold over NaN rows (what the SVF sees while samples are missing)."""
     out = y.copy()
@@ -119,7 +132,8 @@ def estimate(rig: Rig, t: np.ndarray, y: np.ndarray, u_t: np.ndarray, u: np.ndar
     config = config or EstimatorConfig()
     svf = svf or SvfConfig()
     y = np.asarray(y, dtype=np.float64)
-    n = y.shape[0]
+    if config.sensor_delay > 0.0:
+        y, u_t = align_to_sensor_delay(t, y, u_t, config.sensor_delay)
     if svf_states is None:
         Ad, Bd = discretise(svf.wn, svf.a, rig.ts)
         svf_states = svf_run(Ad, Bd, np.ascontiguousarray(hold_missing(y)))

@@ -1,0 +1,97 @@
+"""``vss analyze``: read the bags, analyse, run the estimator nominal vs extended, write JSON."""
+from __future__ import annotations
+
+import json
+from pathlib import Path
+import sys
+import time
+
+import numpy as np
+
+from vss_ros.analysis.analyze import analyze, Analysis
+from vss_ros.bag import read_recording
+from vss_ros.ekf import EstimatorConfig
+from vss_ros.pipeline import estimate
+from vss_ros.rig import load_rig
+
+# cause -> the estimator setting that learns it
+ESTIMATOR_FIELD = {'backlash': 'play_width', 'coulomb_friction': 'friction_torque',
+                   'sensor_delay': 'sensor_delay', 'belt_damping': 'belt_damping',
+                   'spring_saturation': 'spring_limit', 'hunt_crossley': 'wall_exponent'}
+
+
+def extended_config(a: Analysis, base: EstimatorConfig | None = None) -> EstimatorConfig:
+    """The estimator configuration that carries the named cause (and any second cause)."""
+    cfg = base or EstimatorConfig()
+    changes = {}
+    for item in [{'cause': a.cause, 'parameters': a.parameters}, *a.others]:
+        name = ESTIMATOR_FIELD.get(item['cause'])
+        if name and item['parameters']:
+            changes[name] = float(next(iter(item['parameters'].values())))
+    return cfg.replace(**changes)
+
+
+def final_kw(datas, rig, cfg: EstimatorConfig) -> list[float]:
+    """Kw at the end of each recording, and its time series for the report."""
+    out = []
+    for d in datas:
+        res = estimate(rig, d.t, d.y, d.u_t, d.u, cfg)
+        late = d.t - d.t[0] > 0.5 * (d.t[-1] - d.t[0])
+        out.append(float(np.nanmean(res.kw[late])))
+    return out
+
+
+def summary_lines(a: Analysis, j: dict) -> list[str]:
+    lines = []
+    nom, ext = j['residual_rms']['nominal'], j['residual_rms']['extended']
+    floor = j['noise_floor_rms']
+    lines.append(f'what the simulation gets wrong: the nominal model misses the measured '
+                 f'output by {nom:.3g} rad RMS ({nom / a.step:.2f} encoder steps; the encoder '
+                 f'alone explains {floor:.3g} rad)')
+    if a.wall_stiffness is not None and a.kw_nominal:
+        ks = ', '.join(f'{k:.0f} at Kvsa {kv:.0f}' for k, kv in zip(a.kw_nominal, a.kvsa))
+        lines.append(f'  Kw estimated with the nominal model: {ks} N/m '
+                     f'(truth {a.wall_stiffness:g})')
+    params = ', '.join(f'{k} = {v:.4g}' for k, v in j['parameters'].items())
+    if a.cause == 'none':
+        lines.append(f'cause: none (confidence {a.confidence:.2f}): the nominal model '
+                     'explains the data within the encoder noise')
+    elif a.cause == 'unexplained':
+        lines.append(f'cause: unexplained (confidence {a.confidence:.2f}): ' + '; '.join(a.notes))
+    else:
+        lines.append(f'cause: {a.cause} ({params}), confidence {a.confidence:.2f}')
+        for o in a.others:
+            lines.append(f'  and also: {o["cause"]} {o["parameters"]}')
+    g = j['gain']
+    lines.append(f'gain of the extended model: output residual {nom:.3g} -> {ext:.3g} rad '
+                 f'({100 * g["residual_rms_reduction"]:.0f} % lower)')
+    if g['kw_error_nominal'] is not None and a.cause not in ('none', 'unexplained'):
+        ks = ', '.join(f'{k:.0f}' for k in a.kw_extended)
+        lines.append(f'  Kw error {100 * g["kw_error_nominal"]:.1f} % -> '
+                     f'{100 * g["kw_error_extended"]:.1f} % (extended estimator: {ks} N/m)')
+    return lines
+
+
+def run_analyze(args) -> int:
+    t0 = time.time()
+    rig = load_rig(args.rig)
+    datas = [read_recording(b, rig, check_rig=not args.ignore_rig_mismatch) for b in args.bags]
+    kw_nominal = final_kw(datas, rig, EstimatorConfig())
+    kw_start = float(np.median(kw_nominal)) if np.all(np.isfinite(kw_nominal)) else None
+    a = analyze(datas, rig, args.wall_stiffness, args.wall_damping,
+                kw_start=max(kw_start, 1.0) if kw_start else None)
+    a.kw_nominal = kw_nominal
+    a.kw_extended = (final_kw(datas, rig, extended_config(a))
+                     if a.cause not in ('none', 'unexplained') else list(kw_nominal))
+    j = a.to_json()
+    j['wall_time_s'] = round(time.time() - t0, 2)
+    if args.report:
+        from vss_ros.analysis.report import write_report
+        j['report'] = str(write_report(args.report, a, j, datas, rig,
+                                       summary_lines(a, j)))
+    Path(args.json).write_text(json.dumps(j, indent=2, default=float))
+    for line in summary_lines(a, j):
+        print(line)
+    print(f'wrote {args.json}' + (f' and {j["report"]}' if args.report else '')
+          + f' ({j["wall_time_s"]:.1f} s)', file=sys.stdout)
+    return 0

@@ -125,13 +125,18 @@ class BagWriter:
         self.close()
 
 
-def write_recording(path: str | Path, rig: Rig, rec, progress=None) -> Path:
-    """Write a simulated ``plant.Recording`` with the contract topics and the truth."""
+def write_recording(path: str | Path, rig: Rig, rec, progress=None,
+                    with_truth: bool = True) -> Path:
+    """Write a simulated ``plant.Recording`` with the contract topics (and the truth).
+
+    ``with_truth=False`` writes only what a rig recording holds: no ground truth topic and
+    no scenario metadata (what the tests of the analysis use, so it cannot peek).
+    """
     from vss_ros_sim.plant import TRUTH_NAMES
     truth_names = (*TRUTH_NAMES, 'kw', 'dw')
     wall = rec.meta.get('wall', {})
     kw, dw = wall.get('stiffness', np.nan), wall.get('damping', np.nan)
-    with BagWriter(path, rig, rec.meta) as w:
+    with BagWriter(path, rig, rec.meta if with_truth else {}) as w:
         for k in range(rec.t.shape[0]):
             tk = float(rec.t[k])
             if not np.isnan(rec.y[k]).any():
@@ -139,7 +144,7 @@ def write_recording(path: str | Path, rig: Rig, rec, progress=None) -> Path:
                 w.write(TOPIC_JOINTS, tk, joint_state(tk, JOINT_NAMES, (y[1], y[2], y[0])))
             w.write(TOPIC_COMMAND, float(rec.u_t[k]),
                     joint_state(float(rec.u_t[k]), COMMAND_NAMES, velocity=rec.u[k]))
-            if rec.truth is not None:
+            if with_truth and rec.truth is not None:
                 w.write(TOPIC_TRUTH, tk,
                         joint_state(tk, truth_names, (*rec.truth[k], kw, dw)))
             if progress is not None:

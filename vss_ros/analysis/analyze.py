@@ -328,11 +328,14 @@ def analyze(datas: list[BagData], rig: Rig, wall_stiffness: float | None = None,
     dw0 = wall_damping if wall_damping is not None else 2.0
     floor = 1.0 / 12.0
     nominal = model.fit('none', None, kw0, dw0)
-    test_nom = model.residuals('none', None, nominal.kw, nominal.dw, 'test')
-    n_eff = effective_samples(test_nom)
     specs = _specs(rig, exps)
+    fits = sorted(_fit_all(model, specs, nominal, workers), key=lambda f: f.mse_test)
+    # effective sample size from the residuals of the model closest to the data: the
+    # nominal residual of a wrong model is dominated by a smooth, highly correlated error
+    top = fits[0] if fits[0].mse_test < nominal.mse_test else nominal
+    n_eff = effective_samples(model.residuals(top.cause, top.value, top.kw, top.dw, 'test'))
     cands = []
-    for fit in _fit_all(model, specs, nominal, workers):
+    for fit in fits:
         lr = n_eff * math.log(nominal.mse_test / fit.mse_test) if fit.mse_test > 0 else 0.0
         cands.append({'fit': fit, 'lr': float(lr),
                       'gain': 1.0 - fit.mse_test / nominal.mse_test})
@@ -345,14 +348,16 @@ def analyze(datas: list[BagData], rig: Rig, wall_stiffness: float | None = None,
     w /= w.sum()
     for c, wc in zip(cands, w[1:]):
         c['score'] = float(wc)
-    cands.sort(key=lambda c: c['fit'].mse_test)
     best = cands[0]
     ratio_nom = nominal.mse_test / floor
     ratio_best = best['fit'].mse_test / floor
     significant = best['lr'] > MIN_LR and best['gain'] > MIN_GAIN
     notes = []
     if not significant and ratio_nom < FLOOR_RATIO:
-        cause, conf, ext = 'none', float(w[0] / (w[0] + best['score'])), nominal
+        # how far from the thresholds: no cause close to a useful gain, nominal near floor
+        conf = (min(1.0, max(0.0, 1.0 - best['gain'] / MIN_GAIN))
+                * min(1.0, max(0.0, (FLOOR_RATIO - ratio_nom) / (FLOOR_RATIO - 1.0))))
+        cause, ext = 'none', nominal
         notes.append(f'the nominal model leaves {ratio_nom:.2f} x the quantisation floor; '
                      f'no cause improves the held-out error significantly')
     else:

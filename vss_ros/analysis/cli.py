@@ -72,19 +72,27 @@ def summary_lines(a: Analysis, j: dict) -> list[str]:
     return lines
 
 
-def run_analyze(args) -> int:
+def analyze_bags(paths, rig, wall_stiffness=None, wall_damping=None,
+                 check_rig: bool = True):
+    """Read, analyse, and run the estimator nominal vs extended: (Analysis, JSON dict, data)."""
     t0 = time.time()
-    rig = load_rig(args.rig)
-    datas = [read_recording(b, rig, check_rig=not args.ignore_rig_mismatch) for b in args.bags]
+    datas = [read_recording(b, rig, check_rig=check_rig) for b in paths]
     kw_nominal = final_kw(datas, rig, EstimatorConfig())
     kw_start = float(np.median(kw_nominal)) if np.all(np.isfinite(kw_nominal)) else None
-    a = analyze(datas, rig, args.wall_stiffness, args.wall_damping,
+    a = analyze(datas, rig, wall_stiffness, wall_damping,
                 kw_start=max(kw_start, 1.0) if kw_start else None)
     a.kw_nominal = kw_nominal
     a.kw_extended = (final_kw(datas, rig, extended_config(a))
                      if a.cause not in ('none', 'unexplained') else list(kw_nominal))
     j = a.to_json()
     j['wall_time_s'] = round(time.time() - t0, 2)
+    return a, j, datas
+
+
+def run_analyze(args) -> int:
+    rig = load_rig(args.rig)
+    a, j, datas = analyze_bags(args.bags, rig, args.wall_stiffness, args.wall_damping,
+                               check_rig=not args.ignore_rig_mismatch)
     if args.report:
         from vss_ros.analysis.report import write_report
         j['report'] = str(write_report(args.report, a, j, datas, rig,

@@ -1,0 +1,92 @@
+"""vss analyze finds an effect hidden in the data (the cause is drawn at random, seeded).
+
+The generator (``vss_ros_sim.hidden``) picks the magnitude, profile and wall, simulates
+recordings at Kvsa 200, 400, 800 and writes bags holding only what a rig recording holds;
+the test then runs ``vss analyze`` as a user would and checks the JSON.
+"""
+import json
+import os
+from pathlib import Path
+import subprocess
+import sys
+
+import pytest
+
+from vss_ros.rig import config_path, load_rig
+from vss_ros_sim.hidden import CAUSES, draw, write_bags
+
+ROOT = Path(__file__).resolve().parent.parent
+pytestmark = pytest.mark.slow
+
+
+def vss_analyze(bags, out, *extra, rig=None):
+    args = [sys.executable, '-m', 'vss_ros.cli', 'analyze', *map(str, bags), '--json', str(out),
+            *map(str, extra)]
+    if rig:
+        args += ['--rig', str(rig)]
+    proc = subprocess.run(args, capture_output=True, text=True, timeout=600,
+                          env=dict(os.environ, PYTHONPATH=str(ROOT)))
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    return json.loads(Path(out).read_text()), proc.stdout
+
+
+def check(case, j):
+    if case.cause == 'out_of_catalogue':
+        assert j['cause'] in ('unexplained', 'none'), case.describe()
+        return
+    assert j['cause'] == case.cause, f'{case.describe()}: named {j["cause"]}'
+    if case.key:
+        got = j['parameters'][case.key]
+        assert got == pytest.approx(case.value, rel=0.25), case.describe()
+        assert j['gain']['residual_rms_reduction'] > 0.0
+        assert j['residual_rms']['extended'] < j['residual_rms']['nominal']
+
+
+@pytest.mark.parametrize('index', range(len(CAUSES)))
+def test_hidden_effect_is_named_at_10_bit(tmp_path, index):
+    rig = load_rig()
+    cause = CAUSES[index]
+    case = draw(7000 + index, rig, cause=cause)
+    bags = write_bags(case, rig, tmp_path, duration=30.0)
+    j, _ = vss_analyze(bags, tmp_path / 'out.json')
+    check(case, j)
+    assert 0.0 <= j['confidence'] <= 1.0
+
+
+@pytest.mark.parametrize('cause', ['backlash', 'sensor_delay', 'none'])
+def test_smaller_effects_are_found_with_a_14_bit_rig(tmp_path, cause):
+    rig_file = config_path('vsaut2_14bit.yaml')
+    rig = load_rig(rig_file)
+    case = draw(8100 + CAUSES.index(cause), rig, cause=cause)
+    if case.key:  # well below one 10-bit step
+        assert case.value < {'width': 4.0 * 2 * 3.1416 / 1024, 'delay': 0.015}[case.key]
+    bags = write_bags(case, rig, tmp_path, duration=20.0)
+    j, _ = vss_analyze(bags, tmp_path / 'out.json', rig=rig_file)
+    check(case, j)
+
+
+def test_known_wall_shows_the_kvsa_dependence_and_the_extended_estimator_removes_it(tmp_path):
+    rig = load_rig()
+    case = draw(9001, rig, cause='backlash')
+    bags = write_bags(case, rig, tmp_path, duration=30.0)
+    kw = case.wall.stiffness
+    j, out = vss_analyze(bags, tmp_path / 'out.json', '--wall-stiffness', kw,
+                         '--report', tmp_path / 'report')
+    check(case, j)
+    per = j['per_recording']
+    nominal = [p['kw_nominal'] for p in per]
+    assert nominal[0] < nominal[1] < nominal[2]  # Kw grows with Kvsa, as on the real rig
+    assert j['gain']['kw_error_extended'] < 0.5 * j['gain']['kw_error_nominal']
+    assert 'cause: backlash' in out
+    page = (tmp_path / 'report' / 'index.html').read_text()
+    assert 'backlash' in page and 'kw_vs_kvsa.png' in page
+    assert (tmp_path / 'report' / 'kw_vs_kvsa.png').stat().st_size > 1000
+
+
+def test_bag_from_another_rig_is_refused(tmp_path):
+    rig14 = load_rig(config_path('vsaut2_14bit.yaml'))
+    bags = write_bags(draw(1, rig14, cause='none'), rig14, tmp_path, duration=3.0)
+    proc = subprocess.run([sys.executable, '-m', 'vss_ros.cli', 'analyze', *map(str, bags),
+                           '--json', str(tmp_path / 'o.json')], capture_output=True, text=True,
+                          env=dict(os.environ, PYTHONPATH=str(ROOT)), timeout=120)
+    assert proc.returncode == 2 and 'rig.output_encoder_bits' in proc.stderr

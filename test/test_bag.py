@@ -3,8 +3,15 @@ import numpy as np
 from numpy.testing import assert_allclose
 import pytest
 
-from vss_ros.bag import (BagError, BagWriter, joint_state, read_recording, TOPIC_COMMAND,
-                         TOPIC_JOINTS, write_recording)
+from vss_ros.bag import (
+    BagError,
+    BagWriter,
+    joint_state,
+    read_recording,
+    TOPIC_COMMAND,
+    TOPIC_JOINTS,
+    write_recording,
+)
 from vss_ros.rig import load_rig
 from vss_ros_sim.plant import simulate, Wall
 

@@ -5,8 +5,17 @@ import numpy as np
 from numpy.testing import assert_allclose
 import pytest
 
-from vss_ros.ekf import (Estimator, EstimatorConfig, ConfigError, ekf_predict, kernel_config,
-                         process_noise, IKW, IDW, IR)
+from vss_ros.ekf import (
+    ConfigError,
+    ekf_predict,
+    Estimator,
+    EstimatorConfig,
+    IDW,
+    IKW,
+    IR,
+    kernel_config,
+    process_noise,
+)
 from vss_ros.rig import load_rig
 
 RIG = load_rig()

@@ -1,7 +1,6 @@
 """Rig physics: closed forms, inverses, and every Jacobian against finite differences."""
 import math
 
-import numpy as np
 from numpy.testing import assert_allclose
 import pytest
 

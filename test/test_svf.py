@@ -4,8 +4,7 @@ import math
 import numpy as np
 import pytest
 
-from vss_ros.svf import (continuous_matrices, discretise, group_delay, StateVariableFilter,
-                         svf_run)
+from vss_ros.svf import continuous_matrices, discretise, group_delay, StateVariableFilter, svf_run
 
 
 def _response(wn, a, w):
@@ -30,7 +29,7 @@ def test_derivative_states_match_the_analytic_derivatives_of_a_sine(wn):
     for k in range(4):
         expected = np.imag((1j * w) ** k * H * np.exp(1j * w * t))
         err = np.max(np.abs(out[tail, k] - expected[tail])) / w ** k
-        assert err < (2e-3, 2e-3, 5e-3, 3e-2)[k], f'derivative {k}: max error {err:.2e} (relative to w^k)'
+        assert err < (2e-3, 2e-3, 5e-3, 3e-2)[k], f'derivative {k}: max error {err:.2e}'
 
 
 def test_constant_input_is_a_fixed_point_with_zero_derivatives():

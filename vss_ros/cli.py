@@ -74,7 +74,7 @@ def cmd_simulate(args) -> int:
         rec.y[drop] = np.nan
         rec.meta['drop_rate'] = args.drop_rate
     bar = _progress(rec.t.shape[0], 'writing bag')
-    write_recording(args.out, rig, rec, progress=bar.update)
+    write_recording(args.out, rig, rec, progress=bar.update, with_truth=not args.no_truth)
     bar.close()
     print(f'wrote {args.out}: {args.duration:g} s at {rig.sample_rate:g} Hz, Kvsa reference '
           f'{args.kvsa:g} Nm/rad, wall {args.wall_stiffness:g} N/m / {args.wall_damping:g} '
@@ -154,6 +154,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help='switch an effect on, e.g. backlash:width=0.012 (repeatable)')
     p.add_argument('--drop-rate', type=float, default=0.0,
                    help='fraction of joint_states samples lost (communication drop-outs)')
+    p.add_argument('--no-truth', action='store_true',
+                   help='write only what a rig recording holds (no ground truth, no scenario)')
     p.set_defaults(func=cmd_simulate)
 
     p = sub.add_parser('replay', help='run SVF + EKF + update law over a recording')

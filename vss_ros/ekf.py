@@ -30,8 +30,19 @@ import math
 from numba import njit
 import numpy as np
 
-from vss_ros.model import (d2k0_dq1, dk0_dq1, kvsa, P_DVSA, P_J, P_K, P_KB, P_L, P_LEVER,
-                           P_XW0, zero_deflection_stiffness)
+from vss_ros.model import (
+    d2k0_dq1,
+    dk0_dq1,
+    kvsa,
+    P_DVSA,
+    P_J,
+    P_K,
+    P_KB,
+    P_L,
+    P_LEVER,
+    P_XW0,
+    zero_deflection_stiffness,
+)
 from vss_ros.rig import Rig
 
 N_STATES = 7

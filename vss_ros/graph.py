@@ -33,6 +33,7 @@ class Monitor:
     def __init__(self, node) -> None:
         from rclpy.qos import qos_profile_sensor_data
         from sensor_msgs.msg import JointState
+
         from vss_ros.nodes.conversions import to_sec
         self.to_sec = to_sec
         self.est: list[tuple] = []
@@ -75,6 +76,7 @@ def run_graph(args) -> int:
     localhost_env()
     import rclpy
     from rclpy.executors import SingleThreadedExecutor
+
     from vss_ros.bag import read_recording
     from vss_ros.ekf import IKW
     from vss_ros.nodes.controller_node import ControllerNode
@@ -180,7 +182,8 @@ def _summary(args, rig, monitor, bag, read_recording, replay, IKW) -> int:
 def _start_processes(params) -> list:
     """Each node in its own process, through the console entry points' modules."""
     procs = []
-    modules = {'plant': 'vss_ros_sim.plant_sim_node', 'controller': 'vss_ros.nodes.controller_node',
+    modules = {'plant': 'vss_ros_sim.plant_sim_node',
+               'controller': 'vss_ros.nodes.controller_node',
                'svf': 'vss_ros.nodes.svf_node', 'estimator': 'vss_ros.nodes.estimator_node'}
     env = localhost_env(dict(os.environ))
     for key, module in modules.items():

@@ -23,34 +23,34 @@ P_K, P_L, P_J, P_DVSA, P_KB, P_LEVER, P_XW0 = range(7)
 
 
 @njit(cache=True)
-def zero_deflection_stiffness(q1: float, k: float, l: float) -> float:
-    """K0(q1) = 2 k l^2 ((l - q1) / q1)^2 [Nm/rad]; q1, l in m, k in N/m."""
-    a = (l - q1) / q1
-    return 2.0 * k * l * l * a * a
+def zero_deflection_stiffness(q1: float, k: float, lp: float) -> float:
+    """K0(q1) = 2 k l^2 ((l - q1) / q1)^2 [Nm/rad]; q1, l = lp in m, k in N/m."""
+    a = (lp - q1) / q1
+    return 2.0 * k * lp * lp * a * a
 
 
 @njit(cache=True)
-def dk0_dq1(q1: float, k: float, l: float) -> float:
+def dk0_dq1(q1: float, k: float, lp: float) -> float:
     """dK0/dq1 = 2 k l^3 (2/q1^2 - 2 l/q1^3) [Nm/rad/m]."""
-    return 2.0 * k * l ** 3 * (2.0 / q1 ** 2 - 2.0 * l / q1 ** 3)
+    return 2.0 * k * lp ** 3 * (2.0 / q1 ** 2 - 2.0 * lp / q1 ** 3)
 
 
 @njit(cache=True)
-def d2k0_dq1(q1: float, k: float, l: float) -> float:
+def d2k0_dq1(q1: float, k: float, lp: float) -> float:
     """d2K0/dq1^2 = 2 k l^3 (-4/q1^3 + 6 l/q1^4) [Nm/rad/m^2]."""
-    return 2.0 * k * l ** 3 * (-4.0 / q1 ** 3 + 6.0 * l / q1 ** 4)
+    return 2.0 * k * lp ** 3 * (-4.0 / q1 ** 3 + 6.0 * lp / q1 ** 4)
 
 
 @njit(cache=True)
-def q1_for_stiffness(k0: float, k: float, l: float) -> float:
+def q1_for_stiffness(k0: float, k: float, lp: float) -> float:
     """Inverse of ``zero_deflection_stiffness``: the pivot position [m] giving K0."""
-    return l / (1.0 + math.sqrt(k0 / (2.0 * k * l * l)))
+    return lp / (1.0 + math.sqrt(k0 / (2.0 * k * lp * lp)))
 
 
 @njit(cache=True)
-def kvsa(q1: float, phi: float, k: float, l: float) -> float:
+def kvsa(q1: float, phi: float, k: float, lp: float) -> float:
     """Apparent output stiffness Kvsa = K0 cos(2 phi) [Nm/rad] (report eq. 22)."""
-    return zero_deflection_stiffness(q1, k, l) * math.cos(2.0 * phi)
+    return zero_deflection_stiffness(q1, k, lp) * math.cos(2.0 * phi)
 
 
 @njit(cache=True)
@@ -60,13 +60,13 @@ def spring_torque(k0: float, phi: float) -> float:
 
 
 @njit(cache=True)
-def kvsa_partials(q1: float, q2: float, r: float, k: float, l: float):
+def kvsa_partials(q1: float, q2: float, r: float, k: float, lp: float):
     """(dKvsa/dq1, dKvsa/dq2, dKvsa/dr) for phi = q2 - r (SPEC 1.1, correct forms)."""
     phi = q2 - r
-    k0 = zero_deflection_stiffness(q1, k, l)
+    k0 = zero_deflection_stiffness(q1, k, lp)
     c = math.cos(2.0 * phi)
     s = math.sin(2.0 * phi)
-    return dk0_dq1(q1, k, l) * c, -2.0 * k0 * s, 2.0 * k0 * s
+    return dk0_dq1(q1, k, lp) * c, -2.0 * k0 * s, 2.0 * k0 * s
 
 
 @njit(cache=True)

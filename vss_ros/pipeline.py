@@ -12,8 +12,16 @@ import math
 from numba import njit
 import numpy as np
 
-from vss_ros.ekf import EstimatorConfig, initial_state, IDW, IKW, kernel_config, \
-    process_noise, run_batch, STATE_NAMES
+from vss_ros.ekf import (
+    EstimatorConfig,
+    IDW,
+    IKW,
+    initial_state,
+    kernel_config,
+    process_noise,
+    run_batch,
+    STATE_NAMES,
+)
 from vss_ros.rig import Rig
 from vss_ros.svf import discretise, svf_run
 from vss_ros.update_law import N_UL, wall_torque_rate

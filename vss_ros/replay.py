@@ -13,6 +13,7 @@ from vss_ros.pipeline import estimate, EstimateResult, SvfConfig
 from vss_ros.rig import Rig
 from vss_ros.svf import flatten, SVF_NAMES
 
+
 @dataclass(frozen=True)
 class Interval:
     """An estimate with its 95 % interval, and whether the data identify it."""

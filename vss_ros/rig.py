@@ -80,7 +80,8 @@ class Rig:
             if f.name not in ('command_delay', 'drive_time_constant') and value <= 0.0:
                 raise RigError(f'rig.{f.name} must be > 0, got {value}')
         if not 1 <= self.output_encoder_bits <= 24:
-            raise RigError(f'rig.output_encoder_bits must be 1..24, got {self.output_encoder_bits}')
+            raise RigError('rig.output_encoder_bits must be 1..24, got '
+                           f'{self.output_encoder_bits}')
         if not 0.0 < self.q1_min < self.q1_max < self.pivot_travel:
             raise RigError('rig.q1_min < rig.q1_max < rig.pivot_travel must hold, got '
                            f'{self.q1_min}, {self.q1_max}, {self.pivot_travel}')

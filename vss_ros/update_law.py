@@ -13,8 +13,16 @@ import math
 from numba import njit
 import numpy as np
 
-from vss_ros.model import (dk0_dq1, P_DVSA, P_J, P_K, P_KB, P_L, series_stiffness,
-                           zero_deflection_stiffness)
+from vss_ros.model import (
+    dk0_dq1,
+    P_DVSA,
+    P_J,
+    P_K,
+    P_KB,
+    P_L,
+    series_stiffness,
+    zero_deflection_stiffness,
+)
 
 N_UL = 5
 

@@ -16,14 +16,36 @@ import math
 from numba import njit
 import numpy as np
 
-from vss_ros.controller import ControllerGains, controller_step, q1_reference
-from vss_ros.model import (dead_zone, P_DVSA, P_J, P_K, P_KB, P_L, P_LEVER, P_XW0,
-                           series_deflection, spring_torque_limited, wall_force,
-                           zero_deflection_stiffness)
+from vss_ros.controller import controller_step, ControllerGains, q1_reference
+from vss_ros.model import (
+    dead_zone,
+    P_DVSA,
+    P_J,
+    P_K,
+    P_KB,
+    P_L,
+    P_LEVER,
+    P_XW0,
+    series_deflection,
+    spring_torque_limited,
+    wall_force,
+    zero_deflection_stiffness,
+)
 from vss_ros.profiles import Profile
 from vss_ros.rig import Rig
-from vss_ros_sim.effects import (E_BACKLASH, E_COULOMB, E_DELAY, E_ECC, E_ECC_HARM, E_FRAME,
-                                 E_HC, E_KSTOP, E_LIMIT, E_RB, Effects)
+from vss_ros_sim.effects import (
+    E_BACKLASH,
+    E_COULOMB,
+    E_DELAY,
+    E_ECC,
+    E_ECC_HARM,
+    E_FRAME,
+    E_HC,
+    E_KSTOP,
+    E_LIMIT,
+    E_RB,
+    Effects,
+)
 
 # mechanical state
 S_Q1, S_Q2, S_V1, S_V2, S_R, S_RD, S_STRETCH, S_PHI = range(8)

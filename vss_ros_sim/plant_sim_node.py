@@ -63,7 +63,8 @@ class PlantSimNode(Node):
         self.rng = np.random.default_rng(self.get_parameter('seed').value)
         self.commands: list[tuple[float, np.ndarray]] = []
         self.read_cmd = JointReader(('q1', 'q2'), 'velocity')
-        self.pub_joints = self.create_publisher(JointState, 'joint_states', qos_profile_sensor_data)
+        self.pub_joints = self.create_publisher(JointState, 'joint_states',
+                                                qos_profile_sensor_data)
         self.pub_truth = self.create_publisher(JointState, 'ground_truth', 10)
         self.pub_clock = self.create_publisher(Clock, '/clock', QoSProfile(depth=10))
         self.create_subscription(JointState, 'command', self._on_command, qos_profile_sensor_data)

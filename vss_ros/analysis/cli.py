@@ -8,7 +8,7 @@ import time
 
 import numpy as np
 
-from vss_ros.analysis.analyze import analyze, Analysis
+from vss_ros.analysis.analyze import Analysis, analyze
 from vss_ros.bag import read_recording
 from vss_ros.ekf import EstimatorConfig
 from vss_ros.pipeline import estimate

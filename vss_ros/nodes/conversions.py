@@ -1,9 +1,9 @@
 """Where ROS messages meet arrays: the only module that builds or reads message fields."""
 from __future__ import annotations
 
-import numpy as np
 from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
+import numpy as np
 from sensor_msgs.msg import JointState
 
 

@@ -315,8 +315,9 @@ def ekf_predict(x, P, u, ul, cfg, phys, qc, aux):
     contact = 1.0 if x[IR] * L - xw0 > 0.0 else 0.0
     aux[A_CONTACT] = contact
     F = np.eye(n)
-    Fh = np.eye(n)
     tmp = np.empty((n, n))
+    g = np.zeros(n)  # d rd_new / d x of a sub-step
+    rowr, rowrd, rowk = np.empty(n), np.empty(n), np.empty(n)
     for _ in range(nsub):
         r, rd, q1, q2, kv, kw, dw = x[0], x[1], x[2], x[3], x[4], x[5], x[6]
         c = 1.0 if r * L - xw0 > 0.0 else 0.0
@@ -398,11 +399,10 @@ def ekf_predict(x, P, u, ul, cfg, phys, qc, aux):
         dkd_drd = 2.0 * k0 * sn
         dkd_dq1 = k0pp * cs * u1 - 2.0 * k0p * sn * w
         dkd_dq2 = -2.0 * k0p * sn * u1 - 4.0 * k0 * cs * w
-        # Jacobian of this sub-step
-        for i in range(n):
-            for j in range(n):
-                Fh[i, j] = 1.0 if i == j else 0.0
-        g = np.zeros(n)  # d rd_new / d x
+        # Jacobian of this sub-step: only the rows of r, r_dot and Kvsa differ from the
+        # identity, so F <- Fh F updates just those three rows (the hot path of the step)
+        for j in range(n):
+            g[j] = 0.0
         if not stuck:
             g[IR] = h * (-dtau_dpe * dpe - c * kwp * ddn * L * L
                          - c * dwp * ddmul * L * L * L * rd_new) / J / den
@@ -411,15 +411,20 @@ def ekf_predict(x, P, u, ul, cfg, phys, qc, aux):
             g[IK] = h * (dtau_dk + dde * (u2 - rd_new)) / J / den
             g[IKW] = -h * c * dn * L / J / den
             g[IDW] = -h * c * dmul * L * L / J * rd_new / den
+        # row IK of Fh: e_K + h (dkd_drd e_RD + dkd_dq1 e_Q1 + dkd_dq2 (e_Q2 - e_R))
         for j in range(n):
-            Fh[IRD, j] = g[j]
-            Fh[IR, j] += h * g[j]
-        Fh[IK, IRD] += h * dkd_drd
-        Fh[IK, IQ1] += h * dkd_dq1
-        Fh[IK, IQ2] += h * dkd_dq2
-        Fh[IK, IR] -= h * dkd_dq2
-        _matmul(Fh, F, tmp)
-        F[:, :] = tmp
+            f_rd = 0.0
+            for m in range(n):
+                f_rd += g[m] * F[m, j]
+            f_k = F[IK, j] + h * (dkd_drd * F[IRD, j] + dkd_dq1 * F[IQ1, j]
+                                  + dkd_dq2 * (F[IQ2, j] - F[IR, j]))
+            rowr[j] = F[IR, j] + h * f_rd
+            rowrd[j] = f_rd
+            rowk[j] = f_k
+        for j in range(n):
+            F[IR, j] = rowr[j]
+            F[IRD, j] = rowrd[j]
+            F[IK, j] = rowk[j]
         x[IR] = r_new
         x[IRD] = rd_new
         x[IQ1] = q1 + h * u1

@@ -1,0 +1,84 @@
+"""Speed: EKF + update-law step time, offline replay and plant simulation vs real time.
+
+Run: ``python benchmarks/speed.py``. Targets: step <= 20 us, replay >= 500x, plant >= 200x
+real time at a 1 kHz or finer mechanics step. Compiled kernels (numba) are warmed first.
+"""
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from vss_ros.ekf import Estimator, EstimatorConfig
+from vss_ros.pipeline import estimate
+from vss_ros.rig import load_rig
+from vss_ros.svf import StateVariableFilter
+from vss_ros.update_law import wall_torque_rate
+from vss_ros_sim.plant import simulate, Wall
+
+
+def best_of(fn, repeat=5):
+    times = []
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - t0)
+    return min(times)
+
+
+def main() -> None:
+    rig = load_rig()
+    rec = simulate(rig, 60.0, wall=Wall(1000.0, 2.0))
+    for label, cfg in (('EKF only', EstimatorConfig()),
+                       ('EKF + update law', EstimatorConfig(alpha_k=300.0, alpha_d=300.0))):
+        est = Estimator(rig, cfg)
+        svf = StateVariableFilter(2 * np.pi * 15, 0.9, rig.ts, channels=3)
+        phys = rig.physics_array()
+        z = np.empty(4)
+        u = np.zeros(2)
+
+        def live_loop(n=4000):
+            for k in range(n):
+                y = rec.y[k]
+                s = svf.step(y)
+                z[:3] = y
+                z[3] = s[1, 0]
+                est.step(z, u, wall_torque_rate(s, phys, True))
+        live_loop(50)
+        t = best_of(live_loop, 3) / 4000
+        print(f'{label:18s}: one live sample (SVF + update-law inputs + EKF update/predict, '
+              f'the Python calls the node makes) {1e6 * t:6.1f} us')
+    from vss_ros.ekf import ekf_predict, ekf_update, kernel_config, process_noise
+    est = Estimator(rig, EstimatorConfig(alpha_k=300.0, alpha_d=300.0))
+    est.step(np.array([0.1, 0.019, 0.11, np.nan]), u, np.full(5, np.nan))
+    cfgv, qc = kernel_config(rig, est.config), process_noise(est.config, rig)
+    x, P, aux = est.x, est.P, est.aux
+    yv, sv = np.empty(5), np.empty(5)
+    ul = np.array([0.01, 0.1, 0.2, 0.1, 0.2])
+    zz = np.array([0.1, 0.019, 0.11, 0.0])
+
+    def kernel_loop(n=20000):
+        for _ in range(n):
+            ekf_update(x, P, zz, cfgv, phys, aux, yv, sv)
+            ekf_predict(x, P, u, ul, cfgv, phys, qc, aux)
+    kernel_loop(10)
+    t = best_of(kernel_loop, 3) / 20000
+    print(f'EKF + update law kernel step (update + predict, compiled): {1e6 * t:6.2f} us '
+          f'(target <= 20 us)')
+    estimate(rig, rec.t, rec.y, rec.t, rec.u)
+    t = best_of(lambda: estimate(rig, rec.t, rec.y, rec.t, rec.u), 3)
+    print(f'offline replay (SVF + EKF + UL) of 60 s at {rig.sample_rate:g} Hz: {t * 1e3:.1f} ms '
+          f'= {60.0 / t:.0f}x real time (target >= 500x)')
+    rig14 = load_rig().replace(sample_rate=400.0, output_encoder_bits=14)
+    rec14 = simulate(rig14, 60.0)
+    t = best_of(lambda: estimate(rig14, rec14.t, rec14.y, rec14.t, rec14.u), 3)
+    print(f'offline replay at 400 Hz: {60.0 / t:.0f}x real time')
+    for sub, label in ((None, 'default 0.25 ms'), (5, '1 ms'), (50, '0.1 ms')):
+        simulate(rig, 1.0, substeps=sub)
+        t = best_of(lambda: simulate(rig, 60.0, wall=Wall(1000.0, 2.0), substeps=sub), 3)
+        print(f'plant simulation, 60 s, mechanics step {label}: {t * 1e3:.1f} ms = '
+              f'{60.0 / t:.0f}x real time (target >= 200x at <= 1 ms)')
+
+
+if __name__ == '__main__':
+    main()

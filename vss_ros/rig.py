@@ -159,6 +159,12 @@ def rig_from_parameters(params: dict) -> Rig:
                 raise RigError(f'rig.output_encoder_bits must be an integer, got {value!r}')
             kwargs[name] = int(value)
         else:
+            if isinstance(value, str):
+                # PyYAML (YAML 1.1) reads 1e-05 without a dot as a string; ROS reads a double
+                try:
+                    value = float(value)
+                except ValueError:
+                    pass
             if isinstance(value, bool) or not isinstance(value, (int, float)):
                 raise RigError(f'{key} must be a number, got {value!r}')
             kwargs[name] = float(value)

@@ -1,0 +1,118 @@
+"""Live-graph performance: samples dropped, CPU per node, latency joint_states -> estimate.
+
+Run: ``python benchmarks/graph_latency.py [--duration 60] [--rates 200 1000]``. Each node
+runs in its own process (the entry points ``ros2 run`` uses) on loopback DDS; a monitor in
+this process timestamps the arrival of every joint_states and estimate message, so the
+latency is the whole path plant -> svf -> estimator -> estimate as a subscriber sees it.
+CPU per node is read from /proc (user + system time over the run).
+"""
+from __future__ import annotations
+
+import argparse
+import os
+from pathlib import Path
+import subprocess
+import sys
+import tempfile
+import time
+
+import numpy as np
+
+from vss_ros.graph import localhost_env
+
+NODES = {'plant_sim': 'vss_ros_sim.plant_sim_node', 'controller': 'vss_ros.nodes.controller_node',
+         'svf': 'vss_ros.nodes.svf_node', 'estimator': 'vss_ros.nodes.estimator_node'}
+
+
+def cpu_seconds(pid: int) -> float:
+    fields = Path(f'/proc/{pid}/stat').read_text().rsplit(')', 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) / os.sysconf('SC_CLK_TCK')
+
+
+def run(rate: float, duration: float) -> None:
+    import rclpy
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.qos import qos_profile_sensor_data
+    from sensor_msgs.msg import JointState
+
+    from vss_ros.rig import load_rig
+    rig = load_rig().replace(sample_rate=rate, name=f'vsaut2_{rate:g}hz')
+    tmp = Path(tempfile.mkdtemp())
+    rig_file = tmp / 'rig.yaml'
+    lines = ['/**:', '  ros__parameters:', '    rig:']
+    lines += [f'      {k}: {v!r}' if not isinstance(v, str) else f'      {k}: {v}'
+              for k, v in rig.to_dict().items()]
+    rig_file.write_text('\n'.join(lines) + '\n')
+    env = localhost_env(dict(os.environ))
+    procs = {}
+    for name, module in NODES.items():
+        args = [sys.executable, '-m', module, '--ros-args', '-r', '__ns:=/vsa',
+                '-p', f'rig_file:={rig_file}']
+        if name == 'plant_sim':
+            args += ['-p', 'start_delay:=3.0']
+        procs[name] = subprocess.Popen(args, env=env, stdout=subprocess.DEVNULL,
+                                       stderr=open(tmp / f'{name}.log', 'w'))
+    os.environ.update(env)
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx)
+    node = rclpy.create_node('latency_monitor', context=ctx)
+    arrivals_js: dict[int, float] = {}
+    arrivals_est: dict[int, float] = {}
+
+    def key(msg):
+        return round((msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec) * rate)
+    node.create_subscription(JointState, '/vsa/joint_states',
+                             lambda m: arrivals_js.setdefault(key(m), time.perf_counter()),
+                             qos_profile_sensor_data)
+    node.create_subscription(JointState, '/vsa/estimate',
+                             lambda m: arrivals_est.setdefault(key(m), time.perf_counter()),
+                             qos_profile_sensor_data)
+    ex = SingleThreadedExecutor(context=ctx)
+    ex.add_node(node)
+    try:
+        end = time.monotonic() + 20.0
+        while not arrivals_js and time.monotonic() < end:
+            ex.spin_once(timeout_sec=0.05)
+        cpu0 = {n: cpu_seconds(p.pid) for n, p in procs.items()}
+        t0 = time.monotonic()
+        while time.monotonic() - t0 < duration:
+            ex.spin_once(timeout_sec=0.01)
+        cpu1 = {n: cpu_seconds(p.pid) for n, p in procs.items()}
+        wall = time.monotonic() - t0
+    finally:
+        for p in procs.values():
+            p.terminate()
+        for p in procs.values():
+            p.wait(timeout=10)
+        node.destroy_node()
+        rclpy.try_shutdown(context=ctx)
+    ks = sorted(arrivals_js)
+    if not ks:
+        logs = ''.join((tmp / f'{n}.log').read_text()[-400:] for n in NODES)
+        raise RuntimeError(f'no joint_states received; node logs:\n{logs}')
+    expected = ks[-1] - ks[0] + 1
+    produced = len(ks)
+    lat = np.array([arrivals_est[k] - arrivals_js[k] for k in ks if k in arrivals_est])
+    missing_est = sum(k not in arrivals_est for k in ks[:-10])
+    sim_rate = produced / wall
+    print(f'{rate:6.0f} Hz for {wall:.0f} s: plant produced {produced} samples '
+          f'({sim_rate:.0f}/s, {100 * sim_rate / rate:.0f} % of real time), '
+          f'{expected - produced} stamps skipped, {missing_est} samples without an estimate')
+    print('        CPU per node: ' + ', '.join(f'{n} {100 * (cpu1[n] - cpu0[n]) / wall:.0f} %'
+                                               for n in procs))
+    if lat.size:
+        print(f'        latency joint_states -> estimate: p50 {1e3 * np.percentile(lat, 50):.2f} '
+              f'ms, p99 {1e3 * np.percentile(lat, 99):.2f} ms, max {1e3 * lat.max():.2f} ms')
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__)
+    ap.add_argument('--duration', type=float, default=60.0)
+    ap.add_argument('--rates', type=float, nargs='+', default=[200.0, 1000.0])
+    args = ap.parse_args()
+    for rate in args.rates:
+        run(rate, args.duration)
+
+
+if __name__ == '__main__':
+    main()

@@ -1,6 +1,8 @@
 """Rig physics: closed forms, inverses, and every Jacobian against finite differences."""
 import math
 
+from hypothesis import given, settings
+from hypothesis import strategies as st
 from numpy.testing import assert_allclose
 import pytest
 
@@ -87,3 +89,17 @@ def test_wall_is_unilateral_and_hunt_crossley_reduces_to_kelvin_voigt():
     hc = 1000.0 * 0.01 ** 1.5 + 2.0 * 0.01 ** 1.5 * 0.1
     assert model.wall_force(0.01, 0.1, 1000.0, 2.0, 1.5) == pytest.approx(hc)
     assert_allclose(model.wall_force(0.0, 1.0, 1000.0, 2.0, 1.0), 0.0)
+
+
+@settings(max_examples=300, deadline=None)
+@given(d=st.floats(-0.3, 0.3), k0=st.floats(1.0, 900.0), half=st.floats(0.0, 0.02),
+       rb_dt=st.floats(0.0, 1e5), s_prev=st.floats(-0.01, 0.01),
+       limit=st.one_of(st.just(math.inf), st.floats(0.002, 0.2)))
+def test_series_deflection_always_balances_the_node(d, k0, half, rb_dt, s_prev, limit):
+    kb, k_stop = RIG.belt_stiffness, 5000.0
+    phi = model.series_deflection(d, k0, kb, half, rb_dt, s_prev, limit, k_stop)
+    s = model.dead_zone(d - phi, half)
+    belt = (kb + rb_dt) * s - rb_dt * s_prev
+    tau = model.spring_torque_limited(k0, phi, limit, k_stop)
+    assert math.isfinite(phi) and abs(phi) <= math.pi / 4
+    assert belt == pytest.approx(tau, abs=1e-9 * (1.0 + kb + rb_dt + k_stop))

@@ -76,6 +76,8 @@ def test_known_wall_shows_the_kvsa_dependence_and_the_extended_estimator_removes
     per = j['per_recording']
     nominal = [p['kw_nominal'] for p in per]
     assert nominal[0] < nominal[1] < nominal[2]  # Kw grows with Kvsa, as on the real rig
+    simulated = [p['kw_simulated'] for p in per]  # ... and not in the nominal simulation
+    assert max(simulated) - min(simulated) < 0.2 * (nominal[2] - nominal[0])
     assert j['gain']['kw_error_extended'] < 0.5 * j['gain']['kw_error_nominal']
     assert 'cause: backlash' in out
     page = (tmp_path / 'report' / 'index.html').read_text()

@@ -275,6 +275,7 @@ class Analysis:
     others: list = field(default_factory=list)
     kw_nominal: list = field(default_factory=list)
     kw_extended: list = field(default_factory=list)
+    kw_simulated: list = field(default_factory=list)
     kvsa: list = field(default_factory=list)
     wall_stiffness: float | None = None
     step: float = math.nan
@@ -309,11 +310,11 @@ class Analysis:
             'nominal_heldout_mse_ratio': self.nominal.mse_test / self.floor,
             'effective_samples': self.n_eff,
             'wall': {'stiffness': self.extended.kw, 'damping': self.extended.dw},
-            'per_recording': [{'bag': e.name, 'kvsa': e.kvsa,
-                               'kw_nominal': kn, 'kw_extended': ke}
-                              for e, kn, ke in zip(self.exps, self.kw_nominal or
-                                                   [None] * len(self.exps),
-                                                   self.kw_extended or [None] * len(self.exps))],
+            'per_recording': [
+                {'bag': e.name, 'kvsa': e.kvsa, 'kw_nominal': kn, 'kw_extended': ke,
+                 'kw_simulated': ks}
+                for e, kn, ke, ks in zip(self.exps, *(v or [None] * len(self.exps) for v in (
+                    self.kw_nominal, self.kw_extended, self.kw_simulated)))],
             'notes': self.notes,
         }
 

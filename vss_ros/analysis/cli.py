@@ -41,6 +41,25 @@ def final_kw(datas, rig, cfg: EstimatorConfig) -> list[float]:
     return out
 
 
+def simulated_kw(a: Analysis, datas, rig, cfg: EstimatorConfig) -> list[float]:
+    """Kw the estimator finds on the nominal model's own simulation of each recording.
+
+    The simulated output (measured q1, q2 through the nominal model, quantised like the
+    encoder) replaces the measured r: where the measured data and the simulation part, the
+    simulation is missing something.
+    """
+    out = []
+    step = rig.r_resolution
+    for d, sim in zip(datas, a.nominal.simulated):
+        y = d.y.copy()
+        ok = ~np.isnan(y[:, 0])
+        y[ok, 0] = step * np.floor(sim[ok] / step + 0.5)
+        res = estimate(rig, d.t, y, d.u_t, d.u, cfg)
+        late = d.t - d.t[0] > 0.5 * (d.t[-1] - d.t[0])
+        out.append(float(np.nanmean(res.kw[late])))
+    return out
+
+
 def summary_lines(a: Analysis, j: dict) -> list[str]:
     lines = []
     nom, ext = j['residual_rms']['nominal'], j['residual_rms']['extended']
@@ -48,10 +67,13 @@ def summary_lines(a: Analysis, j: dict) -> list[str]:
     lines.append(f'what the simulation gets wrong: the nominal model misses the measured '
                  f'output by {nom:.3g} rad RMS ({nom / a.step:.2f} encoder steps; the encoder '
                  f'alone explains {floor:.3g} rad)')
-    if a.wall_stiffness is not None and a.kw_nominal:
+    if a.kw_nominal:
         ks = ', '.join(f'{k:.0f} at Kvsa {kv:.0f}' for k, kv in zip(a.kw_nominal, a.kvsa))
-        lines.append(f'  Kw estimated with the nominal model: {ks} N/m '
-                     f'(truth {a.wall_stiffness:g})')
+        truth = f' (truth {a.wall_stiffness:g})' if a.wall_stiffness is not None else ''
+        lines.append(f'  Kw estimated from the measurements: {ks} N/m{truth}')
+    if a.kw_simulated:
+        ks = ', '.join(f'{k:.0f}' for k in a.kw_simulated)
+        lines.append(f'  Kw estimated from the nominal simulation of the same runs: {ks} N/m')
     params = ', '.join(f'{k} = {v:.4g}' for k, v in j['parameters'].items())
     if a.cause == 'none':
         lines.append(f'cause: none (confidence {a.confidence:.2f}): the nominal model '
@@ -82,6 +104,7 @@ def analyze_bags(paths, rig, wall_stiffness=None, wall_damping=None,
     a = analyze(datas, rig, wall_stiffness, wall_damping,
                 kw_start=max(kw_start, 1.0) if kw_start else None)
     a.kw_nominal = kw_nominal
+    a.kw_simulated = simulated_kw(a, datas, rig, EstimatorConfig())
     a.kw_extended = (final_kw(datas, rig, extended_config(a))
                      if a.cause not in ('none', 'unexplained') else list(kw_nominal))
     j = a.to_json()

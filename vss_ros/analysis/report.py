@@ -63,6 +63,9 @@ def write_report(out_dir, a, j: dict, datas, rig, lines: list[str]) -> Path:
         fig, ax = plt.subplots(figsize=(6, 3.2))
         ax.plot(a.kvsa, a.kw_nominal, 'o-', color='C3', label='nominal estimator')
         ax.plot(a.kvsa, a.kw_extended, 's--', color='C0', label='extended estimator')
+        if a.kw_simulated:
+            ax.plot(a.kvsa, a.kw_simulated, '^:', color='0.4',
+                    label='nominal estimator on the nominal simulation')
         if a.wall_stiffness is not None:
             ax.axhline(a.wall_stiffness, color='k', lw=0.8, label='truth')
         ax.set_xlabel('Kvsa [Nm/rad]')

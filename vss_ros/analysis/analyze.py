@@ -119,6 +119,13 @@ class Fit:
     mse_all: float = math.nan
     residuals: list = field(default_factory=list)
     simulated: list = field(default_factory=list)
+    second: dict = field(default_factory=dict)   # further causes {name: value}
+
+    @property
+    def mix(self) -> dict:
+        """Every cause of this model with its value."""
+        base = {} if self.cause == 'none' or self.value is None else {self.cause: self.value}
+        return {**base, **self.second}
 
     @property
     def parameters(self) -> dict:
@@ -142,13 +149,19 @@ class OutputErrorModel:
         self.kw_known = wall_stiffness
         self.dw_known = wall_damping
 
-    def effects(self, cause: str, value: float | None) -> Effects:
-        if cause == 'none' or value is None:
-            return Effects()
-        return Effects().with_effect(cause, value)
+    @staticmethod
+    def effects(mix: dict) -> Effects:
+        eff = Effects()
+        for cause, value in mix.items():
+            eff = eff.with_effect(cause, value)
+        return eff
 
     def simulate(self, cause, value, kw, dw) -> list[np.ndarray]:
-        eff = self.effects(cause, value).array()
+        mix = {} if cause == 'none' or value is None else {cause: value}
+        return self.simulate_mix(mix, kw, dw)
+
+    def simulate_mix(self, mix: dict, kw, dw) -> list[np.ndarray]:
+        eff = self.effects(mix).array()
         wall = np.array([kw, dw])
         out = []
         for e in self.exps:
@@ -157,7 +170,11 @@ class OutputErrorModel:
         return out
 
     def residuals(self, cause, value, kw, dw, which: str) -> np.ndarray:
-        sims = self.simulate(cause, value, kw, dw)
+        mix = {} if cause == 'none' or value is None else {cause: value}
+        return self.residuals_mix(mix, kw, dw, which)
+
+    def residuals_mix(self, mix: dict, kw, dw, which: str) -> np.ndarray:
+        sims = self.simulate_mix(mix, kw, dw)
         parts = []
         for e, s in zip(self.exps, sims):
             mask = e.train if which == 'train' else (e.use & ~e.train if which == 'test'
@@ -228,6 +245,37 @@ class OutputErrorModel:
         return Fit(cause=cause, value=value, kw=kw, dw=dw, mse_train=best[0],
                    mse_test=float(np.mean(test ** 2)))
 
+    def fit_mix(self, mix0: dict, specs: dict, kw0: float, dw0: float, which: str,
+                max_nfev: int = 30) -> tuple[dict, float, float]:
+        """Least-squares fit of several causes' values and the wall, from ``mix0``."""
+        names = list(mix0)
+        theta0 = [mix0[n] for n in names]
+        lo = [specs[n].low for n in names]
+        hi = [specs[n].high for n in names]
+        if self.kw_known is None:
+            theta0.append(kw0)
+            lo.append(0.0)
+            hi.append(1e7)
+        if self.dw_known is None:
+            theta0.append(dw0)
+            lo.append(0.0)
+            hi.append(1e4)
+
+        def split(theta):
+            mix = {n: float(v) for n, v in zip(names, theta)}
+            i = len(names)
+            kw = self.kw_known if self.kw_known is not None else float(theta[i])
+            i += self.kw_known is None
+            dw = self.dw_known if self.dw_known is not None else float(theta[i])
+            return mix, kw, dw
+
+        def cost(theta):
+            return self.residuals_mix(*split(theta), which)
+        theta0 = np.clip(theta0, np.array(lo) + 1e-12, np.array(hi) - 1e-12)
+        sol = least_squares(cost, theta0, bounds=(lo, hi), x_scale='jac', diff_step=1e-3,
+                            max_nfev=max_nfev)
+        return split(sol.x)
+
     def _hc_kw(self, kw_lin: float, n: float) -> float:
         """Kw [N/m^n] giving the linear wall's force at the typical penetration."""
         L, xw0 = self.rig.lever_length, self.rig.wall_rest
@@ -237,7 +285,7 @@ class OutputErrorModel:
 
     def finish(self, fit: Fit) -> Fit:
         """Residuals and simulated output over all samples for the report."""
-        sims = self.simulate(fit.cause, fit.value, fit.kw, fit.dw)
+        sims = self.simulate_mix(fit.mix, fit.kw, fit.dw)
         fit.simulated = sims
         fit.residuals = [e.r - s for e, s in zip(self.exps, sims)]
         allr = np.concatenate([(e.r - s)[e.use] / self.step for e, s in zip(self.exps, sims)])
@@ -331,10 +379,15 @@ def analyze(datas: list[BagData], rig: Rig, wall_stiffness: float | None = None,
     nominal = model.fit('none', None, kw0, dw0)
     specs = _specs(rig, exps)
     fits = sorted(_fit_all(model, specs, nominal, workers), key=lambda f: f.mse_test)
+    ratio_nom = nominal.mse_test / floor
+    pair = None
+    if second_cause and len(fits) > 1 and (
+            1.0 - fits[0].mse_test / nominal.mse_test > MIN_GAIN or ratio_nom >= FLOOR_RATIO):
+        pair = _best_pair(model, specs, fits)
     # effective sample size from the residuals of the model closest to the data: the
-    # nominal residual of a wrong model is dominated by a smooth, highly correlated error
-    top = fits[0] if fits[0].mse_test < nominal.mse_test else nominal
-    n_eff = effective_samples(model.residuals(top.cause, top.value, top.kw, top.dw, 'test'))
+    # residual of a wrong model is dominated by a smooth, highly correlated error
+    top = min([nominal, fits[0]] + ([pair] if pair else []), key=lambda f: f.mse_test)
+    n_eff = effective_samples(model.residuals_mix(top.mix, top.kw, top.dw, 'test'))
     cands = []
     for fit in fits:
         lr = n_eff * math.log(nominal.mse_test / fit.mse_test) if fit.mse_test > 0 else 0.0
@@ -350,10 +403,20 @@ def analyze(datas: list[BagData], rig: Rig, wall_stiffness: float | None = None,
     for c, wc in zip(cands, w[1:]):
         c['score'] = float(wc)
     best = cands[0]
-    ratio_nom = nominal.mse_test / floor
-    ratio_best = best['fit'].mse_test / floor
+    best_fit = best['fit']
     significant = best['lr'] > MIN_LR and best['gain'] > MIN_GAIN
     notes = []
+    if pair is not None and pair.mse_test > 0:
+        # two causes at once: a pair that beats the best single cause clearly on held-out
+        # data (twice the single-cause thresholds) replaces it
+        lr2 = n_eff * math.log(best_fit.mse_test / pair.mse_test)
+        if lr2 > 2 * MIN_LR and 1.0 - pair.mse_test / best_fit.mse_test > 2 * MIN_GAIN:
+            notes.append(f'two causes: {pair.cause} with {", ".join(pair.second)} '
+                         f'(held-out error {pair.mse_test / floor:.2f} x the floor, '
+                         f'single {best_fit.cause}: {best_fit.mse_test / floor:.2f} x)')
+            best_fit = pair
+            significant = True
+    ratio_best = best_fit.mse_test / floor
     if not significant and ratio_nom < FLOOR_RATIO:
         # how far from the thresholds: no cause close to a useful gain, nominal near floor
         conf = (min(1.0, max(0.0, 1.0 - best['gain'] / MIN_GAIN))
@@ -366,26 +429,25 @@ def analyze(datas: list[BagData], rig: Rig, wall_stiffness: float | None = None,
         if ratio_best > FLOOR_RATIO and left > LEFT_FRACTION:
             cause = 'unexplained'
             conf = float(min(1.0, left))
-            ext = best['fit']
+            ext = best_fit
             notes.append(f'nominal error {ratio_nom:.2f} x the floor; the best candidate '
-                         f'({best["fit"].cause}) leaves {ratio_best:.2f} x, '
+                         f'({best_fit.cause}) leaves {ratio_best:.2f} x, '
                          f'{100 * left:.0f} % of the excess: no catalogued cause explains it')
         elif not significant:
-            cause, conf, ext = 'unexplained', 0.5, best['fit']
+            cause, conf, ext = 'unexplained', 0.5, best_fit
             notes.append(f'nominal error {ratio_nom:.2f} x the floor, but no candidate '
                          'improves the held-out error significantly')
         else:
-            cause = best['fit'].cause
+            cause = best_fit.cause
             conf = best['score'] / (best['score'] + w[0] + sum(c['score'] for c in cands[1:]))
             conf = float(conf * min(1.0, (1.0 - left) / (1.0 - LEFT_FRACTION)))
-            ext = best['fit']
-    others = []
-    if second_cause and cause not in ('none', 'unexplained') and len(cands) > 1:
-        others = _second_cause(model, specs, best['fit'], cands, n_eff, floor)
+            ext = best_fit
     model.finish(nominal)
     if ext is not nominal:
         ext = _refit_all(model, specs, ext)
         model.finish(ext)
+    others = [] if cause in ('none', 'unexplained') else [
+        {'cause': c, 'parameters': {CATALOGUE[c][1]: float(v)}} for c, v in ext.second.items()]
     return Analysis(cause=cause, parameters=ext.parameters if cause not in
                     ('none', 'unexplained') else {}, confidence=conf, nominal=nominal,
                     extended=ext, candidates=cands, floor=floor, n_eff=n_eff, others=others,
@@ -418,61 +480,28 @@ def _fit_all(model, specs, nominal: Fit, workers: int | None) -> list[Fit]:
 
 def _refit_all(model: OutputErrorModel, specs, fit: Fit) -> Fit:
     """Final parameters of the extended model from all samples (fit blocks and held-out)."""
-    spec = specs[fit.cause]
-    theta0 = [fit.value]
-    lo, hi = [spec.low], [spec.high]
-    if model.kw_known is None:
-        theta0.append(fit.kw)
-        lo.append(0.0)
-        hi.append(1e7)
-    if model.dw_known is None:
-        theta0.append(fit.dw)
-        lo.append(0.0)
-        hi.append(1e4)
-
-    def cost(theta):
-        value, kw, dw = model.unpack(fit.cause, theta)
-        return model.residuals(fit.cause, value, kw, dw, 'all')
-    theta0 = np.clip(theta0, np.array(lo) + 1e-12, np.array(hi) - 1e-12)
-    sol = least_squares(cost, theta0, bounds=(lo, hi), x_scale='jac', diff_step=1e-3,
-                        max_nfev=20)
-    value, kw, dw = model.unpack(fit.cause, sol.x)
+    mix, kw, dw = model.fit_mix(fit.mix, specs, fit.kw, fit.dw, 'all', max_nfev=20)
+    value = mix.pop(fit.cause)
     return Fit(cause=fit.cause, value=value, kw=kw, dw=dw, mse_train=fit.mse_train,
-               mse_test=fit.mse_test)
+               mse_test=fit.mse_test, second=mix)
 
 
-def _second_cause(model, specs, first: Fit, cands, n_eff, floor) -> list:
-    """A second cause on top of the first, when it brings a significant held-out gain."""
-    from vss_ros_sim.effects import Effects as _E
-    out = []
-    base_eff = _E().with_effect(first.cause, first.value)
-    for c in cands[1:3]:
-        cause2 = c['fit'].cause
-        spec2 = specs[cause2]
-        best = None
-        for g in spec2.grid:
-            eff = base_eff.with_effect(cause2, g)
-            mse = _mse_with(model, eff, first.kw, first.dw, 'train')
-            if best is None or mse < best[0]:
-                best = (mse, g)
-        eff = base_eff.with_effect(cause2, best[1])
-        mse_test = _mse_with(model, eff, first.kw, first.dw, 'test')
-        lr = n_eff * math.log(first.mse_test / mse_test) if mse_test > 0 else 0.0
-        if lr > 2 * MIN_LR and 1.0 - mse_test / first.mse_test > 2 * MIN_GAIN:
-            out.append({'cause': cause2, 'parameters': {CATALOGUE[cause2][1]: float(best[1])},
-                        'heldout_gain': 1.0 - mse_test / first.mse_test})
-    return out
-
-
-def _mse_with(model: OutputErrorModel, eff: Effects, kw, dw, which) -> float:
-    sims = []
-    arr = eff.array()
-    wall = np.array([kw, dw])
-    parts = []
-    for e in model.exps:
-        r0 = e.r[np.flatnonzero(~np.isnan(e.r))[0]]
-        s = output_response(e.q1, e.q2, r0, model.rig.ts, model.sub, model.p, arr, wall)
-        sims.append(s)
-        mask = e.train if which == 'train' else e.use & ~e.train
-        parts.append((e.r[mask] - s[mask]) / model.step)
-    return float(np.mean(np.concatenate(parts) ** 2))
+def _best_pair(model: OutputErrorModel, specs, fits: list[Fit]) -> Fit | None:
+    """The best two-cause model among pairs of the three best single causes."""
+    top = fits[:3]
+    best = None
+    for i in range(len(top)):
+        for j in range(i + 1, len(top)):
+            a, b = top[i], top[j]
+            mix, kw, dw = model.fit_mix({a.cause: a.value, b.cause: b.value}, specs,
+                                        a.kw, a.dw, 'train')
+            mse_train = float(np.mean(model.residuals_mix(mix, kw, dw, 'train') ** 2))
+            mse_test = float(np.mean(model.residuals_mix(mix, kw, dw, 'test') ** 2))
+            # the main cause is the one that explains more on its own
+            main = a.cause if a.mse_test <= b.mse_test else b.cause
+            value = mix.pop(main)
+            fit = Fit(cause=main, value=value, kw=kw, dw=dw, mse_train=mse_train,
+                      mse_test=mse_test, second=mix)
+            if best is None or fit.mse_test < best.mse_test:
+                best = fit
+    return best

@@ -19,6 +19,7 @@ import time
 import numpy as np
 
 from vss_ros.graph import localhost_env
+from vss_ros.nodes.common import PIPELINE_QOS
 
 NODES = {'plant_sim': 'vss_ros_sim.plant_sim_node', 'controller': 'vss_ros.nodes.controller_node',
          'svf': 'vss_ros.nodes.svf_node', 'estimator': 'vss_ros.nodes.estimator_node'}
@@ -32,7 +33,6 @@ def cpu_seconds(pid: int) -> float:
 def run(rate: float, duration: float) -> None:
     import rclpy
     from rclpy.executors import SingleThreadedExecutor
-    from rclpy.qos import qos_profile_sensor_data
     from sensor_msgs.msg import JointState
 
     from vss_ros.rig import load_rig
@@ -63,10 +63,10 @@ def run(rate: float, duration: float) -> None:
         return round((msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec) * rate)
     node.create_subscription(JointState, '/vsa/joint_states',
                              lambda m: arrivals_js.setdefault(key(m), time.perf_counter()),
-                             qos_profile_sensor_data)
+                             PIPELINE_QOS)
     node.create_subscription(JointState, '/vsa/estimate',
                              lambda m: arrivals_est.setdefault(key(m), time.perf_counter()),
-                             qos_profile_sensor_data)
+                             PIPELINE_QOS)
     ex = SingleThreadedExecutor(context=ctx)
     ex.add_node(node)
     try:
@@ -83,7 +83,11 @@ def run(rate: float, duration: float) -> None:
         for p in procs.values():
             p.terminate()
         for p in procs.values():
-            p.wait(timeout=10)
+            try:
+                p.wait(timeout=5)
+            except subprocess.TimeoutExpired:
+                p.kill()
+                p.wait()
         node.destroy_node()
         rclpy.try_shutdown(context=ctx)
     ks = sorted(arrivals_js)

@@ -16,12 +16,12 @@ import pytest
 import rclpy
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.parameter import Parameter
-from rclpy.qos import qos_profile_sensor_data
 from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 
 from vss_ros.bag import read_recording
 from vss_ros.ekf import IKW
+from vss_ros.nodes.common import PIPELINE_QOS
 from vss_ros.nodes.controller_node import ControllerNode
 from vss_ros.nodes.conversions import to_sec
 from vss_ros.nodes.estimator_node import EstimatorNode
@@ -57,9 +57,9 @@ class Graph:
         self.diagnostics = []
         self.svf_msgs = []
         self.helper.create_subscription(JointState, '/vsa/estimate', self._on_est,
-                                        qos_profile_sensor_data)
+                                        PIPELINE_QOS)
         self.helper.create_subscription(JointState, '/vsa/svf', self._on_svf,
-                                        qos_profile_sensor_data)
+                                        PIPELINE_QOS)
         self.helper.create_subscription(DiagnosticArray, '/diagnostics',
                                         lambda m: self.diagnostics.append(m.status[0]), 10)
         self.nodes = [n for n in (self.plant, self.controller, self.svf, self.estimator,

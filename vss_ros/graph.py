@@ -31,15 +31,15 @@ class Monitor:
     """Collects the live estimates and the ground truth for the summary (a helper node)."""
 
     def __init__(self, node) -> None:
-        from rclpy.qos import qos_profile_sensor_data
         from sensor_msgs.msg import JointState
 
+        from vss_ros.nodes.common import PIPELINE_QOS
         from vss_ros.nodes.conversions import to_sec
         self.to_sec = to_sec
         self.est: list[tuple] = []
         self.truth: dict[float, tuple] = {}
         node.create_subscription(JointState, '/vsa/estimate', self._on_est,
-                                 qos_profile_sensor_data)
+                                 PIPELINE_QOS)
         node.create_subscription(JointState, '/vsa/ground_truth', self._on_truth, 10)
 
     def _on_est(self, msg) -> None:

@@ -13,12 +13,20 @@ import time
 
 import numpy as np
 from rclpy.node import Node
-from rclpy.qos import qos_profile_sensor_data, QoSProfile
+from rclpy.qos import QoSProfile
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 
 from vss_ros.controller import q1_reference
-from vss_ros.nodes.common import accept, boolean, declare_rig, double, refuse, spin_node
+from vss_ros.nodes.common import (
+    accept,
+    boolean,
+    declare_rig,
+    double,
+    PIPELINE_QOS,
+    refuse,
+    spin_node,
+)
 from vss_ros.nodes.conversions import joint_state, JointReader, to_sec, to_stamp
 from vss_ros_sim.effects import CATALOGUE, EffectError, Effects, EXTRA
 from vss_ros_sim.plant import Plant, TRUTH_NAMES, Wall
@@ -64,13 +72,13 @@ class PlantSimNode(Node):
         self.commands: list[tuple[float, np.ndarray]] = []
         self.read_cmd = JointReader(('q1', 'q2'), 'velocity')
         self.pub_joints = self.create_publisher(JointState, 'joint_states',
-                                                qos_profile_sensor_data)
+                                                PIPELINE_QOS)
         self.pub_truth = self.create_publisher(JointState, 'ground_truth', 10)
         self.pub_clock = self.create_publisher(Clock, '/clock', QoSProfile(depth=10))
-        self.create_subscription(JointState, 'command', self._on_command, qos_profile_sensor_data)
+        self.create_subscription(JointState, 'command', self._on_command, PIPELINE_QOS)
         self.k = 0
         self.bad_commands = 0
-        factor = self.get_parameter('rate_factor').value
+        factor = self.factor = self.get_parameter('rate_factor').value
         self.start_at = time.monotonic() + self.get_parameter('start_delay').value
         self.timer = self.create_timer(self.rig.ts / factor, self._tick)
         self.get_logger().info(f'plant_sim: rig {self.rig.name} at {self.rig.sample_rate:g} Hz, '
@@ -134,8 +142,22 @@ class PlantSimNode(Node):
         return u
 
     def _tick(self) -> None:
-        if self.k == 0 and time.monotonic() < self.start_at:
+        """Produce every sample that is due by the wall clock (timers drift and jitter).
+
+        Sample k is due at ``start + k Ts / rate_factor``; a late timer catches up with a
+        short burst (at most 10 samples) instead of letting simulated time fall behind.
+        """
+        now = time.monotonic()
+        if now < self.start_at:
             return
+        due = int((now - self.start_at) * self.factor / self.rig.ts) + 1
+        if due - self.k > 10:  # far behind (a stall): resynchronise instead of bursting
+            self.start_at = now - self.k * self.rig.ts / self.factor
+            due = self.k + 1
+        while self.k < due:
+            self._sample()
+
+    def _sample(self) -> None:
         t = self.k * self.rig.ts
         y = self.plant.measure()
         truth = self.plant.truth()

@@ -14,10 +14,17 @@ from rcl_interfaces.msg import (
 import rclpy
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
+from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from vss_ros.rig import DEFAULT_RIG, load_rig, Rig, rig_from_parameters, RigError
 
 NAMESPACE = '/vsa'
+
+# The estimation pipeline (joint_states, command, svf, estimate): reliable with a deep
+# queue. Best-effort sensor-data QoS (depth 5) dropped samples whenever a publisher caught
+# up after a late timer, and a dropped sample costs the estimator a predict-only step.
+PIPELINE_QOS = QoSProfile(depth=50, reliability=ReliabilityPolicy.RELIABLE,
+                          history=HistoryPolicy.KEEP_LAST)
 
 
 def declare_rig(node: Node) -> Rig:

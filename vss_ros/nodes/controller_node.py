@@ -10,11 +10,19 @@ from __future__ import annotations
 
 import numpy as np
 from rclpy.node import Node
-from rclpy.qos import qos_profile_sensor_data
 from sensor_msgs.msg import JointState
 
 from vss_ros.controller import controller_step, ControllerGains, q1_reference
-from vss_ros.nodes.common import accept, boolean, declare_rig, double, refuse, spin_node, string
+from vss_ros.nodes.common import (
+    accept,
+    boolean,
+    declare_rig,
+    double,
+    PIPELINE_QOS,
+    refuse,
+    spin_node,
+    string,
+)
 from vss_ros.nodes.conversions import joint_state, JointReader, to_sec
 from vss_ros.profiles import KINDS, Profile, ProfileError
 
@@ -48,9 +56,9 @@ class ControllerNode(Node):
         self.integ = np.zeros(2)
         self.t0: float | None = None
         self._apply([])
-        self.pub = self.create_publisher(JointState, 'command', qos_profile_sensor_data)
+        self.pub = self.create_publisher(JointState, 'command', PIPELINE_QOS)
         self.create_subscription(JointState, 'joint_states', self._on_joints,
-                                 qos_profile_sensor_data)
+                                 PIPELINE_QOS)
 
     def _profile(self, overrides: dict | None = None) -> Profile:
         v = {n: (overrides or {}).get(n, self.get_parameter(n).value) for n in PROFILE_PARAMS}

@@ -20,12 +20,20 @@ import time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 import numpy as np
 from rclpy.node import Node
-from rclpy.qos import qos_profile_sensor_data
 from sensor_msgs.msg import JointState
 from std_srvs.srv import SetBool, Trigger
 
 from vss_ros.ekf import Estimator, EstimatorConfig, IDW, IKW, STATE_NAMES
-from vss_ros.nodes.common import accept, boolean, declare_rig, double, integer, refuse, spin_node
+from vss_ros.nodes.common import (
+    accept,
+    boolean,
+    declare_rig,
+    double,
+    integer,
+    PIPELINE_QOS,
+    refuse,
+    spin_node,
+)
 from vss_ros.nodes.conversions import joint_state, JointReader, status, to_sec
 from vss_ros.pipeline import command_lag
 from vss_ros.settings import check, defaults, PARAMETERS, to_configs
@@ -65,13 +73,13 @@ class EstimatorNode(Node):
         self.read_svf = JointReader(SVF_NAMES)
         self.enabled = True
         self._reset_streams()
-        self.pub = self.create_publisher(JointState, 'estimate', qos_profile_sensor_data)
+        self.pub = self.create_publisher(JointState, 'estimate', PIPELINE_QOS)
         self.pub_diag = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
         self.create_subscription(JointState, 'joint_states', self._on_joints,
-                                 qos_profile_sensor_data)
+                                 PIPELINE_QOS)
         self.create_subscription(JointState, 'command', self._on_command,
-                                 qos_profile_sensor_data)
-        self.create_subscription(JointState, 'svf', self._on_svf, qos_profile_sensor_data)
+                                 PIPELINE_QOS)
+        self.create_subscription(JointState, 'svf', self._on_svf, PIPELINE_QOS)
         self.create_service(Trigger, '~/reset', self._srv_reset)
         self.create_service(SetBool, '~/enable', self._srv_enable)
         self.create_timer(1.0, self._diagnostics)

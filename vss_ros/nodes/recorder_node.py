@@ -10,10 +10,10 @@ from __future__ import annotations
 from pathlib import Path
 
 from rclpy.node import Node
-from rclpy.qos import qos_profile_sensor_data, QoSProfile
+from rclpy.qos import QoSProfile
 
 from vss_ros.bag import BagWriter, TYPESTORE
-from vss_ros.nodes.common import declare_rig, spin_node
+from vss_ros.nodes.common import declare_rig, PIPELINE_QOS, spin_node
 
 DEFAULT_TOPICS = ['/vsa/joint_states', '/vsa/command', '/vsa/ground_truth', '/vsa/svf',
                   '/vsa/estimate', '/diagnostics']
@@ -43,7 +43,7 @@ class RecorderNode(Node):
                 self.get_logger().warn(f'{topic}: type {msgtype} unknown to rosbags; skipped')
                 self.subs[topic] = None
                 continue
-            qos = qos_profile_sensor_data if topic != '/diagnostics' else QoSProfile(depth=10)
+            qos = PIPELINE_QOS if topic != '/diagnostics' else QoSProfile(depth=10)
             cls = _message_class(msgtype)
             self.subs[topic] = self.create_subscription(
                 cls, topic, lambda data, t=topic, m=msgtype: self._write(t, m, data), qos,

@@ -9,10 +9,9 @@ from __future__ import annotations
 
 import numpy as np
 from rclpy.node import Node
-from rclpy.qos import qos_profile_sensor_data
 from sensor_msgs.msg import JointState
 
-from vss_ros.nodes.common import accept, declare_rig, double, refuse, spin_node
+from vss_ros.nodes.common import accept, declare_rig, double, PIPELINE_QOS, refuse, spin_node
 from vss_ros.nodes.conversions import joint_state, JointReader, to_sec
 from vss_ros.pipeline import SvfConfig
 from vss_ros.settings import BY_NAME, check
@@ -37,9 +36,9 @@ class SvfNode(Node):
         self.last_t: float | None = None
         self.last_u: np.ndarray | None = None
         self.filled = 0
-        self.pub = self.create_publisher(JointState, 'svf', qos_profile_sensor_data)
+        self.pub = self.create_publisher(JointState, 'svf', PIPELINE_QOS)
         self.create_subscription(JointState, 'joint_states', self._on_joints,
-                                 qos_profile_sensor_data)
+                                 PIPELINE_QOS)
 
     def _validate(self, params):
         for p in params:

@@ -92,3 +92,18 @@ def test_bag_from_another_rig_is_refused(tmp_path):
                            '--json', str(tmp_path / 'o.json')], capture_output=True, text=True,
                           env=dict(os.environ, PYTHONPATH=str(ROOT)), timeout=120)
     assert proc.returncode == 2 and 'rig.output_encoder_bits' in proc.stderr
+
+
+def test_two_causes_at_once_are_reported_as_the_main_one_plus_the_other(tmp_path):
+    import dataclasses
+
+    from vss_ros_sim.effects import Effects
+    rig = load_rig()
+    case = dataclasses.replace(draw(3001, rig, cause='backlash'),
+                               effects=Effects(backlash_width=0.015, sensor_delay=0.03))
+    bags = write_bags(case, rig, tmp_path, duration=40.0)
+    j, _ = vss_analyze(bags, tmp_path / 'out.json')
+    assert j['cause'] == 'backlash'
+    assert j['parameters']['width'] == pytest.approx(0.015, rel=0.25)
+    assert [o['cause'] for o in j['others']] == ['sensor_delay']
+    assert j['others'][0]['parameters']['delay'] == pytest.approx(0.03, rel=0.25)

@@ -182,68 +182,34 @@ class OutputErrorModel:
             parts.append((e.r[mask] - s[mask]) / self.step)
         return np.concatenate(parts)
 
-    # parameter vector: [effect value?] + [kw?, dw?]
-    def unpack(self, cause, theta):
-        i = 0
-        value = None
+    def mse(self, mix: dict, kw: float, dw: float, which: str) -> float:
+        return float(np.mean(self.residuals_mix(mix, kw, dw, which) ** 2))
+
+    def fit(self, cause: str, specs: dict, kw0: float, dw0: float) -> Fit:
+        """Fit one cause (or the nominal model, ``cause='none'``) with the wall on the fit
+        blocks: a grid over the cause's parameter, then least squares from the best points.
+        """
+        starts = [({}, kw0)]
         if cause != 'none':
-            value = float(theta[0])
-            i = 1
-        kw = self.kw_known if self.kw_known is not None else float(theta[i])
-        i += self.kw_known is None
-        dw = self.dw_known if self.dw_known is not None else float(theta[i])
-        return value, kw, dw
-
-    def fit(self, cause: str, spec: ParamSpec | None, kw0: float, dw0: float) -> Fit:
-        wall0, lo_w, hi_w = [], [], []
-        if self.kw_known is None:
-            wall0.append(kw0)
-            lo_w.append(0.0)
-            hi_w.append(1e7)
-        if self.dw_known is None:
-            wall0.append(dw0)
-            lo_w.append(0.0)
-            hi_w.append(1e4)
-
-        def cost(theta):
-            value, kw, dw = self.unpack(cause, theta)
-            return self.residuals(cause, value, kw, dw, 'train')
-
-        starts = []
-        if spec is None:
-            starts = [np.array(wall0)]
-            lo, hi = lo_w, hi_w
-        else:
-            lo, hi = [spec.low] + lo_w, [spec.high] + hi_w
             scored = []
-            for g in spec.grid:
-                theta = np.array([g] + wall0)
-                if cause == 'hunt_crossley' and self.kw_known is None:
-                    theta[1] = self._hc_kw(kw0, g)
-                r = cost(theta)
-                scored.append((float(np.mean(r ** 2)), theta))
-            scored.sort(key=lambda s: s[0])
+            for g in specs[cause].grid:
+                kw = self._hc_kw(kw0, g) if (cause == 'hunt_crossley'
+                                              and self.kw_known is None) else kw0
+                scored.append((self.mse({cause: g}, kw, dw0, 'train'), ({cause: g}, kw)))
+            scored.sort(key=lambda sc: sc[0])
             # refine the best grid point, and the second if it is nearly as good
             starts = [scored[0][1]]
             if len(scored) > 1 and scored[1][0] < 1.1 * scored[0][0]:
                 starts.append(scored[1][1])
         best = None
-        for theta0 in starts:
-            if len(theta0) == 0:
-                res_x = theta0
-            else:
-                theta0 = np.clip(theta0, np.array(lo) + 1e-12, np.array(hi) - 1e-12)
-                sol = least_squares(cost, theta0, bounds=(lo, hi), x_scale='jac',
-                                    diff_step=1e-3, max_nfev=30)
-                res_x = sol.x
-            r = cost(res_x)
-            mse = float(np.mean(r ** 2))
+        for mix0, kw in starts:
+            mix, kw, dw = self.fit_mix(mix0, specs, kw, dw0, 'train')
+            mse = self.mse(mix, kw, dw, 'train')
             if best is None or mse < best[0]:
-                best = (mse, res_x)
-        value, kw, dw = self.unpack(cause, best[1])
-        test = self.residuals(cause, value, kw, dw, 'test')
-        return Fit(cause=cause, value=value, kw=kw, dw=dw, mse_train=best[0],
-                   mse_test=float(np.mean(test ** 2)))
+                best = (mse, mix, kw, dw)
+        mse, mix, kw, dw = best
+        return Fit(cause=cause, value=mix.get(cause), kw=kw, dw=dw, mse_train=mse,
+                   mse_test=self.mse(mix, kw, dw, 'test'))
 
     def fit_mix(self, mix0: dict, specs: dict, kw0: float, dw0: float, which: str,
                 max_nfev: int = 30) -> tuple[dict, float, float]:
@@ -271,6 +237,8 @@ class OutputErrorModel:
 
         def cost(theta):
             return self.residuals_mix(*split(theta), which)
+        if not theta0:
+            return split(theta0)
         theta0 = np.clip(theta0, np.array(lo) + 1e-12, np.array(hi) - 1e-12)
         sol = least_squares(cost, theta0, bounds=(lo, hi), x_scale='jac', diff_step=1e-3,
                             max_nfev=max_nfev)
@@ -376,8 +344,8 @@ def analyze(datas: list[BagData], rig: Rig, wall_stiffness: float | None = None,
     kw0 = wall_stiffness if wall_stiffness is not None else (kw_start or 1000.0)
     dw0 = wall_damping if wall_damping is not None else 2.0
     floor = 1.0 / 12.0
-    nominal = model.fit('none', None, kw0, dw0)
     specs = _specs(rig, exps)
+    nominal = model.fit('none', specs, kw0, dw0)
     fits = sorted(_fit_all(model, specs, nominal, workers), key=lambda f: f.mse_test)
     ratio_nom = nominal.mse_test / floor
     pair = None
@@ -460,7 +428,7 @@ _POOL_STATE: dict = {}
 
 def _fit_one(cause: str) -> Fit:
     st = _POOL_STATE
-    return st['model'].fit(cause, st['specs'][cause], st['kw'], st['dw'])
+    return st['model'].fit(cause, st['specs'], st['kw'], st['dw'])
 
 
 def _fit_all(model, specs, nominal: Fit, workers: int | None) -> list[Fit]:

@@ -2,7 +2,7 @@
 
 This is what ``vss replay`` runs; the live nodes run the same kernels sample by sample
 (``svf.svf_step``, ``update_law.wall_torque_rate``, ``ekf.ekf_update/ekf_predict``) with the
-same alignment rules (``command_index``, ``grid_index``).
+same command rule (``command_index``) and the same sample grid.
 """
 from __future__ import annotations
 
@@ -50,11 +50,6 @@ def command_index(t_sample: np.ndarray, t_cmd: np.ndarray, rig: Rig) -> np.ndarr
     """
     edge = np.asarray(t_sample) + 0.5 * rig.ts - command_lag(rig)
     return np.searchsorted(np.asarray(t_cmd), edge + 1e-9, side='right') - 1
-
-
-def grid_index(t: np.ndarray, t0: float, ts: float) -> np.ndarray:
-    """Sample slot of each stamp on the uniform grid t0 + k ts."""
-    return np.rint((np.asarray(t) - t0) / ts).astype(np.int64)
 
 
 @njit(cache=True)

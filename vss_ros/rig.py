@@ -96,11 +96,6 @@ class Rig:
         """Output encoder step [rad]."""
         return 2.0 * math.pi / 2 ** self.output_encoder_bits
 
-    @property
-    def delay_samples(self) -> int:
-        """Command delay in whole samples (rounded)."""
-        return int(round(self.command_delay * self.sample_rate))
-
     def to_dict(self) -> dict:
         return asdict(self)
 

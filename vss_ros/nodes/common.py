@@ -2,7 +2,6 @@
 from __future__ import annotations
 
 from dataclasses import fields
-import math
 
 from rcl_interfaces.msg import (
     FloatingPointRange,
@@ -17,8 +16,6 @@ from rclpy.node import Node
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from vss_ros.rig import DEFAULT_RIG, load_rig, Rig, rig_from_parameters, RigError
-
-NAMESPACE = '/vsa'
 
 # The estimation pipeline (joint_states, command, svf, estimate): reliable with a deep
 # queue. Best-effort sensor-data QoS (depth 5) dropped samples whenever a publisher caught
@@ -84,11 +81,6 @@ def refuse(reason: str) -> SetParametersResult:
 
 def accept() -> SetParametersResult:
     return SetParametersResult(successful=True)
-
-
-def finite(value) -> bool:
-    return isinstance(value, (int, float)) and not isinstance(value, bool) \
-        and math.isfinite(value)
 
 
 def spin_node(node_class, args=None, **kwargs) -> None:

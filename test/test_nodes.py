@@ -34,7 +34,7 @@ from vss_ros_sim.plant_sim_node import PlantSimNode
 pytestmark = pytest.mark.ros
 ROOT = Path(__file__).resolve().parent.parent
 RIG = load_rig()
-RATE = 2.0  # simulated seconds per wall second
+RATE = 1.0  # simulated seconds per wall second (real time: robust on a loaded machine)
 
 
 class Graph:

@@ -17,10 +17,10 @@ from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from vss_ros.rig import DEFAULT_RIG, load_rig, Rig, rig_from_parameters, RigError
 
-# The estimation pipeline (joint_states, command, svf, estimate): reliable with a deep
-# queue. Best-effort sensor-data QoS (depth 5) dropped samples whenever a publisher caught
-# up after a late timer, and a dropped sample costs the estimator a predict-only step.
-PIPELINE_QOS = QoSProfile(depth=50, reliability=ReliabilityPolicy.RELIABLE,
+# The estimation pipeline (joint_states, command, svf, estimate): reliable, 200 deep (1 s at
+# the rig rate). Best-effort sensor-data QoS (depth 5) dropped samples whenever a publisher
+# caught up after a late timer, and a dropped sample costs the estimator a predict-only step.
+PIPELINE_QOS = QoSProfile(depth=200, reliability=ReliabilityPolicy.RELIABLE,
                           history=HistoryPolicy.KEEP_LAST)
 
 

@@ -11,7 +11,7 @@ Bag metadata ``custom_data`` holds ``vss_ros.rig`` (the rig file as JSON) and
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 import json
 from pathlib import Path
 
@@ -46,8 +46,8 @@ class BagData:
 
     t (n,) [s]; y (n, 3) [r, q1, q2] with NaN rows where a sample is missing;
     u_t (m,), u (m, 2) command stamps and setpoints; truth: name -> (n,) array or None;
-    rig: the rig stored in the bag (None if the bag has none); topics: other topics' stamps
-    and JointState content, name -> (stamps, names, positions).
+    rig: the rig stored in the bag (None if the bag has none); scenario: how a simulated
+    recording was made (empty for rig recordings).
     """
 
     t: np.ndarray
@@ -58,7 +58,6 @@ class BagData:
     rig: Rig | None
     scenario: dict
     path: Path
-    extra: dict = field(default_factory=dict)
 
     @property
     def missing(self) -> int:
@@ -166,7 +165,7 @@ def _index(names, wanted, topic):
 
 
 def read_recording(path: str | Path, rig: Rig | None = None, *,
-                   check_rig: bool = True, extra_topics=()) -> BagData:
+                   check_rig: bool = True) -> BagData:
     """Read a rig recording; ``rig`` is the rig file given by the user.
 
     Raises ``BagError`` for a bag missing a contract topic, with stamps that go backwards,
@@ -207,7 +206,6 @@ def read_recording(path: str | Path, rig: Rig | None = None, *,
                                + '. Pass --rig with the rig file of this recording (or '
                                '--ignore-rig-mismatch if the difference is intended)')
         data: dict[str, list] = {TOPIC_JOINTS: [], TOPIC_COMMAND: [], TOPIC_TRUTH: []}
-        data.update({t: [] for t in extra_topics})
         idx_cache: dict = {}
         conns = [c for c in reader.connections if c.topic in data]
         for conn, _ts, raw in reader.messages(connections=conns):
@@ -276,6 +274,5 @@ def read_recording(path: str | Path, rig: Rig | None = None, *,
             col = np.full(n, np.nan)
             col[tslot] = vals[:, i]
             truth[name] = col
-    extra = {tp: data[tp] for tp in extra_topics}
     return BagData(t=t, y=y, u_t=u_t, u=u, truth=truth, rig=bag_rig, scenario=scenario,
-                   path=path, extra=extra)
+                   path=path)

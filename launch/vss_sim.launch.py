@@ -29,7 +29,7 @@ def generate_launch_description():
                               default_value=os.path.join(share, 'config', 'estimator.yaml')),
         node('plant_sim'),
         node('controller'),
-        node('svf'),
+        node('svf', [estimator]),
         node('estimator', [estimator]),
         node('recorder'),
     ])

@@ -59,11 +59,15 @@ class Monitor:
 def _node_params(args, rig_file: str) -> dict[str, list]:
     from rclpy.parameter import Parameter
     common = [Parameter('rig_file', value=rig_file)]
+    # start once controller, svf, estimator and recorder listen to joint_states, then a
+    # little more for the estimate's own subscribers
+    start_delay = 2.0 if args.processes else 1.5
     return {
         'plant': common + [Parameter('wall_stiffness', value=float(args.wall_stiffness)),
                            Parameter('wall_damping', value=float(args.wall_damping)),
                            Parameter('rate_factor', value=float(args.rate_factor)),
-                           Parameter('start_delay', value=1.5),
+                           Parameter('start_delay', value=start_delay),
+                           Parameter('wait_for_subscribers', value=4),
                            Parameter('initial_kvsa', value=float(args.kvsa))],
         'controller': common + [Parameter('kvsa_reference', value=float(args.kvsa))],
         'svf': common,
@@ -169,13 +173,20 @@ def _summary(args, rig, monitor, bag, read_recording, replay, IKW) -> int:
           f'(truth {truth_kw:g}, error {100 * (kw[-1] - truth_kw) / truth_kw:+.2f} %), within 2 % '
           f'{t_conv:.2f} s after first contact at {t_contact} s')
     data = read_recording(bag, rig)
+    # replay from the sample the live estimator started at (in --processes mode a node may
+    # come up after the first samples were recorded)
+    k0 = int(np.searchsorted(data.t, t[0] - 0.5 * rig.ts))
+    data.t, data.y = data.t[k0:], data.y[k0:]
     res = replay(data, rig)
     slots = np.rint((t - data.t[0]) * rig.sample_rate).astype(int)
     ok = (slots >= 0) & (slots < res.t.shape[0])
     diff = np.abs(res.kw[slots[ok]] - kw[ok])
     print(f'recorded {bag}: {data.t.shape[0]} samples, {data.missing} missing; offline replay '
           f'of the bag matches the live Kw within {diff.max():.3g} N/m (max over '
-          f'{ok.sum()} samples)')
+          f'{ok.sum()} samples; {diff[-1]:.3g} N/m at the end)')
+    if diff.max() > 1e-6:
+        print('  (the live estimator skipped the SVF input of samples whose svf message came '
+              'late, see its WARN lines; the replay always has it)')
     return 0
 
 

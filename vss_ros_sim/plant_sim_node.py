@@ -23,6 +23,7 @@ from vss_ros.nodes.common import (
     boolean,
     declare_rig,
     double,
+    integer,
     PIPELINE_QOS,
     refuse,
     spin_node,
@@ -55,6 +56,9 @@ class PlantSimNode(Node):
         self.declare_parameter('drop_rate', 0.0,
                                double('fraction of joint_states lost (drop-outs)', '-', 0.0, 0.9))
         self.declare_parameter('seed', 0)
+        self.declare_parameter('wait_for_subscribers', 0,
+                               integer('joint_states subscribers to wait for before the first '
+                                       'sample', 0, 100))
         self.declare_parameter('start_delay', 0.0,
                                double('wall-clock wait before the first sample (lets the '
                                       'subscribers connect)', 's', 0.0, 60.0, read_only=True))
@@ -148,6 +152,10 @@ class PlantSimNode(Node):
         short burst (at most 10 samples) instead of letting simulated time fall behind.
         """
         now = time.monotonic()
+        if self.k == 0 and (self.pub_joints.get_subscription_count()
+                            < self.get_parameter('wait_for_subscribers').value):
+            self.start_at = now + self.get_parameter('start_delay').value
+            return
         if now < self.start_at:
             return
         due = int((now - self.start_at) * self.factor / self.rig.ts) + 1

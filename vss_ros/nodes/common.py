@@ -92,6 +92,10 @@ def spin_node(node_class, args=None, **kwargs) -> None:
         rclpy.spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
+    except Exception:
+        # a callback caught mid-flight by a shutdown (SIGTERM) fails on the dead context
+        if rclpy.ok():
+            raise
     finally:
         if node is not None:
             node.destroy_node()

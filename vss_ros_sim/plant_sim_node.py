@@ -25,6 +25,7 @@ from vss_ros.nodes.common import (
     double,
     integer,
     PIPELINE_QOS,
+    read_or_warn,
     refuse,
     spin_node,
 )
@@ -118,11 +119,9 @@ class PlantSimNode(Node):
 
     # data -------------------------------------------------------------------------------
     def _on_command(self, msg: JointState) -> None:
-        try:
-            u = self.read_cmd(msg)
-        except ValueError as exc:
+        u = read_or_warn(self, self.read_cmd, msg, 'command')
+        if u is None:
             self.bad_commands += 1
-            self.get_logger().warn(f'ignored command: {exc}', throttle_duration_sec=2.0)
             return
         if not np.isfinite(u).all():
             self.bad_commands += 1

@@ -83,6 +83,15 @@ def accept() -> SetParametersResult:
     return SetParametersResult(successful=True)
 
 
+def read_or_warn(node: Node, reader, msg, topic: str):
+    """``reader(msg)``, or None with a throttled WARN saying why the message was unusable."""
+    try:
+        return reader(msg)
+    except ValueError as exc:
+        node.get_logger().warn(f'{topic} unusable: {exc}', throttle_duration_sec=2.0)
+        return None
+
+
 def spin_node(node_class, args=None, **kwargs) -> None:
     """The ros2/demos main(): init, construct, spin, clean up whatever happens."""
     rclpy.init(args=args)

@@ -19,6 +19,7 @@ from vss_ros.nodes.common import (
     declare_rig,
     double,
     PIPELINE_QOS,
+    read_or_warn,
     refuse,
     spin_node,
     string,
@@ -84,10 +85,8 @@ class ControllerNode(Node):
 
     def _on_joints(self, msg: JointState) -> None:
         t = to_sec(msg.header.stamp)
-        try:
-            q = self.read(msg)
-        except ValueError as exc:
-            self.get_logger().warn(f'joint_states unusable: {exc}', throttle_duration_sec=2.0)
+        q = read_or_warn(self, self.read, msg, 'joint_states')
+        if q is None:
             return
         if self.get_parameter('stop').value or not np.isfinite(q).all():
             u = np.zeros(2)

@@ -31,6 +31,7 @@ from vss_ros.nodes.common import (
     double,
     integer,
     PIPELINE_QOS,
+    read_or_warn,
     refuse,
     spin_node,
 )
@@ -152,11 +153,9 @@ class EstimatorNode(Node):
     def _on_joints(self, msg: JointState) -> None:
         if not self.enabled:
             return
-        try:
-            z = self.read_joints(msg)
-        except ValueError as exc:
+        z = read_or_warn(self, self.read_joints, msg, 'joint_states')
+        if z is None:
             self.stats['bad_messages'] += 1
-            self.get_logger().warn(f'joint_states unusable: {exc}', throttle_duration_sec=2.0)
             return
         self.last_joint_wall = time.monotonic()
         self.window['joint_states'] += 1
@@ -171,11 +170,9 @@ class EstimatorNode(Node):
     def _on_svf(self, msg: JointState) -> None:
         if not self.enabled:
             return
-        try:
-            values = self.read_svf(msg)
-        except ValueError as exc:
+        values = read_or_warn(self, self.read_svf, msg, 'svf')
+        if values is None:
             self.stats['bad_messages'] += 1
-            self.get_logger().warn(f'svf unusable: {exc}', throttle_duration_sec=2.0)
             return
         self.last_svf_wall = time.monotonic()
         self.window['svf'] += 1
@@ -189,11 +186,9 @@ class EstimatorNode(Node):
         self._drain()
 
     def _on_command(self, msg: JointState) -> None:
-        try:
-            u = self.read_cmd(msg)
-        except ValueError as exc:
+        u = read_or_warn(self, self.read_cmd, msg, 'command')
+        if u is None:
             self.stats['bad_messages'] += 1
-            self.get_logger().warn(f'command unusable: {exc}', throttle_duration_sec=2.0)
             return
         if not np.isfinite(u).all():
             self.stats['bad_messages'] += 1

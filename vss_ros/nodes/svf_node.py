@@ -11,7 +11,15 @@ import numpy as np
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 
-from vss_ros.nodes.common import accept, declare_rig, double, PIPELINE_QOS, refuse, spin_node
+from vss_ros.nodes.common import (
+    accept,
+    declare_rig,
+    double,
+    PIPELINE_QOS,
+    read_or_warn,
+    refuse,
+    spin_node,
+)
 from vss_ros.nodes.conversions import joint_state, JointReader, to_sec
 from vss_ros.pipeline import SvfConfig
 from vss_ros.settings import BY_NAME, check
@@ -57,10 +65,8 @@ class SvfNode(Node):
 
     def _on_joints(self, msg: JointState) -> None:
         t = to_sec(msg.header.stamp)
-        try:
-            u = self.read(msg)
-        except ValueError as exc:
-            self.get_logger().warn(f'joint_states unusable: {exc}', throttle_duration_sec=2.0)
+        u = read_or_warn(self, self.read, msg, 'joint_states')
+        if u is None:
             return
         if self.last_t is not None:
             gap = int(round((t - self.last_t) * self.rig.sample_rate))

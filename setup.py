@@ -15,7 +15,7 @@ setup(
         ('share/' + package_name + '/launch', glob('launch/*.py')),
     ],
     install_requires=['setuptools', 'numpy', 'scipy', 'numba', 'pyyaml', 'rosbags',
-                      'pyserial', 'matplotlib', 'tqdm'],
+                      'pyserial', 'cobs', 'matplotlib', 'tqdm'],
     zip_safe=True,
     maintainer='vss_ros developers',
     maintainer_email='vss_ros@example.org',
@@ -30,6 +30,7 @@ setup(
             'controller = vss_ros.nodes.controller_node:main',
             'recorder = vss_ros.nodes.recorder_node:main',
             'plant_sim = vss_ros_sim.plant_sim_node:main',
+            'bridge = vss_ros.nodes.bridge_node:main',
         ],
     },
 )

@@ -125,7 +125,43 @@ def cmd_analyze(args) -> int:
 
 def cmd_graph(args) -> int:
     from vss_ros.graph import run_graph
+    if args.port is not None:
+        args.device = args.port
     return run_graph(args)
+
+
+def cmd_device(args) -> int:
+    import signal
+    import threading
+
+    from vss_ros_sim.device import DeviceCore, DeviceOptions, ForeignDevice, PtyDevice
+    from vss_ros_sim.effects import Effects, parse_effect
+    from vss_ros_sim.plant import Wall
+    rig = load_rig(args.rig)
+    if args.foreign:
+        dev = ForeignDevice(args.link).start()
+        kind = 'a foreign (non-vss_ros) device'
+    else:
+        effects = Effects()
+        for e in args.effect or ():
+            effects = parse_effect(e, effects)
+        core = DeviceCore(rig, Wall(args.wall_stiffness, args.wall_damping), effects,
+                          DeviceOptions(off_centre=args.off_centre,
+                                        off_centre_homings=args.off_centre_homings,
+                                        seed=args.seed))
+        dev = PtyDevice(core, args.link).start()
+        kind = (f'the vsaUT-II device emulator (rig {rig.name}, wall {args.wall_stiffness:g} '
+                f'N/m, effects {effects.active() or "none"})')
+    print(f'{kind} on {dev.port}' + (f' (link {args.link})' if args.link else ''),
+          flush=True)
+    print(f'run the bridge with: ros2 run vss_ros bridge --ros-args -p port:={dev.path}',
+          flush=True)
+    done = threading.Event()
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, lambda *_: done.set())
+    done.wait(args.duration if args.duration > 0 else None)
+    dev.close()
+    return 0
 
 
 def cmd_param(args) -> int:
@@ -190,7 +226,34 @@ def build_parser() -> argparse.ArgumentParser:
                    help='one process per node instead of one composed process')
     p.add_argument('--rate-factor', type=float, default=1.0,
                    help='simulated seconds per wall-clock second (1: real time)')
+    p.add_argument('--device', default='plant',
+                   help="'plant' (plant_sim), 'emulator' (bridge + the device emulator over a "
+                        "pty) or a serial port (bridge to that device)")
+    p.add_argument('--port', default=None, help='same as --device PORT')
+    p.add_argument('--baud', type=int, default=115200, help='bridge baud rate')
+    p.add_argument('--effect', action='append', metavar='NAME:KEY=VALUE',
+                   help='a plant effect in the device emulator (SPEC 4.1), repeatable')
     p.set_defaults(func=cmd_graph)
+
+    p = sub.add_parser('device', help='emulate the rig\'s Arduino on a pseudo-terminal '
+                       '(the link protocol with the plant simulation behind it)')
+    _add_rig(p)
+    p.add_argument('--link', default=None,
+                   help='also make this symlink to the pty (a path that survives restarts)')
+    p.add_argument('--wall-stiffness', type=float, default=1000.0, help='Kw [N/m]')
+    p.add_argument('--wall-damping', type=float, default=2.0, help='Dw [N s/m]')
+    p.add_argument('--effect', action='append', metavar='NAME:KEY=VALUE',
+                   help='switch a plant effect on (SPEC 4.1), repeatable')
+    p.add_argument('--off-centre', type=float, default=0.0,
+                   help='probability that a homing latches the wrong motor index')
+    p.add_argument('--off-centre-homings', type=int, default=0,
+                   help='the first N homings end off-centre')
+    p.add_argument('--seed', type=int, default=0)
+    p.add_argument('--duration', type=float, default=0.0,
+                   help='[s] to run (0: until interrupted)')
+    p.add_argument('--foreign', action='store_true',
+                   help='be a device that is not ours (streams text), to test the bridge')
+    p.set_defaults(func=cmd_device)
 
     p = sub.add_parser('param', help='get, set or list parameters of a running node')
     p.add_argument('action', choices=('get', 'set', 'list'))

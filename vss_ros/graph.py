@@ -1,5 +1,9 @@
 """``vss graph``: the whole live graph on the simulated plant, recorded, summarised, replayed.
 
+``--device emulator`` replaces plant_sim by the serial bridge talking to the device emulator
+(``vss device``, its own process) over a pseudo-terminal; ``--port PATH`` runs the bridge
+against any device (the rig). Everything downstream of joint_states is the same.
+
 By default the five nodes (plant_sim, controller, svf, estimator, recorder) are composed in
 one process on one single-threaded executor: intra-process hops cost no extra process
 wake-ups, which on a 2-core machine keeps the sample-to-estimate latency lowest (see
@@ -73,6 +77,8 @@ def _node_params(args, rig_file: str) -> dict[str, list]:
         'svf': common,
         'estimator': common,
         'recorder': common + [Parameter('output', value=str(args.record))],
+        'bridge': common + [Parameter('port', value=str(args.port or '')),
+                            Parameter('baud', value=int(args.baud))],
     }
 
 
@@ -99,6 +105,14 @@ def run_graph(args) -> int:
         print(f'vss graph: error: {args.record} exists already; choose another --record',
               file=sys.stderr)
         return 2
+    device = None
+    args.device = getattr(args, 'device', 'plant')
+    args.port = getattr(args, 'port', None)
+    args.baud = getattr(args, 'baud', 115200)
+    if args.device == 'emulator':
+        args.port, device = _start_emulator(args)
+    elif args.device != 'plant':
+        args.port = args.device
     params = _node_params(args, rig_file)
     ctx = rclpy.Context()
     rclpy.init(context=ctx)
@@ -109,12 +123,16 @@ def run_graph(args) -> int:
         monitor = Monitor(monitor_node)
         recorder = RecorderNode(context=ctx, parameter_overrides=params['recorder'])
         nodes = [monitor_node, recorder]
+        source = 'plant' if args.port is None else 'bridge'
         if args.processes:
-            procs = _start_processes(params)
-            plant = None
+            procs = _start_processes(params, source)
         else:
-            plant = PlantSimNode(context=ctx, parameter_overrides=params['plant'])
-            nodes += [plant, ControllerNode(context=ctx, parameter_overrides=params['controller']),
+            if source == 'bridge':
+                from vss_ros.nodes.bridge_node import BridgeNode
+                nodes.append(BridgeNode(context=ctx, parameter_overrides=params['bridge']))
+            else:
+                nodes.append(PlantSimNode(context=ctx, parameter_overrides=params['plant']))
+            nodes += [ControllerNode(context=ctx, parameter_overrides=params['controller']),
                       SvfNode(context=ctx, parameter_overrides=params['svf']),
                       EstimatorNode(context=ctx, parameter_overrides=params['estimator'])]
         ex = SingleThreadedExecutor(context=ctx)
@@ -122,7 +140,8 @@ def run_graph(args) -> int:
             ex.add_node(n)
         recorder.discover_until(ex, 3.0 if args.processes else 1.0)
         mode = 'separate processes' if args.processes else 'one composed process'
-        print(f'vss graph: plant_sim, controller, svf, estimator, recorder in {mode} '
+        src = 'plant_sim' if source == 'plant' else f'bridge ({args.port})'
+        print(f'vss graph: {src}, controller, svf, estimator, recorder in {mode} '
               f'(ROS_DOMAIN_ID={os.environ["ROS_DOMAIN_ID"]}, discovery LOCALHOST); '
               f'{args.duration:g} s simulated at {args.rate_factor:g}x real time; '
               f'wall {args.wall_stiffness:g} N/m, Kvsa {args.kvsa:g} Nm/rad')
@@ -132,7 +151,9 @@ def run_graph(args) -> int:
         while time.monotonic() < deadline:
             ex.spin_once(timeout_sec=0.01)
             e = monitor.est
-            t_sim = e[-1][0] if e else 0.0
+            # stamps are the plant's simulated time or the host clock (bridge): count from
+            # the first estimate
+            t_sim = e[-1][0] - e[0][0] if e else 0.0
             if t_sim >= next_print:
                 kw, var = e[-1][1 + IKW], e[-1][8 + IKW]
                 print(f'  t = {t_sim:5.1f} s   Kw = {kw:8.1f} +- {1.96 * np.sqrt(var):6.1f} N/m '
@@ -155,6 +176,9 @@ def run_graph(args) -> int:
         for n in nodes:
             n.destroy_node()
         rclpy.try_shutdown(context=ctx)
+        if device is not None:      # after the bridge, which stops the motors first
+            device.terminate()
+            device.wait(timeout=10)
     return _summary(args, rig, monitor, bag, read_recording, replay, IKW)
 
 
@@ -168,10 +192,12 @@ def _summary(args, rig, monitor, bag, read_recording, replay, IKW) -> int:
     contact_t = [tt for tt, (_kw, _dw, c) in sorted(monitor.truth.items()) if c > 0.5]
     t_contact = contact_t[0] if contact_t else None
     outside = np.flatnonzero(np.abs(kw - truth_kw) > 0.02 * truth_kw)
-    t_conv = (t[outside[-1]] if outside.size else t[0]) - (t_contact or 0.0)
+    t_conv = (t[outside[-1]] if outside.size else t[0]) - (t_contact or t[0])
+    since = (f'after first contact at {t_contact - t[0]:.2f} s' if t_contact is not None
+             else 'after the first estimate (no ground truth from a device)')
     print(f'live: {e.shape[0]} estimates; final Kw = {kw[-1]:.1f} N/m '
           f'(truth {truth_kw:g}, error {100 * (kw[-1] - truth_kw) / truth_kw:+.2f} %), within 2 % '
-          f'{t_conv:.2f} s after first contact at {t_contact} s')
+          f'{t_conv:.2f} s {since}')
     data = read_recording(bag, rig)
     # replay from the sample the live estimator started at (in --processes mode a node may
     # come up after the first samples were recorded)
@@ -190,10 +216,28 @@ def _summary(args, rig, monitor, bag, read_recording, replay, IKW) -> int:
     return 0
 
 
-def _start_processes(params) -> list:
+def _start_emulator(args) -> tuple[str, subprocess.Popen]:
+    """``vss device`` in a process of its own; returns (its port's link, the process)."""
+    link = Path(tempfile.mkdtemp(prefix='vss_device_')) / 'device'
+    cmd = [sys.executable, '-m', 'vss_ros.cli', 'device', '--rig', args.rig, '--link', str(link),
+           '--wall-stiffness', str(args.wall_stiffness),
+           '--wall-damping', str(args.wall_damping)]
+    for e in args.effect or ():
+        cmd += ['--effect', e]
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, text=True)
+    line = proc.stdout.readline()
+    if not link.is_symlink():
+        proc.kill()
+        raise RuntimeError(f'the device emulator did not start: {line!r}')
+    print(line.strip())
+    return str(link), proc
+
+
+def _start_processes(params, source: str = 'plant') -> list:
     """Each node in its own process, through the console entry points' modules."""
     procs = []
-    modules = {'plant': 'vss_ros_sim.plant_sim_node',
+    modules = {source: ('vss_ros_sim.plant_sim_node' if source == 'plant'
+                        else 'vss_ros.nodes.bridge_node'),
                'controller': 'vss_ros.nodes.controller_node',
                'svf': 'vss_ros.nodes.svf_node', 'estimator': 'vss_ros.nodes.estimator_node'}
     env = localhost_env(dict(os.environ))

@@ -5,6 +5,12 @@ time it was computed for). Time for the profile is the joint_states stamp, so th
 follows the plant's clock whether it runs in real time or faster. ``stop`` sends zero
 velocity; NaN or stale inputs also stop the motion (the report's runaway: a drive that keeps
 its last velocity walks to the end stops).
+
+When joint_states stop for more than ``stale_timeout`` (a link drop, the bridge homing) the
+controller holds its integrators (it integrates only on samples) and pauses the profile's
+clock, so it resumes where it left off without a jump; after a gap longer than
+``restart_after`` (the rig was re-homed) it restarts the profile with empty integrators,
+its ramp starting from the measured q2.
 """
 from __future__ import annotations
 
@@ -51,11 +57,20 @@ class ControllerNode(Node):
             self.declare_parameter(name, float(getattr(g, name)),
                                    double(f'controller {name}', unit, 0.0, high))
         self.declare_parameter('stop', False, boolean('send zero velocity'))
+        self.declare_parameter('stale_timeout', 0.05,
+                               double('a joint_states gap longer than this pauses the profile '
+                                      'and holds the integrators', 's', 0.001, 10.0))
+        self.declare_parameter('restart_after', 1.0,
+                               double('a gap longer than this restarts the profile', 's',
+                                      0.01, 600.0))
         self.add_on_set_parameters_callback(self._validate)
         self.add_post_set_parameters_callback(self._apply)
         self.read = JointReader(('q1', 'q2'))
         self.integ = np.zeros(2)
         self.t0: float | None = None
+        self.q2_start = 0.0
+        self.t_last: float | None = None
+        self.gaps = 0
         self._apply([])
         self.pub = self.create_publisher(JointState, 'command', PIPELINE_QOS)
         self.create_subscription(JointState, 'joint_states', self._on_joints,
@@ -64,7 +79,8 @@ class ControllerNode(Node):
     def _profile(self, overrides: dict | None = None) -> Profile:
         v = {n: (overrides or {}).get(n, self.get_parameter(n).value) for n in PROFILE_PARAMS}
         return Profile(kind=v['profile'], center=v['center'], amplitude=v['amplitude'],
-                       frequency=v['frequency'], ramp=v['ramp'], seed=int(v['seed']))
+                       frequency=v['frequency'], ramp=v['ramp'], seed=int(v['seed']),
+                       start=self.q2_start)
 
     def _validate(self, params):
         overrides = {p.name: p.value for p in params if p.name in PROFILE_PARAMS}
@@ -83,6 +99,24 @@ class ControllerNode(Node):
         if any(p.name == 'stop' and p.value for p in params):
             self.integ[:] = 0.0
 
+    def _bridge_gap(self, t: float) -> None:
+        """Pause the profile over a gap in joint_states, or restart it after a long one."""
+        last, self.t_last = self.t_last, t
+        if last is None or self.t0 is None:
+            return
+        gap = t - last
+        if gap <= self.get_parameter('stale_timeout').value:
+            return
+        self.gaps += 1
+        if gap > self.get_parameter('restart_after').value:
+            self.t0 = None
+            self.integ[:] = 0.0
+            self.get_logger().warn(f'joint_states resumed after {gap:.2f} s: profile restarted')
+        else:
+            self.t0 += gap - self.rig.ts
+            self.get_logger().warn(f'joint_states resumed after {gap:.3f} s: profile paused '
+                                   'over the gap, integrators held')
+
     def _on_joints(self, msg: JointState) -> None:
         t = to_sec(msg.header.stamp)
         q = read_or_warn(self, self.read, msg, 'joint_states')
@@ -91,8 +125,12 @@ class ControllerNode(Node):
         if self.get_parameter('stop').value or not np.isfinite(q).all():
             u = np.zeros(2)
         else:
+            self._bridge_gap(t)
             if self.t0 is None:
+                # the ramp starts where q2 is (0 after homing), so a restart cannot jump
                 self.t0 = t
+                self.q2_start = float(q[1])
+                self.profile = self._profile()
             q2, q2d = self.profile.evaluate(t - self.t0)
             ref = np.array([self.q1_ref, float(q2), float(q2d)])
             u = controller_step(self.integ, ref, q, self.gains, self.rig.ts)

@@ -1,0 +1,339 @@
+"""bridge: the rig's Arduino over a serial port <-> joint_states, command, /diagnostics.
+
+Interchangeable with ``plant_sim``: it publishes ``joint_states`` (SPEC 5.1: q1 [m], q2
+[rad], r [rad] from the encoder counts through the rig file) and subscribes ``command``
+(velocity setpoints [m/s, rad/s]). A reader thread owns the port, the decoder and the
+``link.LinkSession`` (handshake, homing state machine, scaling, watchdog keep-alive, clock
+mapping); it publishes each sample as it arrives. joint_states are published only in READY
+(homed and centred), so nothing downstream sees homing moves or un-referenced counters.
+
+``ros2 run vss_ros bridge --ros-args -p port:=/dev/ttyACM0``. A port that does not exist,
+is held by another process or is not a vss_ros device gives one ERROR line naming the port
+and what to do; the bridge keeps trying with back-off (the device may be plugged in later).
+After an unplug it reconnects the same way and treats the device as new (hello, re-home).
+Services: ``~/home`` (std_srvs/Trigger) re-homes, also out of FAULT; ``~/enable``
+(std_srvs/SetBool) false stops and disables the drives, true re-homes.
+"""
+from __future__ import annotations
+
+import math
+import threading
+import time
+
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+from rclpy.node import Node
+import serial
+from sensor_msgs.msg import JointState
+from std_srvs.srv import SetBool, Trigger
+
+from vss_ros.link import LinkConfig, LinkFault, LinkSession, State
+from vss_ros.nodes.common import (
+    accept,
+    boolean,
+    declare_rig,
+    double,
+    integer,
+    PIPELINE_QOS,
+    read_or_warn,
+    refuse,
+    spin_node,
+    string,
+)
+from vss_ros.nodes.conversions import joint_state, JointReader, status
+
+JOINTS = ('q1', 'q2', 'r')
+BAUDS = (57600, 115200, 230400, 250000, 460800, 500000, 921600, 1000000, 2000000)
+# parameter -> LinkConfig field
+LINK_PARAMS = {'scale_q1': 'scale1', 'scale_q2': 'scale2', 'watchdog_ms': 'watchdog_ms',
+               'command_timeout': 'command_timeout', 'link_timeout': 'link_timeout',
+               'center_tolerance': 'center_tolerance',
+               'max_homing_attempts': 'max_homing_attempts',
+               'homing_timeout': 'homing_timeout', 'auto_home': 'auto_home',
+               'clock_window': 'clock_window'}
+
+
+def open_error(port: str, exc: Exception) -> str:
+    """One line: what is wrong with ``port`` and what to do."""
+    text = str(exc)
+    if 'No such file' in text or 'could not open port' in text and 'Errno 2' in text:
+        return (f'port {port} does not exist: plug in the rig\'s Arduino or set the port '
+                'parameter (-p port:=/dev/ttyACM0; ls /dev/ttyACM* /dev/ttyUSB*)')
+    if 'exclusively lock' in text or 'Resource temporarily unavailable' in text:
+        return (f'port {port} is held by another process: close it (fuser -v {port}); the '
+                'bridge connects when it is free')
+    if 'Permission denied' in text or 'Errno 13' in text:
+        return (f'no permission to open {port}: add your user to the dialout group '
+                '(sudo usermod -aG dialout $USER, then log in again)')
+    return f'cannot open {port}: {text}'
+
+
+class _SerialTx:
+    """The session's transport: the open port (writes under the session lock)."""
+
+    def __init__(self) -> None:
+        self.port: serial.Serial | None = None
+
+    def write(self, data: bytes) -> int:
+        if self.port is None:
+            return 0
+        return self.port.write(data)
+
+
+class BridgeNode(Node):
+    def __init__(self, **kwargs) -> None:
+        super().__init__('bridge', namespace=kwargs.pop('namespace', '/vsa'), **kwargs)
+        self.rig = declare_rig(self)
+        d = LinkConfig()
+        self.declare_parameter('port', '/dev/ttyACM0', string('serial port of the device'))
+        self.declare_parameter('baud', 115200, integer(f'baud rate, one of {BAUDS}',
+                                                       BAUDS[0], BAUDS[-1]))
+        self.declare_parameter('scale_q1', d.scale1,
+                               integer('motor-1 counts/s per setpoint LSB', 1, 65535))
+        self.declare_parameter('scale_q2', d.scale2,
+                               integer('motor-2 counts/s per setpoint LSB', 1, 65535))
+        self.declare_parameter('watchdog_ms', d.watchdog_ms,
+                               integer('device watchdog: motors stop after this silence [ms]',
+                                       10, 95))
+        self.declare_parameter('command_timeout', d.command_timeout,
+                               double('commands older than this are stale: zero velocity is '
+                                      'sent', 's', 0.005, 1.0))
+        self.declare_parameter('link_timeout', d.link_timeout,
+                               double('no frame for this long: link stale (ERROR, UNHOMED)',
+                                      's', 0.02, 5.0))
+        self.declare_parameter('reconnect_after', 2.0,
+                               double('no frame for this long: reopen the port', 's', 0.1,
+                                      60.0))
+        self.declare_parameter('center_tolerance', d.center_tolerance,
+                               double('|r| allowed after homing', 'rad', 1e-4, 0.5))
+        self.declare_parameter('max_homing_attempts', d.max_homing_attempts,
+                               integer('homing attempts before FAULT', 1, 20))
+        self.declare_parameter('homing_timeout', d.homing_timeout,
+                               double('time allowed per homing attempt', 's', 0.5, 120.0))
+        self.declare_parameter('auto_home', d.auto_home,
+                               boolean('home after connecting and after a watchdog trip'))
+        self.declare_parameter('clock_window', d.clock_window,
+                               double('window of the clock-offset minimum', 's', 0.1, 600.0))
+        self.add_on_set_parameters_callback(self._validate)
+        self.add_post_set_parameters_callback(self._apply)
+        self.lock = threading.Lock()
+        self.tx = _SerialTx()
+        self.session = LinkSession(self.rig, self.tx, self._link_config(), log=self._log)
+        self.read_cmd = JointReader(('q1', 'q2'), 'velocity')
+        self.pub = self.create_publisher(JointState, 'joint_states', PIPELINE_QOS)
+        self.pub_diag = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
+        self.create_subscription(JointState, 'command', self._on_command, PIPELINE_QOS)
+        self.create_service(Trigger, '~/home', self._srv_home)
+        self.create_service(SetBool, '~/enable', self._srv_enable)
+        self.create_timer(1.0, self._diagnostics)
+        self.open_problem = ''
+        self._reopen = threading.Event()
+        self._stop = threading.Event()
+        self._last_diag = {}
+        self.thread = threading.Thread(target=self._reader, name='vss-bridge-reader',
+                                       daemon=True)
+        self.thread.start()
+
+    # parameters -----------------------------------------------------------------------
+    def _link_config(self, overrides: dict | None = None) -> LinkConfig:
+        v = {f: (overrides or {}).get(p, self.get_parameter(p).value)
+             for p, f in LINK_PARAMS.items()}
+        return LinkConfig(**v)
+
+    def _validate(self, params):
+        overrides = {p.name: p.value for p in params if p.name in LINK_PARAMS}
+        for p in params:
+            if p.name == 'baud' and p.value not in BAUDS:
+                return refuse(f'baud {p.value} is not one of {BAUDS}')
+            if p.name == 'port' and not str(p.value).strip():
+                return refuse('port must name a serial device, e.g. /dev/ttyACM0')
+            if isinstance(p.value, float) and not math.isfinite(p.value):
+                return refuse(f'{p.name} must be finite, got {p.value}')
+        if overrides:
+            try:
+                self._link_config(overrides)
+            except (ValueError, TypeError) as exc:
+                return refuse(str(exc))
+        return accept()
+
+    def _apply(self, params) -> None:
+        names = {p.name for p in params}
+        if names & set(LINK_PARAMS):
+            with self.lock:
+                self.session.configure(self._link_config(), time.time())
+        if names & {'port', 'baud'}:
+            self._reopen.set()
+
+    # logging from the reader thread -------------------------------------------------------
+    def _log(self, level: str, msg: str) -> None:
+        # one call site per severity: rclpy refuses a call site that changes severity
+        if level == 'error':
+            self.get_logger().error(msg)
+        elif level == 'warn':
+            self.get_logger().warn(msg)
+        else:
+            self.get_logger().info(msg)
+
+    def _problem(self, msg: str) -> None:
+        """An ERROR once per distinct problem (the reader retries quietly)."""
+        if msg != self.open_problem:
+            self.get_logger().error(msg)
+            self.open_problem = msg
+
+    # the reader thread ----------------------------------------------------------------
+    def _reader(self) -> None:
+        backoff = 0.25
+        while not self._stop.is_set():
+            self._reopen.clear()
+            port = self.get_parameter('port').value
+            try:
+                ser = serial.Serial(port, self.get_parameter('baud').value, timeout=0.005,
+                                    exclusive=True)
+            except (serial.SerialException, OSError, ValueError) as exc:
+                self._problem(open_error(port, exc))
+                self._stop.wait(backoff)
+                backoff = min(2.0 * backoff, 2.0)
+                continue
+            try:
+                ser.reset_input_buffer()
+                with self.lock:
+                    self.tx.port = ser
+                    self.session.start(time.time())
+                if self.session.stats.reconnects or self.open_problem:
+                    self.get_logger().info(f'connected to {port}')
+                self.open_problem = ''
+                self._serve(ser, port)
+                backoff = 0.25
+            except LinkFault as exc:
+                self._problem(f'port {port}: {exc}')
+                self._stop.wait(backoff)
+                backoff = min(2.0 * backoff, 2.0)
+            except (serial.SerialException, OSError) as exc:
+                with self.lock:
+                    self.session.disconnected(f'{port}: {exc}')
+                self._stop.wait(backoff)
+            except Exception as exc:  # noqa: BLE001 - the reader thread must not die
+                self.get_logger().error(f'bridge reader: unexpected {exc!r}; reconnecting')
+                with self.lock:
+                    self.session.disconnected(f'{port}: {exc!r}')
+                self._stop.wait(backoff)
+            finally:
+                with self.lock:
+                    if self._stop.is_set():
+                        self.session.disable(time.time())   # motors stop on shutdown
+                    self.tx.port = None
+                    self.session.state = State.DISCONNECTED
+                    self.session.stats.reconnects += 1
+                try:
+                    ser.close()
+                except (serial.SerialException, OSError):
+                    pass
+
+    def _serve(self, ser: serial.Serial, port: str) -> None:
+        silent_limit = self.get_parameter('reconnect_after').value
+        while not self._stop.is_set() and not self._reopen.is_set():
+            data = ser.read(max(1, ser.in_waiting))
+            now = time.time()
+            with self.lock:
+                readings = self.session.receive(data, now) if data else []
+                self.session.poll(now)
+                silent = self.session.silent_for(now)
+            for r in readings:
+                self.pub.publish(joint_state(r.t, JOINTS, (r.q1, r.q2, r.r)))
+            if silent > silent_limit:
+                with self.lock:
+                    self.session.disconnected(f'no frame from {port} for {silent:.1f} s')
+                return
+
+    # ROS side ---------------------------------------------------------------------------
+    def _on_command(self, msg: JointState) -> None:
+        u = read_or_warn(self, self.read_cmd, msg, 'command')
+        if u is None:
+            return
+        with self.lock:
+            _sent, warn = self.session.command(float(u[0]), float(u[1]), time.time())
+        if warn:
+            self.get_logger().warn(warn, throttle_duration_sec=1.0)
+
+    def _srv_home(self, _req, resp):
+        with self.lock:
+            state = self.session.state
+            if state in (State.DISCONNECTED, State.HANDSHAKE):
+                resp.success, resp.message = False, f'not connected ({state.value})'
+                return resp
+            self.session.home(time.time())
+        resp.success, resp.message = True, 'homing'
+        return resp
+
+    def _srv_enable(self, req, resp):
+        with self.lock:
+            if req.data:
+                self.session.home(time.time())
+            else:
+                self.session.disable(time.time())
+            resp.success, resp.message = True, self.session.state.value
+        return resp
+
+    def _diagnostics(self) -> None:
+        now = time.time()
+        with self.lock:
+            s = self.session
+            st, stats = s.state, s.stats
+            counters = {k: getattr(stats, k) for k in (
+                'frames', 'samples', 'published', 'lost', 'duplicates', 'reordered',
+                'bad_frames', 'device_errors', 'saturated', 'clamped', 'refused',
+                'watchdog_trips', 'reconnects', 'homing_attempts', 'commands_sent')}
+            lat = stats.percentiles('latency')
+            jit = stats.percentiles('jitter')
+            stale, cmd_stale = s.stale, s.command_stale(now)
+            fault, hello = s.fault, s.hello
+            last_error = stats.last_error
+        new = {k: v - self._last_diag.get(k, 0) for k, v in counters.items()}
+        self._last_diag = counters
+        link = ('disconnected' if st is State.DISCONNECTED else 'stale' if stale
+                else 'connected')
+        if st is State.DISCONNECTED or st is State.FAULT or stale:
+            level = DiagnosticStatus.ERROR
+            message = (fault or self.open_problem or last_error
+                       or f'{st.value}: link {link}')
+        elif st is not State.READY:
+            level, message = DiagnosticStatus.WARN, f'{st.value}: not ready for motion'
+        elif new['lost'] or new['bad_frames'] or new['saturated'] or new['clamped'] \
+                or new['refused']:
+            level = DiagnosticStatus.WARN
+            message = (f'READY; last second: {new["lost"]} samples lost, {new["bad_frames"]} '
+                       f'bad frames, {new["saturated"] + new["clamped"]} setpoints clamped, '
+                       f'{new["refused"]} refused')
+        elif cmd_stale:
+            level, message = DiagnosticStatus.WARN, 'READY; command input stale: zero sent'
+        else:
+            level, message = DiagnosticStatus.OK, 'READY'
+        values = {'port': self.get_parameter('port').value, 'state': st.value, 'link': link,
+                  **counters, 'sample_rate': new['samples'],
+                  'latency_p50_ms': f'{1e3 * lat[0]:.2f}',
+                  'latency_p99_ms': f'{1e3 * lat[1]:.2f}',
+                  'stamp_jitter_p50_ms': f'{1e3 * jit[0]:.2f}',
+                  'stamp_jitter_p99_ms': f'{1e3 * jit[1]:.2f}',
+                  'command_stale': cmd_stale, 'fault': fault, 'last_error': last_error}
+        if hello is not None:
+            values['device'] = (f'{hello.device_id:08X} firmware {hello.firmware_major}.'
+                                f'{hello.firmware_minor}.{hello.firmware_patch}')
+        arr = DiagnosticArray()
+        arr.header.stamp = self.get_clock().now().to_msg()
+        arr.status = [status(f'{self.get_fully_qualified_name()}: link', level, message,
+                             values)]
+        self.pub_diag.publish(arr)
+        self.latest_status = arr.status[0]
+
+    def destroy_node(self):
+        self._stop.set()
+        if self.thread.is_alive():
+            self.thread.join(timeout=2.0)
+        return super().destroy_node()
+
+
+def main(args=None) -> None:
+    spin_node(BridgeNode, args)
+
+
+if __name__ == '__main__':
+    main()

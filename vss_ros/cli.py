@@ -235,7 +235,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help='a plant effect in the device emulator (SPEC 4.1), repeatable')
     p.set_defaults(func=cmd_graph)
 
-    p = sub.add_parser('device', help='emulate the rig\'s Arduino on a pseudo-terminal '
+    p = sub.add_parser('device', help="emulate the rig's Arduino on a pseudo-terminal "
                        '(the link protocol with the plant simulation behind it)')
     _add_rig(p)
     p.add_argument('--link', default=None,

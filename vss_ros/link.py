@@ -207,6 +207,8 @@ class LinkSession:
         self._enabled = False
         self._config_pending = False
         self.stale = False
+        self._homing_seen = False
+        self._home_sent_at = -math.inf
         self.last_sample: Sample | None = None
         self.last_r = math.nan
         self.bytes_in = 0
@@ -280,12 +282,15 @@ class LinkSession:
         self._deadline = now + self.cfg.homing_timeout
         self._homing_seen = False
         self._user = None
-        if not self._enabled:
-            self._send(Enable(1), now)
-            self._enabled = True
+        self._request_homing(now)
+        self.log('info', f'homing (attempt {self._attempt} of {self.cfg.max_homing_attempts})')
+
+    def _request_homing(self, now: float) -> None:
+        self._send(Enable(1), now)
+        self._enabled = True
         self._send(Command(0, 0), now)
         self._send(Home(), now)
-        self.log('info', f'homing (attempt {self._attempt} of {self.cfg.max_homing_attempts})')
+        self._home_sent_at = now
 
     def home(self, now: float) -> None:
         """Start homing again on request (also leaves FAULT)."""
@@ -449,7 +454,10 @@ class LinkSession:
                 for old in [q for q in self._pending if ((s.last_command - q) & 0xFFFF) < 0x8000]:
                     del self._pending[old]
             self._last_cmd_seen = s.last_command
-        if s.status & Status.WATCHDOG and self.state in (State.READY, State.HOMING):
+        # while homing, a latched watchdog in samples sent before our ENABLE is old news
+        if s.status & Status.WATCHDOG and (self.state is State.READY or (
+                self.state is State.HOMING
+                and (self._homing_seen or s.homing is Homing.HOMING))):
             self.stats.watchdog_trips += 1
             self._enabled = False
             self.state = State.UNHOMED
@@ -491,7 +499,7 @@ class LinkSession:
         else:
             self._to_fault(f'FAULT: {why}, {self._attempt} homing attempts. Check that the '
                            'lever moves freely and the motor-2 index is clean, then call the '
-                           'bridge\'s ~/home service')
+                           "bridge's ~/home service")
             self._send(Enable(0), now)
             self._enabled = False
 
@@ -508,6 +516,8 @@ class LinkSession:
             self._deadline = now + self.cfg.hello_timeout
             self._send(HelloRequest(PROTOCOL_VERSION), now)
             return
+        if st is State.HOMING and not self._homing_seen and now - self._home_sent_at > 0.5:
+            self._request_homing(now)        # ENABLE or HOME lost on the way: ask again
         if st is State.HOMING and now > self._deadline:
             self._to_fault(f'FAULT: homing did not finish within {self.cfg.homing_timeout:g} s')
             self._send(Enable(0), now)

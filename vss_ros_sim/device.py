@@ -98,6 +98,7 @@ class DeviceCore:
         self.homings = 0
         self.time_us = 0
         self.last_valid = 0.0
+        self.tripped_at = math.nan
         self.last_seq = 0
         self.setpoint = (0, 0)             # counts/s
         self.pending: list[tuple[float, tuple[int, int]]] = []
@@ -227,6 +228,7 @@ class DeviceCore:
         if self.enabled and self.now - self.last_valid >= self.watchdog_ms * 1e-3:
             self.enabled = False
             self.latched = True
+            self.tripped_at = self.now
             self._stop()
         y = self.plant.measure()
         if self.streaming:

@@ -70,8 +70,10 @@ class LinkProxy:
     def __init__(self, device_port: str, link: str | Path | None = None,
                  faults: Faults | None = None, seed: int = 0) -> None:
         self.faults = faults or Faults()
-        self.dev = os.open(device_port, os.O_RDWR | os.O_NOCTTY | os.O_NONBLOCK)
-        tty.setraw(self.dev)
+        self.device_port = device_port
+        self.dev = self._open_device()
+        if self.dev is None:
+            raise FileNotFoundError(f'cannot open the device port {device_port}')
         self.master, self.slave = os.openpty()
         tty.setraw(self.slave)
         os.set_blocking(self.master, False)
@@ -96,8 +98,20 @@ class LinkProxy:
         """Nothing passes either way for ``seconds`` (bytes sent meanwhile are lost)."""
         self._stall_until = time.monotonic() + seconds
 
+    def _open_device(self) -> int | None:
+        try:
+            fd = os.open(self.device_port, os.O_RDWR | os.O_NOCTTY | os.O_NONBLOCK)
+        except OSError:
+            return None
+        tty.setraw(fd)
+        return fd
+
     def _run(self) -> None:
         while not self._stop.is_set():
+            if self.dev is None:                   # the device was unplugged: wait for it
+                time.sleep(0.05)
+                self.dev = self._open_device()
+                continue
             r, _, _ = select.select([self.dev, self.master], [], [], 0.05)
             for fd in r:
                 try:
@@ -106,7 +120,9 @@ class LinkProxy:
                     data = b''
                 if not data:
                     if fd == self.dev:
-                        time.sleep(0.01)   # the device is gone
+                        os.close(self.dev)
+                        self.dev = None
+                        break
                     continue
                 if time.monotonic() < self._stall_until:
                     continue
@@ -115,7 +131,8 @@ class LinkProxy:
                 else:
                     out, dest = self.up.process(data, self.faults), self.dev
                 try:
-                    os.write(dest, out)
+                    if dest is not None:
+                        os.write(dest, out)
                 except OSError:
                     pass
 
@@ -123,6 +140,8 @@ class LinkProxy:
         self._stop.set()
         self.thread.join(timeout=2.0)
         for fd in (self.dev, self.master, self.slave):
+            if fd is None:
+                continue
             try:
                 os.close(fd)
             except OSError:

@@ -22,8 +22,8 @@ import time
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from rclpy.node import Node
-import serial
 from sensor_msgs.msg import JointState
+import serial
 from std_srvs.srv import SetBool, Trigger
 
 from vss_ros.link import LinkConfig, LinkFault, LinkSession, State
@@ -56,7 +56,7 @@ def open_error(port: str, exc: Exception) -> str:
     """One line: what is wrong with ``port`` and what to do."""
     text = str(exc)
     if 'No such file' in text or 'could not open port' in text and 'Errno 2' in text:
-        return (f'port {port} does not exist: plug in the rig\'s Arduino or set the port '
+        return (f"port {port} does not exist: plug in the rig's Arduino or set the port "
                 'parameter (-p port:=/dev/ttyACM0; ls /dev/ttyACM* /dev/ttyUSB*)')
     if 'exclusively lock' in text or 'Resource temporarily unavailable' in text:
         return (f'port {port} is held by another process: close it (fuser -v {port}); the '
@@ -124,11 +124,15 @@ class BridgeNode(Node):
         self.create_subscription(JointState, 'command', self._on_command, PIPELINE_QOS)
         self.create_service(Trigger, '~/home', self._srv_home)
         self.create_service(SetBool, '~/enable', self._srv_enable)
-        self.create_timer(1.0, self._diagnostics)
+        # diagnostics at 1 Hz, and at once when the level changes (a trip, a lost link)
+        self.create_timer(0.1, self._diagnostics)
+        self._diag_level = None
+        self._diag_time = 0.0
         self.open_problem = ''
         self._reopen = threading.Event()
         self._stop = threading.Event()
         self._last_diag = {}
+        self._trip_until = 0.0
         self.thread = threading.Thread(target=self._reader, name='vss-bridge-reader',
                                        daemon=True)
         self.thread.start()
@@ -236,7 +240,9 @@ class BridgeNode(Node):
             with self.lock:
                 readings = self.session.receive(data, now) if data else []
                 self.session.poll(now)
-                silent = self.session.silent_for(now)
+                # the handshake has its own timeout (and says why it failed)
+                silent = (0.0 if self.session.state is State.HANDSHAKE
+                          else self.session.silent_for(now))
             for r in readings:
                 self.pub.publish(joint_state(r.t, JOINTS, (r.q1, r.q2, r.r)))
             if silent > silent_limit:
@@ -288,13 +294,18 @@ class BridgeNode(Node):
             fault, hello = s.fault, s.hello
             last_error = stats.last_error
         new = {k: v - self._last_diag.get(k, 0) for k, v in counters.items()}
-        self._last_diag = counters
+        if new['watchdog_trips']:
+            self._trip_until = now + 1.0
         link = ('disconnected' if st is State.DISCONNECTED else 'stale' if stale
                 else 'connected')
         if st is State.DISCONNECTED or st is State.FAULT or stale:
             level = DiagnosticStatus.ERROR
             message = (fault or self.open_problem or last_error
                        or f'{st.value}: link {link}')
+        elif now < self._trip_until:
+            level = DiagnosticStatus.ERROR
+            message = (f'device watchdog tripped (no command for {self.session.cfg.watchdog_ms} '
+                       f'ms): motors stopped; {st.value}')
         elif st is not State.READY:
             level, message = DiagnosticStatus.WARN, f'{st.value}: not ready for motion'
         elif new['lost'] or new['bad_frames'] or new['saturated'] or new['clamped'] \
@@ -307,8 +318,13 @@ class BridgeNode(Node):
             level, message = DiagnosticStatus.WARN, 'READY; command input stale: zero sent'
         else:
             level, message = DiagnosticStatus.OK, 'READY'
+        if level == self._diag_level and now - self._diag_time < 1.0:
+            return
+        self._last_diag = counters
+        dt = now - self._diag_time
+        self._diag_level, self._diag_time = level, now
         values = {'port': self.get_parameter('port').value, 'state': st.value, 'link': link,
-                  **counters, 'sample_rate': new['samples'],
+                  **counters, 'sample_rate': f'{new["samples"] / max(dt, 1e-3):.1f}',
                   'latency_p50_ms': f'{1e3 * lat[0]:.2f}',
                   'latency_p99_ms': f'{1e3 * lat[1]:.2f}',
                   'stamp_jitter_p50_ms': f'{1e3 * jit[0]:.2f}',

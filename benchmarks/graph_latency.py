@@ -4,7 +4,8 @@ Run: ``python benchmarks/graph_latency.py [--duration 60] [--rates 200 1000]``. 
 runs in its own process (the entry points ``ros2 run`` uses) on loopback DDS; a monitor in
 this process timestamps the arrival of every joint_states and estimate message, so the
 latency is the whole path plant -> svf -> estimator -> estimate as a subscriber sees it.
-CPU per node is read from /proc (user + system time over the run).
+CPU per node is read from /proc (user + system time over the run). ``--source emulator``
+replaces plant_sim by the bridge node and the device emulator (``vss device``) over a pty.
 """
 from __future__ import annotations
 
@@ -30,26 +31,52 @@ def cpu_seconds(pid: int) -> float:
     return (int(fields[11]) + int(fields[12])) / os.sysconf('SC_CLK_TCK')
 
 
-def run(rate: float, duration: float) -> None:
-    import rclpy
-    from rclpy.executors import SingleThreadedExecutor
-    from sensor_msgs.msg import JointState
-
+def write_rig(rate: float, tmp: Path) -> Path:
+    """The bundled rig at another sample rate, as a rig file."""
     from vss_ros.rig import load_rig
     rig = load_rig().replace(sample_rate=rate, name=f'vsaut2_{rate:g}hz')
-    tmp = Path(tempfile.mkdtemp())
     rig_file = tmp / 'rig.yaml'
     lines = ['/**:', '  ros__parameters:', '    rig:']
     lines += [f'      {k}: {v!r}' if not isinstance(v, str) else f'      {k}: {v}'
               for k, v in rig.to_dict().items()]
     rig_file.write_text('\n'.join(lines) + '\n')
+    return rig_file
+
+
+def start_emulator(rig_file: Path, tmp: Path) -> tuple[subprocess.Popen, Path]:
+    """``vss device`` in its own process; returns it and its port's link."""
+    link = tmp / 'device'
+    proc = subprocess.Popen([sys.executable, '-m', 'vss_ros.cli', 'device', '--rig',
+                             str(rig_file), '--link', str(link)], stdout=subprocess.PIPE,
+                            text=True)
+    proc.stdout.readline()
+    return proc, link
+
+
+def run(rate: float, duration: float, source: str = 'plant') -> None:
+    import rclpy
+    from rclpy.executors import SingleThreadedExecutor
+    from sensor_msgs.msg import JointState
+
+    tmp = Path(tempfile.mkdtemp())
+    rig_file = write_rig(rate, tmp)
     env = localhost_env(dict(os.environ))
     procs = {}
-    for name, module in NODES.items():
+    nodes = dict(NODES)
+    device = None
+    if source == 'emulator':
+        device, link = start_emulator(rig_file, tmp)
+        del nodes['plant_sim']
+        nodes = {'bridge': 'vss_ros.nodes.bridge_node', **nodes}
+    for name, module in nodes.items():
         args = [sys.executable, '-m', module, '--ros-args', '-r', '__ns:=/vsa',
                 '-p', f'rig_file:={rig_file}']
         if name == 'plant_sim':
             args += ['-p', 'start_delay:=3.0']
+        if name == 'bridge':
+            args += ['-p', f'port:={link}', '-p', f'baud:={460800 if rate > 400 else 115200}']
+        if name == 'estimator' and source == 'emulator':
+            args += ['-p', 'svf_wait_samples:=10']
         procs[name] = subprocess.Popen(args, env=env, stdout=subprocess.DEVNULL,
                                        stderr=open(tmp / f'{name}.log', 'w'))
     os.environ.update(env)
@@ -59,8 +86,14 @@ def run(rate: float, duration: float) -> None:
     arrivals_js: dict[int, float] = {}
     arrivals_est: dict[int, float] = {}
 
+    first: list[float] = []
+
     def key(msg):
-        return round((msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec) * rate)
+        # slots counted from the first stamp: host-clock stamps (bridge) have any phase
+        t = msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec
+        if not first:
+            first.append(t)
+        return round((t - first[0]) * rate)
     node.create_subscription(JointState, '/vsa/joint_states',
                              lambda m: arrivals_js.setdefault(key(m), time.perf_counter()),
                              PIPELINE_QOS)
@@ -74,12 +107,18 @@ def run(rate: float, duration: float) -> None:
         while not arrivals_js and time.monotonic() < end:
             ex.spin_once(timeout_sec=0.05)
         cpu0 = {n: cpu_seconds(p.pid) for n, p in procs.items()}
+        cpu0_dev = cpu_seconds(device.pid) if device is not None else 0.0
         t0 = time.monotonic()
         while time.monotonic() - t0 < duration:
             ex.spin_once(timeout_sec=0.01)
         cpu1 = {n: cpu_seconds(p.pid) for n, p in procs.items()}
         wall = time.monotonic() - t0
+        if device is not None:
+            cpu1['device emulator'] = cpu_seconds(device.pid)
+            cpu0['device emulator'] = cpu0_dev
     finally:
+        if device is not None:
+            procs['device'] = device
         for p in procs.values():
             p.terminate()
         for p in procs.values():
@@ -92,18 +131,18 @@ def run(rate: float, duration: float) -> None:
         rclpy.try_shutdown(context=ctx)
     ks = sorted(arrivals_js)
     if not ks:
-        logs = ''.join((tmp / f'{n}.log').read_text()[-400:] for n in NODES)
+        logs = ''.join((tmp / f'{n}.log').read_text()[-400:] for n in nodes)
         raise RuntimeError(f'no joint_states received; node logs:\n{logs}')
     expected = ks[-1] - ks[0] + 1
     produced = len(ks)
     lat = np.array([arrivals_est[k] - arrivals_js[k] for k in ks if k in arrivals_est])
     missing_est = sum(k not in arrivals_est for k in ks[:-10])
     sim_rate = produced / wall
-    print(f'{rate:6.0f} Hz for {wall:.0f} s: plant produced {produced} samples '
+    print(f'{rate:6.0f} Hz for {wall:.0f} s ({source}): {produced} samples produced '
           f'({sim_rate:.0f}/s, {100 * sim_rate / rate:.0f} % of real time), '
           f'{expected - produced} stamps skipped, {missing_est} samples without an estimate')
     print('        CPU per node: ' + ', '.join(f'{n} {100 * (cpu1[n] - cpu0[n]) / wall:.0f} %'
-                                               for n in procs))
+                                               for n in cpu1))
     if lat.size:
         print(f'        latency joint_states -> estimate: p50 {1e3 * np.percentile(lat, 50):.2f} '
               f'ms, p99 {1e3 * np.percentile(lat, 99):.2f} ms, max {1e3 * lat.max():.2f} ms')
@@ -113,9 +152,11 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument('--duration', type=float, default=60.0)
     ap.add_argument('--rates', type=float, nargs='+', default=[200.0, 1000.0])
+    ap.add_argument('--source', choices=('plant', 'emulator'), default='plant',
+                    help='plant_sim, or the bridge + device emulator over a pty')
     args = ap.parse_args()
     for rate in args.rates:
-        run(rate, args.duration)
+        run(rate, args.duration, args.source)
 
 
 if __name__ == '__main__':

@@ -10,5 +10,7 @@ fi
 .venv/bin/python -m pip install --quiet \
   'ros-jazzy-rclpy[fastrtps]' ros-jazzy-std-msgs ros-jazzy-sensor-msgs ros-jazzy-std-srvs \
   ros-jazzy-diagnostic-msgs ros-jazzy-rcl-interfaces ros-jazzy-rosgraph-msgs \
-  pytest hypothesis ruff
+  pytest hypothesis ruff \
+  colcon-core colcon-ros colcon-python-setup-py ros-jazzy-ament-package \
+  ros-jazzy-ament-index-python
 .venv/bin/python -m pip install --quiet -e .

@@ -75,7 +75,10 @@ def _node_params(args, rig_file: str) -> dict[str, list]:
                            Parameter('initial_kvsa', value=float(args.kvsa))],
         'controller': common + [Parameter('kvsa_reference', value=float(args.kvsa))],
         'svf': common,
-        'estimator': common,
+        # the bridge publishes from its reader thread, outside the executor's order: give
+        # the svf message more time before a sample goes without it
+        'estimator': common + ([Parameter('svf_wait_samples', value=10)]
+                               if args.port is not None else []),
         'recorder': common + [Parameter('output', value=str(args.record))],
         'bridge': common + [Parameter('port', value=str(args.port or '')),
                             Parameter('baud', value=int(args.baud))],

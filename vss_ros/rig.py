@@ -7,6 +7,7 @@ from __future__ import annotations
 from dataclasses import asdict, dataclass, fields
 import json
 import math
+import os
 from pathlib import Path
 import sys
 
@@ -15,10 +16,18 @@ import yaml
 
 
 def config_path(name: str) -> Path:
-    """A bundled file of ``config/``: the source tree's, else the installed share/ one."""
+    """A bundled file of ``config/``: the source tree's, else the installed share/ one.
+
+    Installed means the package's share directory on ``AMENT_PREFIX_PATH`` (a colcon
+    install, as ``ros2 run`` finds it), else under ``sys.prefix`` (pip).
+    """
     src = Path(__file__).resolve().parent.parent / 'config' / name
     if src.exists():
         return src
+    for prefix in filter(None, os.environ.get('AMENT_PREFIX_PATH', '').split(os.pathsep)):
+        candidate = Path(prefix) / 'share' / 'vss_ros' / 'config' / name
+        if candidate.exists():
+            return candidate
     return Path(sys.prefix) / 'share' / 'vss_ros' / 'config' / name
 
 

@@ -76,7 +76,10 @@ class _SerialTx:
     def write(self, data: bytes) -> int:
         if self.port is None:
             return 0
-        return self.port.write(data)
+        try:
+            return self.port.write(data)
+        except (serial.SerialException, OSError):
+            return 0      # the port is gone: the reader thread sees it and reconnects
 
 
 class BridgeNode(Node):

@@ -1,0 +1,113 @@
+"""Serial link performance: frames, losses, latency, jitter, CPU; then the graph over it.
+
+Run: ``python benchmarks/link.py [--duration 60] [--rates 200 400]``.
+
+1. The link alone: the device emulator (``vss device``, its own process) on a pty and, in
+   this process, the bridge's ``LinkSession`` over pyserial with the bridge's read loop,
+   sending one command per sample (a sine). Frames per second received and lost, latency
+   from a command to the first sample that carries its sequence number, the stamp jitter
+   (arrival - stamp), CPU of both sides. A pty carries bytes as fast as they are written:
+   the baud rate is not emulated, so the bytes per frame give the baud each rate needs.
+2. The graph over the link (``graph_latency.run`` with ``source='emulator'``): bridge,
+   controller, svf, estimator each in its own process for ``--duration`` s per rate.
+"""
+from __future__ import annotations
+
+import argparse
+import math
+import os
+from pathlib import Path
+import resource
+import sys
+import tempfile
+import time
+
+import numpy as np
+import serial
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from graph_latency import cpu_seconds, run as run_graph, start_emulator, write_rig  # noqa: E402
+
+from vss_ros.link import LinkSession, State  # noqa: E402
+from vss_ros.protocol import Command, frame_size, Sample  # noqa: E402
+from vss_ros.rig import load_rig  # noqa: E402
+
+
+def link_only(rate: float, duration: float) -> None:
+    tmp = Path(tempfile.mkdtemp())
+    rig_file = write_rig(rate, tmp)
+    rig = load_rig(rig_file)
+    device, link = start_emulator(rig_file, tmp)
+    ser = serial.Serial(str(link), 115200, timeout=0.002, exclusive=True)
+    session = LinkSession(rig, ser)
+    try:
+        session.start(time.time())
+        end = time.monotonic() + 15.0
+        while session.state is not State.READY and time.monotonic() < end:
+            session.receive(ser.read(max(1, ser.in_waiting)), time.time())
+            session.poll(time.time())
+        if session.state is not State.READY:
+            raise RuntimeError(f'the emulator did not get READY: {session.state} '
+                               f'{session.fault}')
+        s0 = session.stats.samples
+        lost0 = session.stats.lost
+        cpu0 = resource.getrusage(resource.RUSAGE_SELF)
+        dcpu0 = cpu_seconds(device.pid)
+        t0 = time.monotonic()
+        session.stats.latency.clear()
+        session.stats.jitter.clear()
+        lat, jit = [], []
+        while time.monotonic() - t0 < duration:
+            data = ser.read(max(1, ser.in_waiting))
+            now = time.time()
+            readings = session.receive(data, now) if data else []
+            session.poll(now)
+            for r in readings:
+                session.command(0.0, 0.3 * math.cos(2 * math.pi * 0.5 * r.t), now)
+            if len(session.stats.latency) > 1000:
+                lat += list(session.stats.latency)
+                jit += list(session.stats.jitter)
+                session.stats.latency.clear()
+                session.stats.jitter.clear()
+        wall = time.monotonic() - t0
+        cpu1 = resource.getrusage(resource.RUSAGE_SELF)
+        dcpu = cpu_seconds(device.pid) - dcpu0
+        lat = np.array(lat + list(session.stats.latency))
+        jit = np.array(jit + list(session.stats.jitter))
+    finally:
+        ser.close()
+        device.terminate()
+        device.wait(timeout=5)
+    got = session.stats.samples - s0
+    lost = session.stats.lost - lost0
+    host = (cpu1.ru_utime + cpu1.ru_stime - cpu0.ru_utime - cpu0.ru_stime) / wall
+    sample_b = frame_size(Sample(0, 0, 0, 0, 0, 0))
+    cmd_b = frame_size(Command(0, 0))
+    print(f'{rate:6.0f} Hz link for {wall:.0f} s: {got / wall:.1f} frames/s received, '
+          f'{lost} lost, {session.stats.bad_frames} bad; sample frame {sample_b} B, command '
+          f'{cmd_b} B -> needs {10 * sample_b * rate:.0f} bit/s down, '
+          f'{10 * cmd_b * rate:.0f} up (8N1)')
+    print(f'        latency command -> sample that reflects it: p50 '
+          f'{1e3 * np.percentile(lat, 50):.2f} ms, p99 {1e3 * np.percentile(lat, 99):.2f} ms; '
+          f'stamp jitter p50 {1e3 * np.percentile(jit, 50):.3f} ms, p99 '
+          f'{1e3 * np.percentile(jit, 99):.3f} ms; CPU bridge loop {100 * host:.0f} %, '
+          f'emulator {100 * dcpu / wall:.0f} %')
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__)
+    ap.add_argument('--duration', type=float, default=60.0)
+    ap.add_argument('--rates', type=float, nargs='+', default=[200.0, 400.0])
+    ap.add_argument('--no-graph', action='store_true', help='only the link alone')
+    args = ap.parse_args()
+    from vss_ros.graph import localhost_env
+    os.environ.update(localhost_env(dict(os.environ)))
+    for rate in args.rates:
+        link_only(rate, min(args.duration, 20.0))
+    if not args.no_graph:
+        for rate in args.rates:
+            run_graph(rate, args.duration, source='emulator')
+
+
+if __name__ == '__main__':
+    main()

@@ -100,6 +100,14 @@ def run(rate: float, duration: float, source: str = 'plant') -> None:
     node.create_subscription(JointState, '/vsa/estimate',
                              lambda m: arrivals_est.setdefault(key(m), time.perf_counter()),
                              PIPELINE_QOS)
+    from diagnostic_msgs.msg import DiagnosticArray
+    bridge_diag: dict[str, str] = {}
+
+    def on_diag(msg):
+        for st in msg.status:
+            if st.name.endswith('bridge: link'):
+                bridge_diag.update({kv.key: kv.value for kv in st.values})
+    node.create_subscription(DiagnosticArray, '/diagnostics', on_diag, 50)
     ex = SingleThreadedExecutor(context=ctx)
     ex.add_node(node)
     try:
@@ -136,11 +144,19 @@ def run(rate: float, duration: float, source: str = 'plant') -> None:
     expected = ks[-1] - ks[0] + 1
     produced = len(ks)
     lat = np.array([arrivals_est[k] - arrivals_js[k] for k in ks if k in arrivals_est])
-    missing_est = sum(k not in arrivals_est for k in ks[:-10])
+    # samples published before the estimator process had subscribed are start-up, not loss
+    k_first = min(arrivals_est) if arrivals_est else ks[-1]
+    missing_est = sum(k not in arrivals_est for k in ks[:-10] if k >= k_first)
+    before = sum(k < k_first for k in ks)
     sim_rate = produced / wall
     print(f'{rate:6.0f} Hz for {wall:.0f} s ({source}): {produced} samples produced '
           f'({sim_rate:.0f}/s, {100 * sim_rate / rate:.0f} % of real time), '
-          f'{expected - produced} stamps skipped, {missing_est} samples without an estimate')
+          f'{expected - produced} stamps skipped, {missing_est} samples without an estimate '
+          f'(after {before} samples published before the first estimate)')
+    if bridge_diag:
+        print(f'        bridge: {bridge_diag.get("samples")} samples received from the device, '
+              f'{bridge_diag.get("lost")} lost on the link, {bridge_diag.get("published")} '
+              f'published, {bridge_diag.get("bad_frames")} bad frames')
     print('        CPU per node: ' + ', '.join(f'{n} {100 * (cpu1[n] - cpu0[n]) / wall:.0f} %'
                                                for n in cpu1))
     if lat.size:

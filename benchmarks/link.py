@@ -26,7 +26,8 @@ import numpy as np
 import serial
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from graph_latency import cpu_seconds, run as run_graph, start_emulator, write_rig  # noqa: E402
+from graph_latency import cpu_seconds, start_emulator, write_rig  # noqa: E402
+from graph_latency import run as run_graph
 
 from vss_ros.link import LinkSession, State  # noqa: E402
 from vss_ros.protocol import Command, frame_size, Sample  # noqa: E402

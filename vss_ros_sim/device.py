@@ -311,7 +311,7 @@ class PtyDevice:
                         self.core.receive(data)
                 if wait <= 0.0:
                     break
-            if time.monotonic() - due > 0.1:      # stalled (suspended): resynchronise
+            if time.monotonic() - due > 1.0:      # suspended: resynchronise (lose samples)
                 start, k = time.monotonic(), 0
             out = self.core.tick()
             if out:

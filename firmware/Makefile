@@ -7,10 +7,12 @@ BOARD_TAG    = mega
 BOARD_SUB    = atmega2560
 ARDUINO_DIR  = /usr/share/arduino
 TARGET       = firmware
-OBJDIR       = build-mega2560
+# host link baud (115200 default; 1000000 is exact at 16 MHz): make VSS_BAUD=1000000
+VSS_BAUD    ?= 115200
+OBJDIR       = build-mega2560$(if $(filter-out 115200,$(VSS_BAUD)),-$(VSS_BAUD))
 # Debian's arduino-core-avr expects a newer avr-gcc than the packaged 5.4
 CXXFLAGS_STD = -std=gnu++11
-CPPFLAGS    += -DDECIMAL_DIG=17
+CPPFLAGS    += -DDECIMAL_DIG=17 -DVSS_BAUD=$(VSS_BAUD)UL
 LOCAL_CPP_SRCS = vss_link.cpp vss_device.cpp hal_mega.cpp
 ARDUINO_LIBS =
 

@@ -16,5 +16,6 @@ int hal_host_read();                       // a byte from the host, -1 if none
 void hal_host_write(const uint8_t *data, uint8_t len);
 void hal_drives(int32_t v1, int32_t v2, bool enabled);   // [counts/s]
 void hal_busy(bool on);                    // timing pin: high while a sample is processed
+void hal_idle();                           // sleep until an interrupt if nothing is due
 
 #endif

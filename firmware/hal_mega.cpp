@@ -19,6 +19,8 @@
 #include <Arduino.h>
 #include <avr/interrupt.h>
 #include <avr/io.h>
+#include <avr/sleep.h>
+#include <string.h>
 
 #include "hal.h"
 
@@ -55,7 +57,7 @@ uint16_t read_ssi() {
 }
 
 void drive_write(HardwareSerial &port, int32_t v, bool enabled, bool enabled_changed) {
-  char line[28];
+  char line[24] = "JV=";
   if (enabled_changed && !enabled) {
     port.print("ST;MO=0;");
     return;
@@ -63,7 +65,8 @@ void drive_write(HardwareSerial &port, int32_t v, bool enabled, bool enabled_cha
   if (enabled_changed) port.print("MO=1;");
   if (!enabled) return;
   if (port.availableForWrite() < 20) return;   // busy: the next sample sends the newest
-  snprintf(line, sizeof line, "JV=%ld;BG;", (long)v);
+  char *end = vss::format_i32(line + 3, v);
+  memcpy(end, ";BG;", 5);
   port.print(line);
 }
 }  // namespace
@@ -128,6 +131,7 @@ void hal_begin(uint16_t sample_rate) {
   EICRA = _BV(ISC20) | _BV(ISC30) | _BV(ISC11) | _BV(ISC10);   // INT2/3 any, INT1 rising
   EIFR = 0xFF;
   EIMSK |= _BV(INT1) | _BV(INT2) | _BV(INT3) | _BV(INT4) | _BV(INT5);
+  TCCR3B = TCCR4B = TCCR5B = 0;           // the core's PWM timers: not used, stopped
   hal_set_sample_rate(sample_rate);
 }
 
@@ -164,4 +168,18 @@ void hal_drives(int32_t v1, int32_t v2, bool enabled) {
 void hal_busy(bool on) {
   if (on) PORTB |= _BV(PB7);
   else PORTB &= ~_BV(PB7);
+}
+
+void hal_idle() {
+  // sleep (idle mode) until the next interrupt when nothing is waiting: the sample timer,
+  // a received byte, an encoder edge or millis() wake it
+  cli();
+  if (!pending && !Serial.available()) {
+    set_sleep_mode(SLEEP_MODE_IDLE);
+    sleep_enable();
+    sei();
+    sleep_cpu();
+    sleep_disable();
+  }
+  sei();
 }

@@ -7,8 +7,9 @@ namespace {
 const uint8_t FW_MAJOR = 1, FW_MINOR = 0, FW_PATCH = 0;
 const float TWO_PI = 6.283185307f;
 // homing phases
-enum : uint8_t { P_Q1 = 0, P_SEEK, P_INDEX, P_CENTRE };
+enum : uint8_t { P_Q1 = 0, P_Q1_BACK, P_Q1_SLOW, P_SEEK, P_INDEX, P_CENTRE };
 const int32_t HOME_V1 = 1000;        // [counts/s] q1 towards its switch (0.01 m/s)
+const int32_t SLOW_V1 = 40;          // [counts/s] the final approach: < 1 count per sample
 const float HOME_V2_RAD = 0.5f;      // [rad/s] q2 positioning limit
 const float INDEX_V2_RAD = 0.1f;     // [rad/s] q2 while looking for the index
 const float HOME_TIMEOUT_S = 8.0f;
@@ -135,13 +136,21 @@ void Device::homing_step(const Inputs &in, Outputs &out) {
   }
   out.v1 = out.v2 = 0;
   switch (phase_) {
-    case P_Q1:                      // q1 to its reference switch
+    case P_Q1:                      // q1 to its reference switch, fast ...
+      if (in.q1_switch) phase_ = P_Q1_BACK;
+      else out.v1 = -HOME_V1;
+      break;
+    case P_Q1_BACK:                 // ... off it again ...
+      if (!in.q1_switch) phase_ = P_Q1_SLOW;
+      else out.v1 = HOME_V1 / 4;
+      break;
+    case P_Q1_SLOW:                 // ... and slowly onto it: the count is exact there
       if (in.q1_switch) {
         off1_ = in.q1_raw - k_.q1_home;
         phase_ = P_SEEK;
         settle_ticks_ = 0;
       } else {
-        out.v1 = -HOME_V1;
+        out.v1 = -SLOW_V1;
       }
       break;
     case P_SEEK: {                  // the output half an index spacing below its zero

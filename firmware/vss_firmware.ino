@@ -42,4 +42,5 @@ void loop() {
     }
     hal_busy(false);
   }
+  hal_idle();
 }

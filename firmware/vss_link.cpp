@@ -2,15 +2,43 @@
 #include "vss_link.h"
 
 #include <string.h>
+#ifdef __AVR__
+#include <util/crc16.h>     // avr-libc: the same CRC in hand-written assembly
+#endif
 
 namespace vss {
 
 uint16_t crc16(const uint8_t *data, uint8_t len, uint16_t crc) {
   for (uint8_t i = 0; i < len; ++i) {
+#ifdef __AVR__
+    crc = _crc_xmodem_update(crc, data[i]);
+#else
     crc ^= uint16_t(data[i]) << 8;
     for (uint8_t b = 0; b < 8; ++b) crc = (crc & 0x8000) ? (crc << 1) ^ 0x1021 : crc << 1;
+#endif
   }
   return crc;
+}
+
+char *format_i32(char *out, int32_t v) {
+  static const uint32_t P10[10] = {1000000000UL, 100000000UL, 10000000UL, 1000000UL,
+                                   100000UL, 10000UL, 1000UL, 100UL, 10UL, 1UL};
+  uint32_t u = v < 0 ? uint32_t(-(v + 1)) + 1 : uint32_t(v);
+  if (v < 0) *out++ = '-';
+  bool started = false;
+  for (uint8_t i = 0; i < 10; ++i) {        // subtraction, no 32-bit division
+    uint8_t d = 0;
+    while (u >= P10[i]) {
+      u -= P10[i];
+      ++d;
+    }
+    if (d || started || i == 9) {
+      *out++ = char('0' + d);
+      started = true;
+    }
+  }
+  *out = 0;
+  return out;
 }
 
 uint8_t cobs_encode(const uint8_t *in, uint8_t len, uint8_t *out) {

@@ -93,6 +93,9 @@ uint8_t encode_sample(uint8_t *out, uint16_t seq, uint32_t time_us, int32_t q1, 
 uint8_t encode_error(uint8_t *out, uint16_t seq, uint8_t code, uint8_t frame_type,
                      uint16_t detail);
 
+// Decimal text of v (no 32-bit division: cheap on the AVR); returns the end (a 0 byte).
+char *format_i32(char *out, int32_t v);
+
 // Setpoint scaling: int16 * scale in 32 bit, clamped to +-max_rate; sets *clamped.
 int32_t device_setpoint(int16_t n, uint16_t scale, int32_t max_rate, bool *clamped);
 

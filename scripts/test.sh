@@ -3,6 +3,7 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 bash scripts/setup.sh
+bash scripts/firmware_deps.sh
 source scripts/env.sh
 .venv/bin/ruff check .
 .venv/bin/python -m pytest "$@"

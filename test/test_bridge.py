@@ -1,10 +1,14 @@
 """The bridge node against a device over real pseudo-terminals, through a fault proxy.
 
-One suite parametrised by device (``DEVICES``): the Python emulator here; the emulated
-firmware joins it when it is built. Real DDS on loopback, a private rclpy context per test.
+One suite parametrised by device (``DEVICES``): the Python emulator (vss_ros_sim.device)
+and the firmware of firmware/ built for the atmega2560 and run in simavr. Real DDS on
+loopback, a private rclpy context per test.
 """
 import math
 import os
+from pathlib import Path
+import re
+import subprocess
 import threading
 import time
 
@@ -22,38 +26,102 @@ from vss_ros.nodes.bridge_node import BridgeNode
 from vss_ros.nodes.common import PIPELINE_QOS
 from vss_ros.nodes.controller_node import ControllerNode
 from vss_ros.nodes.conversions import joint_state, to_sec
+from vss_ros.protocol import Status
 from vss_ros.rig import load_rig
 from vss_ros_sim.device import DeviceCore, DeviceOptions, ForeignDevice, PtyDevice
 from vss_ros_sim.link_proxy import Faults, LinkProxy
 
 pytestmark = pytest.mark.ros
 RIG = load_rig()
-DEVICES = ['emulator']
+DEVICES = ['emulator', 'firmware']
+ROOT = Path(__file__).resolve().parent.parent
 
 
-class Device:
-    """A device on a pty behind a stable symlink; ``restart()`` is an unplug + replug."""
+class EmulatorDevice:
+    """The Python emulator on a pty behind a stable symlink."""
 
-    def __init__(self, kind, path, options=None):
-        self.kind, self.link, self.options = kind, path, options or DeviceOptions()
-        self._start()
+    def __init__(self, path, options=None):
+        self.link, self.options = path, options or DeviceOptions()
+        self.plug()
 
-    def _start(self):
+    def plug(self):
         self.core = DeviceCore(RIG, options=self.options)
         self.pty = PtyDevice(self.core, self.link).start()
 
-    def restart(self, pause=0.5):
+    def unplug(self):
         self.pty.close()
+
+    def restart(self, pause=0.5):
+        self.unplug()
         time.sleep(pause)
-        self._start()
+        self.plug()
 
     def close(self):
         self.pty.close()
 
 
+class FirmwareDevice:
+    """The firmware's ELF in simavr (firmware/sim/vss_sim), its UART on a pty."""
+
+    def __init__(self, path, options=None):
+        self.link, self.core = path, None
+        self.glitches = (options or DeviceOptions()).off_centre_homings
+        self.log = Path(str(path) + '.log')
+        self.proc = None
+        self.plug()
+
+    def plug(self):
+        self.proc = subprocess.Popen(
+            [str(ROOT / 'firmware/sim/vss_sim'), str(ROOT / FIRMWARE_ELF), '--link',
+             str(self.link), '--index-glitches', str(self.glitches)],
+            stdout=subprocess.DEVNULL, stderr=open(self.log, 'a'))
+        self.glitches = 0                  # glitches belong to the first power-up only
+        end = time.monotonic() + 10.0
+        while not Path(self.link).is_symlink() and time.monotonic() < end:
+            time.sleep(0.02)
+        assert Path(self.link).is_symlink(), self.log.read_text()
+
+    def unplug(self):
+        self.proc.kill()                   # power gone: no goodbye
+        self.proc.wait()
+        Path(self.link).unlink(missing_ok=True)
+
+    def restart(self, pause=0.5):
+        self.unplug()
+        time.sleep(pause)
+        self.plug()
+
+    def stop_delays_ms(self):
+        """From the harness: ms from the last host byte to the drives switching off."""
+        return [float(m) for m in re.findall(r'drives off at [\d.]+ s, ([\d.]+) ms',
+                                             self.log.read_text())]
+
+    def close(self):
+        if self.proc.poll() is None:
+            self.proc.terminate()
+            self.proc.wait(timeout=10)
+
+
+FIRMWARE_ELF = 'firmware/build-mega2560/firmware.elf'
+
+
+@pytest.fixture(scope='session')
+def firmware_built():
+    """Build the firmware and the simavr harness once (scripts/firmware.sh)."""
+    res = subprocess.run(['bash', 'scripts/firmware.sh'], cwd=ROOT, capture_output=True,
+                         text=True, timeout=1200)
+    assert res.returncode == 0, res.stdout[-2000:] + res.stderr[-2000:]
+
+
 @pytest.fixture(params=DEVICES)
 def device_kind(request):
+    if request.param == 'firmware':
+        request.getfixturevalue('firmware_built')
     return request.param
+
+
+def Device(kind, path, options=None):  # noqa: N802 - a factory that reads like a class
+    return (EmulatorDevice if kind == 'emulator' else FirmwareDevice)(path, options)
 
 
 class Bench:
@@ -202,10 +270,13 @@ def test_stall_stops_motors_reports_error_and_recovers_without_runaway(link):
     trips0 = bench.stats.watchdog_trips
     t_stall = time.monotonic()
     proxy.stall(0.2)
-    bench.wait(lambda: dev.core.latched or bench.stats.watchdog_trips > trips0, 2.0,
-               'the device watchdog')
+    bench.wait(lambda: bench.stats.watchdog_trips > trips0, 3.0, 'the device watchdog')
     # the device's own clock: motors stopped at most 100 ms after the last valid command
-    assert dev.core.tripped_at - dev.core.last_valid <= 0.100
+    if dev.core is not None:
+        assert dev.core.tripped_at - dev.core.last_valid <= 0.100
+    else:
+        delays = dev.stop_delays_ms()
+        assert delays and delays[-1] <= 100.0, delays
     bench.wait(lambda: any(t > t_stall and lvl == DiagnosticStatus.ERROR
                            for t, lvl, _m, _v in bench.diag), 1.5, 'diagnostics ERROR')
     first_error = min(t for t, lvl, _m, _v in bench.diag
@@ -238,11 +309,11 @@ def test_emulator_killed_and_restarted_on_the_same_port(tmp_path, device_kind):
     bench = Bench(dev.link)
     try:
         bench.ready()
-        dev.pty.close()                       # the port disappears (USB unplugged)
+        dev.unplug()                          # the port disappears (USB unplugged)
         bench.wait(lambda: bench.state is State.DISCONNECTED, 5.0, 'DISCONNECTED')
         bench.wait(lambda: 'does not exist' in bench.bridge.open_problem, 5.0,
                    'the missing-port message')
-        dev._start()                          # plugged in again
+        dev.plug()                            # plugged in again
         bench.ready(timeout=20.0)
         assert bench.stats.reconnects >= 1
     finally:
@@ -263,15 +334,20 @@ def test_absurd_nan_inf_setpoints_are_clamped_or_refused(link):
     bench.command = (0.0, 1e6)
     bench.wait(lambda: bench.stats.clamped > 10, 3.0, 'host clamping')
     bench.wait(lambda: bench.stats.saturated > 10, 3.0, 'device saturation bit')
-    assert dev.core.setpoint[1] == dev.core.opt.max_rate2        # clamped, not wrapped
+    if dev.core is not None:
+        assert dev.core.setpoint[1] == dev.core.opt.max_rate2    # clamped, not wrapped
     bench.command = (0.0, -1e6)
-    bench.wait(lambda: dev.core.setpoint[1] == -dev.core.opt.max_rate2, 3.0, 'negative clamp')
+    n = bench.stats.saturated
+    bench.wait(lambda: bench.stats.saturated > n + 10, 3.0, 'negative clamp')
+    if dev.core is not None:
+        assert dev.core.setpoint[1] == -dev.core.opt.max_rate2
     for bad in (math.nan, math.inf, -math.inf):
         bench.command = (0.0, bad)
         n = bench.stats.refused
         bench.wait(lambda: bench.stats.refused > n + 5, 3.0, f'refusing {bad}')
         time.sleep(0.05)
-        assert dev.core.setpoint == (0, 0)
+        if dev.core is not None:
+            assert dev.core.setpoint == (0, 0)
     bench.command = None
     assert bench.state is State.READY
     bench.wait(lambda: any('clamped' in m for _t, _l, m, _v in bench.diag), 3.0, 'WARN')
@@ -282,10 +358,17 @@ def test_stale_commands_send_zero_and_keep_the_device_enabled(link):
     bench.ready()
     bench.command = (0.0, 0.5)
     time.sleep(0.5)
-    assert dev.core.setpoint[1] != 0
+    assert dev.core is None or dev.core.setpoint[1] != 0
+    trips = bench.stats.watchdog_trips
     bench.command = None
     time.sleep(0.5)
-    assert dev.core.setpoint == (0, 0) and dev.core.enabled and not dev.core.latched
+    if dev.core is not None:
+        assert dev.core.setpoint == (0, 0) and dev.core.enabled and not dev.core.latched
+    status = bench.bridge.session.last_sample.status
+    assert status & Status.ENABLED and not status & Status.WATCHDOG
+    assert bench.stats.watchdog_trips == trips and bench.state is State.READY
+    q2 = [j[3] for j in bench.joints[-20:]]
+    assert max(q2) - min(q2) < 0.01                     # zero velocity: q2 stands still
     assert bench.bridge.session.command_stale(time.time())
 
 
@@ -301,7 +384,8 @@ def test_live_parameters_validated(link):
         assert why in res.reason
     res = b.set_parameters([Parameter('scale_q2', value=20)])[0]
     assert res.successful
-    bench.wait(lambda: dev.core.scale == (1, 20), 2.0, 'the new scale on the device')
+    bench.wait(lambda: not bench.bridge.session._config_pending, 2.0, 'the CONFIG_ACK')
+    assert dev.core is None or dev.core.scale == (1, 20)
     bench.command = (0.0, 0.4)
     time.sleep(1.0)
     j = np.array(bench.joints[-100:])

@@ -152,6 +152,7 @@ class LinkStats:
     samples: int = 0             # samples received
     published: int = 0
     lost: int = 0                # by sequence gaps
+    device_skipped: int = 0      # sample periods the device sent nothing for (device time)
     duplicates: int = 0
     reordered: int = 0
     bad_frames: int = 0          # COBS / CRC / length errors
@@ -195,6 +196,7 @@ class LinkSession:
         self.hello: Hello | None = None
         self.decoder = FrameDecoder()
         self.clock = ClockMap(self.cfg.clock_window)
+        self._last_dev: float | None = None
         self._seq = 0
         self._rx_seq: int | None = None
         self._pending: dict[int, float] = {}
@@ -231,6 +233,7 @@ class LinkSession:
         """A fresh connection: forget the old device and say hello."""
         self.decoder = FrameDecoder()
         self.clock = ClockMap(self.cfg.clock_window)
+        self._last_dev = None
         self._rx_seq = None
         self._pending.clear()
         self._last_cmd_seen = None
@@ -439,8 +442,12 @@ class LinkSession:
         self.stats.samples += 1
         if self.state in (State.DISCONNECTED, State.HANDSHAKE):
             return None
-        stamp, _dev = self.clock.stamp(s.time_us, now)
+        stamp, dev = self.clock.stamp(s.time_us, now)
         self.stats.jitter.append(now - stamp)
+        if self._last_dev is not None and dev - self._last_dev > 1.5 * self.rig.ts:
+            # the device's clock jumped: samples it never sent (an overrun on the device)
+            self.stats.device_skipped += round((dev - self._last_dev) / self.rig.ts) - 1
+        self._last_dev = dev
         self.last_sample = s
         steps = 1 << self.rig.output_encoder_bits
         raw = s.r_raw % steps

@@ -32,6 +32,7 @@
 #include <time.h>
 #include <unistd.h>
 
+#include "avr_extint.h"
 #include "avr_ioport.h"
 #include "avr_uart.h"
 #include "sim_avr.h"
@@ -76,6 +77,7 @@ static struct timespec wall0;
 static const int GRAY[4] = {0, 2, 3, 1};     /* count mod 4 -> (B << 1 | A) */
 
 static void on_signal(int sig) { (void)sig; stop_flag = 1; }
+static double last_host_byte = -1.0;   /* simulated time of the last byte from the host */
 
 static double wall_seconds(void) {
   struct timespec t;
@@ -95,7 +97,14 @@ static void elmo_command(elmo_t *e) {
   int *mo = e->axis == 1 ? &mo1 : &mo2;
   if (!strncmp(e->buf, "JV=", 3)) *jv = atof(e->buf + 3);
   else if (!strcmp(e->buf, "MO=1")) *mo = 1;
-  else if (!strcmp(e->buf, "MO=0")) { *mo = 0; *jv = 0.0; }
+  else if (!strcmp(e->buf, "MO=0")) {
+    if (*mo && e->axis == 2)
+      fprintf(stderr, "vss_sim: drives off at %.4f s, %.1f ms after the last byte from the "
+              "host\n", (double)avr->cycle / 16e6, 1e3 * ((double)avr->cycle / 16e6 -
+              last_host_byte));
+    *mo = 0;
+    *jv = 0.0;
+  }
   else if (!strcmp(e->buf, "ST")) *jv = 0.0;
 }
 
@@ -218,8 +227,17 @@ static avr_cycle_count_t model_step(avr_t *a, avr_cycle_count_t when, void *para
   return when + avr_usec_to_cycles(avr, STEP_US);
 }
 
+/* simavr's raw sleep usleep()s each sleep in real time; model_step paces instead (one
+ * usleep per 25 us step would run far slower than real time) */
+static void sleep_fast(avr_t *a, avr_cycle_count_t how_long) { (void)a; (void)how_long; }
+
 static avr_irq_t *pin(char port, int n) {
   return avr_io_getirq(avr, AVR_IOCTL_IOPORT_GETIRQ(port), n);
+}
+
+static void host_byte(struct avr_irq_t *irq, uint32_t value, void *param) {
+  (void)irq; (void)value; (void)param;
+  last_host_byte = sim_seconds();
 }
 
 static void connect_elmo(char uart, elmo_t *e) {
@@ -232,6 +250,7 @@ static void connect_elmo(char uart, elmo_t *e) {
 }
 
 int main(int argc, char **argv) {
+  setvbuf(stdout, NULL, _IOLBF, 0);
   const char *elf = NULL;
   const char *link = NULL;
   for (int i = 1; i < argc; ++i) {
@@ -259,7 +278,12 @@ int main(int argc, char **argv) {
   avr_load_firmware(avr, &fw);
   avr->frequency = F_CPU;
   avr->log = 0;
+  avr->sleep = sleep_fast;
 
+  /* the firmware uses edge-triggered external interrupts only; simavr's emulation of the
+   * reset-default low-level mode polls every low pin every cycle, even after the mode
+   * changed, which would make the simulation 2.3 times slower than real time */
+  for (uint8_t i = 0; i < 8; ++i) avr_extint_set_strict_lvl_trig(avr, i, 0);
   uart_pty_init(avr, &pty);
   uart_pty_connect(&pty, '0');
   snprintf(link_path, sizeof link_path, "%s", link);
@@ -268,6 +292,8 @@ int main(int argc, char **argv) {
     fprintf(stderr, "vss_sim: cannot make %s: %s\n", link_path, strerror(errno));
     return 2;
   }
+  avr_irq_register_notify(avr_io_getirq(avr, AVR_IOCTL_UART_GETIRQ('0'), UART_IRQ_INPUT),
+                          host_byte, NULL);
   connect_elmo('2', &elmo[0]);
   connect_elmo('3', &elmo[1]);
 
@@ -286,6 +312,7 @@ int main(int argc, char **argv) {
   avr_raise_irq(pin_z, 0);
   avr_raise_irq(pin_sw, 1);
 
+
   signal(SIGINT, on_signal);
   signal(SIGTERM, on_signal);
   clock_gettime(CLOCK_MONOTONIC, &wall0);
@@ -299,7 +326,7 @@ int main(int argc, char **argv) {
     state = avr_run(avr);
   print_stats();
   unlink(link_path);
-  uart_pty_stop(&pty);
+  /* no uart_pty_stop(): joining its thread can hang; exiting ends it */
   if (state == cpu_Crashed) {
     fprintf(stderr, "vss_sim: the firmware crashed at pc 0x%x\n", avr->pc);
     return 1;

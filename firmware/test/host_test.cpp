@@ -101,6 +101,16 @@ static void test_split_and_garbage() {
   CHECK(ok >= N_VECTORS - 1, "garbage then %d frames: %d decoded", N_VECTORS, ok);
 }
 
+static void test_format() {
+  const int32_t values[] = {0, 7, -7, 420000, -420000, 2147483647L, -2147483647L - 1};
+  for (int32_t v : values) {
+    char a[16], b[16];
+    format_i32(a, v);
+    snprintf(b, sizeof b, "%ld", (long)v);
+    CHECK(!strcmp(a, b), "%s vs %s", a, b);
+  }
+}
+
 static void test_scaling() {
   bool c = false;
   CHECK(device_setpoint(32767, 65535, 2147483647L, &c) == 32767L * 65535L && !c, "32 bit");
@@ -156,16 +166,21 @@ static void test_session_watchdog_and_scaling() {
   // homing with a toy plant: q1 reaches its switch at once, r follows q2
   host_send(d, HOME, 4, nullptr, 0, 5000);
   double q2 = 0.0;  // rad
+  double q1c = 2500.0;  // q1 [counts]; the switch is at count 1899 and below
   uint32_t t = 5000;
   uint8_t idx = 0;
   int32_t idx_raw = 0;
+  int32_t q1_final = 0;
   for (int k = 0; k < 2000 && d.homing() != HOMED; ++k) {
     t += 5000;
     host_send(d, COMMAND, 5 + k, cmd, 4, t);    // keep-alive
     int32_t raw2 = int32_t(lround(q2 * 21008.403));
     int r_steps = int(lround(q2 / (6.283185307 / 1024)));
-    Inputs i2 = {1899, raw2, uint16_t((r_steps + 1024) % 1024), true, idx, idx_raw};
+    int32_t raw1 = int32_t(floor(q1c));
+    Inputs i2 = {raw1, raw2, uint16_t((r_steps + 1024) % 1024), raw1 <= 1899, idx, idx_raw};
     d.tick(i2, t, out);
+    q1c += out.v1 * 0.005;
+    q1_final = raw1;
     double q2n = q2 + out.v2 / 21008.403 * 0.005;
     if (floor(q2n * 21008.403 / 2000.0) != floor(q2 * 21008.403 / 2000.0) && q2n > q2) {
       ++idx;               // the index pulse, once per motor revolution
@@ -176,6 +191,8 @@ static void test_session_watchdog_and_scaling() {
   frames_sent();
   CHECK(d.homing() == HOMED, "homed, state %d", d.homing());
   CHECK(fabs(q2) < 0.002, "homed at the centre index, q2 %.4f", q2);
+  CHECK(fabs(q1c - 1899.0) <= 1.0, "q1 homed onto its switch to a count: %.1f", q1c);
+  (void)q1_final;
   host_send(d, COMMAND, 3000, cmd, 4, t);
   t += 5000;
   d.tick(in, t, out);
@@ -205,6 +222,7 @@ int main() {
   test_vectors();
   test_bit_flips();
   test_split_and_garbage();
+  test_format();
   test_scaling();
   test_session_watchdog_and_scaling();
   printf("%d passed, %d failed\n", checks - failures, failures);

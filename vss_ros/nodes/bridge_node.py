@@ -288,7 +288,8 @@ class BridgeNode(Node):
             s = self.session
             st, stats = s.state, s.stats
             counters = {k: getattr(stats, k) for k in (
-                'frames', 'samples', 'published', 'lost', 'duplicates', 'reordered',
+                'frames', 'samples', 'published', 'lost', 'device_skipped', 'duplicates',
+                'reordered',
                 'bad_frames', 'device_errors', 'saturated', 'clamped', 'refused',
                 'watchdog_trips', 'reconnects', 'homing_attempts', 'commands_sent')}
             lat = stats.percentiles('latency')
@@ -312,9 +313,10 @@ class BridgeNode(Node):
         elif st is not State.READY:
             level, message = DiagnosticStatus.WARN, f'{st.value}: not ready for motion'
         elif new['lost'] or new['bad_frames'] or new['saturated'] or new['clamped'] \
-                or new['refused']:
+                or new['refused'] or new['device_skipped']:
             level = DiagnosticStatus.WARN
-            message = (f'READY; last second: {new["lost"]} samples lost, {new["bad_frames"]} '
+            message = (f'READY; last second: {new["lost"]} samples lost, '
+                       f'{new["device_skipped"]} skipped by the device, {new["bad_frames"]} '
                        f'bad frames, {new["saturated"] + new["clamped"]} setpoints clamped, '
                        f'{new["refused"]} refused')
         elif cmd_stale:

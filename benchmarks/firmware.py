@@ -89,11 +89,14 @@ def main() -> None:
                 print(f'{baud} baud {rate:.0f} Hz: no timing from the harness: {line}')
                 continue
             proc_c, proc_max, isr_c, isr_max, us, busy = m.groups()
+            sim, wall = map(float, re.search(r'simulated ([\d.]+) s in ([\d.]+) s wall',
+                                             line).groups())
             print(f'{baud:7d} baud, {rate:5.0f} Hz: {fps:6.1f} samples/s received '
                   f'({100 * fps / rate:.0f} %), {lost[0]} lost on the link, {lost[1]} periods '
                   f'skipped by the device; per sample {proc_c} cycles '
                   f'processing (max {proc_max}) + {isr_c} in the interrupt (max {isr_max}) = '
-                  f'{us} us; {busy} % of the period busy, headroom {100 - float(busy):.0f} %')
+                  f'{us} us; {busy} % of the period busy, headroom {100 - float(busy):.0f} %; '
+                  f'simavr ran at {100 * sim / wall:.0f} % of real time')
 
 
 if __name__ == '__main__':

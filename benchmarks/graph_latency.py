@@ -22,6 +22,7 @@ import numpy as np
 from vss_ros.graph import localhost_env
 from vss_ros.nodes.common import PIPELINE_QOS
 
+WARMUP = 5.0   # [s] excluded from the steady-state latency
 NODES = {'plant_sim': 'vss_ros_sim.plant_sim_node', 'controller': 'vss_ros.nodes.controller_node',
          'svf': 'vss_ros.nodes.svf_node', 'estimator': 'vss_ros.nodes.estimator_node'}
 
@@ -34,13 +35,9 @@ def cpu_seconds(pid: int) -> float:
 def write_rig(rate: float, tmp: Path) -> Path:
     """The bundled rig at another sample rate, as a rig file."""
     from vss_ros.rig import load_rig
-    rig = load_rig().replace(sample_rate=rate, name=f'vsaut2_{rate:g}hz')
-    rig_file = tmp / 'rig.yaml'
-    lines = ['/**:', '  ros__parameters:', '    rig:']
-    lines += [f'      {k}: {v!r}' if not isinstance(v, str) else f'      {k}: {v}'
-              for k, v in rig.to_dict().items()]
-    rig_file.write_text('\n'.join(lines) + '\n')
-    return rig_file
+    from vss_ros.rig import write_rig as write
+    return write(load_rig().replace(sample_rate=rate, name=f'vsaut2_{rate:g}hz'),
+                 tmp / 'rig.yaml')
 
 
 def start_emulator(rig_file: Path, tmp: Path) -> tuple[subprocess.Popen, Path]:
@@ -144,6 +141,11 @@ def run(rate: float, duration: float, source: str = 'plant') -> None:
     expected = ks[-1] - ks[0] + 1
     produced = len(ks)
     lat = np.array([arrivals_est[k] - arrivals_js[k] for k in ks if k in arrivals_est])
+    # the first seconds include the processes' start (numba loading its cache, a queue of
+    # samples to catch up on): the steady state is measured after WARMUP s
+    k_warm = ks[0] + int(WARMUP * rate)
+    lat_warm = np.array([arrivals_est[k] - arrivals_js[k] for k in ks
+                         if k in arrivals_est and k >= k_warm])
     # samples published before the estimator process had subscribed are start-up, not loss
     k_first = min(arrivals_est) if arrivals_est else ks[-1]
     missing_est = sum(k not in arrivals_est for k in ks[:-10] if k >= k_first)
@@ -159,9 +161,12 @@ def run(rate: float, duration: float, source: str = 'plant') -> None:
               f'published, {bridge_diag.get("bad_frames")} bad frames')
     print('        CPU per node: ' + ', '.join(f'{n} {100 * (cpu1[n] - cpu0[n]) / wall:.0f} %'
                                                for n in cpu1))
-    if lat.size:
-        print(f'        latency joint_states -> estimate: p50 {1e3 * np.percentile(lat, 50):.2f} '
-              f'ms, p99 {1e3 * np.percentile(lat, 99):.2f} ms, max {1e3 * lat.max():.2f} ms')
+    if lat_warm.size:
+        print(f'        latency joint_states -> estimate after {WARMUP:g} s: p50 '
+              f'{1e3 * np.percentile(lat_warm, 50):.2f} ms, p99 '
+              f'{1e3 * np.percentile(lat_warm, 99):.2f} ms, max {1e3 * lat_warm.max():.2f} ms '
+              f'(whole run: p99 {1e3 * np.percentile(lat, 99):.2f} ms, max '
+              f'{1e3 * lat.max():.2f} ms)')
 
 
 def main() -> None:

@@ -201,5 +201,16 @@ def load_rig(path: str | Path | None = None) -> Rig:
                    '/**: ros__parameters: rig: ...')
 
 
+def write_rig(rig: Rig, path: str | Path) -> Path:
+    """Write ``rig`` as a rig file (a ROS 2 parameter file that ``load_rig`` reads back)."""
+    lines = ['/**:', '  ros__parameters:', '    rig:']
+    for key, value in rig.to_dict().items():
+        lines.append(f'      {key}: {value}' if isinstance(value, str) else
+                     f'      {key}: {value!r}')
+    path = Path(path)
+    path.write_text('\n'.join(lines) + '\n')
+    return path
+
+
 def rig_from_json(text: str) -> Rig:
     return Rig(**json.loads(text))

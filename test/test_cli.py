@@ -5,6 +5,7 @@ from pathlib import Path
 import subprocess
 import sys
 
+import numpy as np
 import pytest
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -29,7 +30,7 @@ def test_simulate_then_replay_recovers_the_wall(tmp_path):
     assert abs(res['kw']['value'] - 1000.0) < 20.0
     assert res['kw']['low95'] <= 1000.0 <= res['kw']['high95']
     assert not res['dw']['identifiable']  # 10 bit: the report could not get Dw either
-    assert (tmp_path / 'est.csv').read_text().startswith('t,r,r_dot')
+    assert (tmp_path / 'est.csv').read_text().startswith('t,t_rel,r,r_dot')
     assert (tmp_path / 'est' / 'metadata.yaml').exists()
 
 
@@ -55,3 +56,19 @@ def test_bad_input_gets_a_clear_error(tmp_path, args, message):
                           env=dict(os.environ, PYTHONPATH=str(ROOT)), timeout=120)
     assert proc.returncode == 2
     assert message in proc.stderr
+
+
+def test_csv_keeps_wall_clock_stamps_apart(tmp_path):
+    """A bridge recording is stamped with the host clock: every row keeps its own time."""
+    from types import SimpleNamespace
+
+    from vss_ros.replay import write_estimates_csv
+    n = 400
+    t = 1700000001.0 + 0.005 * np.arange(n)
+    res = SimpleNamespace(t=t, x=np.zeros((n, 7)), var=np.ones((n, 7)),
+                          contact=np.zeros(n, dtype=bool))
+    rows = np.loadtxt(write_estimates_csv(tmp_path / 'e.csv', res), delimiter=',',
+                      skiprows=1)
+    assert np.unique(rows[:, 0]).size == n
+    np.testing.assert_allclose(rows[:, 0], t, rtol=0, atol=1e-6)
+    np.testing.assert_allclose(rows[:, 1], t - t[0], rtol=0, atol=1e-9)

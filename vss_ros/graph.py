@@ -159,8 +159,10 @@ def run_graph(args) -> int:
             t_sim = e[-1][0] - e[0][0] if e else 0.0
             if t_sim >= next_print:
                 kw, var = e[-1][1 + IKW], e[-1][8 + IKW]
+                # the truth at that sample (a wall changed live shows here), else the set one
+                truth = monitor.truth.get(round(e[-1][0], 6), (args.wall_stiffness,))[0]
                 print(f'  t = {t_sim:5.1f} s   Kw = {kw:8.1f} +- {1.96 * np.sqrt(var):6.1f} N/m '
-                      f'(truth {args.wall_stiffness:g})', flush=True)
+                      f'(truth {truth:g})', flush=True)
                 next_print += 1.0
             if t_sim >= args.duration:
                 break

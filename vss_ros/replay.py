@@ -73,8 +73,15 @@ def write_estimates_bag(path: str | Path, rig: Rig, result: EstimateResult,
 
 
 def write_estimates_csv(path: str | Path, result: EstimateResult) -> Path:
-    header = ['t'] + list(STATE_NAMES) + [f'var_{n}' for n in STATE_NAMES] + ['contact']
-    table = np.column_stack([result.t, result.x, result.var, result.contact.astype(float)])
-    np.savetxt(path, table, delimiter=',', header=','.join(header), comments='',
-               fmt='%.10g')
+    """One row per sample: ``t`` [s] (the stamp, to the nanosecond: wall-clock stamps of a
+    bridge recording need 19 digits), ``t_rel`` [s] since the first sample, the posterior
+    means, their variances and the contact flag."""
+    header = (['t', 't_rel'] + list(STATE_NAMES) + [f'var_{n}' for n in STATE_NAMES]
+              + ['contact'])
+    t = np.asarray(result.t, dtype=np.float64)
+    values = np.column_stack([result.x, result.var, result.contact.astype(float)])
+    with open(path, 'w') as f:
+        f.write(','.join(header) + '\n')
+        for tk, row in zip(t, values):
+            f.write(f'{tk:.9f},{tk - t[0]:.9f},' + ','.join(f'{v:.10g}' for v in row) + '\n')
     return Path(path)

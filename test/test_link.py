@@ -179,3 +179,20 @@ def test_link_silent_longer_than_the_timeout_is_stale_then_rehomes():
 def test_rig_fixture_is_the_bundled_one():
     assert isinstance(RIG, Rig) and RIG.sample_rate == 200.0
     assert S_V1 == 2
+
+
+def test_a_device_of_another_protocol_version_is_refused_naming_both():
+    import binascii
+
+    from cobs import cobs
+
+    from vss_ros.protocol import FrameType
+    tx = Pipe()
+    session = LinkSession(RIG, tx)
+    session.start(0.0)
+    raw = bytes([(2 << 4) | FrameType.HELLO]) + b'\x00\x00' + bytes(31)
+    raw += binascii.crc_hqx(raw, 0xFFFF).to_bytes(2, 'little')
+    session.receive(cobs.encode(raw) + b'\x00', 0.01)
+    assert session.state is State.FAULT
+    assert 'version 2' in session.fault and 'version 1' in session.fault
+    assert 'firmware' in session.fault

@@ -157,7 +157,8 @@ def run(rate: float, duration: float, source: str = 'plant') -> None:
           f'(after {before} samples published before the first estimate)')
     if bridge_diag:
         print(f'        bridge: {bridge_diag.get("samples")} samples received from the device, '
-              f'{bridge_diag.get("lost")} lost on the link, {bridge_diag.get("published")} '
+              f'{bridge_diag.get("lost")} lost on the link, {bridge_diag.get("device_skipped")} '
+              f'periods the device skipped, {bridge_diag.get("published")} '
               f'published, {bridge_diag.get("bad_frames")} bad frames')
     print('        CPU per node: ' + ', '.join(f'{n} {100 * (cpu1[n] - cpu0[n]) / wall:.0f} %'
                                                for n in cpu1))

@@ -158,6 +158,17 @@ def test_clock_map_keeps_spacing_follows_drift_and_unwraps():
     assert np.median(d) == pytest.approx(0.005, abs=1e-7)
 
 
+def test_clock_map_slews_when_a_loaded_host_shifts_the_minimum():
+    cm = ClockMap(window=1.0)
+    stamps = []
+    for k in range(6000):                     # 30 s at 200 Hz
+        latency = 0.0008 if k < 1000 else 0.0040    # from 5 s on every frame is 3 ms later
+        stamps.append(cm.stamp(k * 5000, 100.0 + k * 0.005 + latency)[0])
+    d = np.diff(stamps)
+    assert np.all(np.abs(d - 0.005) <= 0.005 * 200e-6 + 1e-9)   # no jump, only a slew
+    assert stamps[-1] - (100.0 + 5999 * 0.005) == pytest.approx(0.0040, abs=1e-4)
+
+
 def test_link_config_validation():
     with pytest.raises(ValueError, match='keepalive'):
         LinkConfig(watchdog_ms=15, keepalive=0.02)

@@ -14,10 +14,11 @@ A watchdog trip, a link that goes silent or a reconnect -> UNHOMED, and with ``a
 the sequence runs again.
 
 Sample times: the device stamps each sample with its own microsecond clock. The host stamp
-is ``device_time + offset`` with ``offset`` the minimum of ``arrival - device_time`` over the
-last ``clock_window`` seconds (a sliding-window minimum: the fastest frame bounds the true
-offset from above; the window lets the offset follow a drifting crystal). Stamps so keep the
-device's exact sample spacing and lag the sampling instant by the link's minimum latency.
+is ``device_time + offset``, the offset tracking the minimum of ``arrival - device_time``
+over the last ``clock_window`` seconds (the fastest frame bounds the true offset from
+above; the window lets it follow a drifting crystal), slewed by at most 200 ppm once
+settled (``ClockMap``). Stamps so keep the device's sample spacing and lag the sampling
+instant by about the link's minimum latency.
 """
 from __future__ import annotations
 
@@ -118,13 +119,23 @@ class Reading(NamedTuple):
 
 
 class ClockMap:
-    """Device microseconds (uint32, wrapping) -> host seconds by a sliding-window minimum."""
+    """Device microseconds (uint32, wrapping) -> host seconds.
 
-    def __init__(self, window: float) -> None:
-        self.window = window
+    The target offset is the minimum of ``arrival - device_time`` over the last ``window``
+    seconds (the fastest frame bounds the true offset from above). For the first ``settle``
+    seconds the offset follows it directly; after that it slews towards it by at most
+    ``max_slew`` (200 ppm: four times a crystal's tolerance), so the stamps stay monotonic
+    and evenly spaced while a loaded host's minimum wanders by milliseconds.
+    """
+
+    def __init__(self, window: float, settle: float = 1.0, max_slew: float = 200e-6) -> None:
+        self.window, self.settle, self.max_slew = window, settle, max_slew
         self._wins: deque[tuple[float, float]] = deque()   # (device s, offset), offsets rising
         self._last_us: int | None = None
         self._dev = 0.0
+        self._dev0: float | None = None
+        self._prev: float | None = None
+        self.offset = math.nan
 
     def device_seconds(self, time_us: int) -> float:
         if self._last_us is not None:
@@ -143,7 +154,16 @@ class ClockMap:
         self._wins.append((dev, off))
         while self._wins[0][0] < dev - self.window:
             self._wins.popleft()
-        return dev + self._wins[0][1], dev
+        target = self._wins[0][1]
+        if self._dev0 is None or dev - self._dev0 < self.settle:
+            if self._dev0 is None:
+                self._dev0 = dev
+            self.offset = target
+        else:
+            step = self.max_slew * max(dev - self._prev, 0.0)
+            self.offset += min(max(target - self.offset, -step), step)
+        self._prev = dev
+        return dev + self.offset, dev
 
 
 @dataclass

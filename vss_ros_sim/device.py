@@ -261,6 +261,25 @@ class DeviceCore:
         return out
 
 
+def open_pty(link: str | Path | None = None) -> tuple[int, int, str, Path | None]:
+    """A raw pseudo-terminal: (master fd, non-blocking; slave fd; slave path; link).
+
+    ``link``, if given, is (re)made a symlink to the slave, atomically.
+    """
+    master, slave = os.openpty()
+    tty.setraw(slave)
+    os.set_blocking(master, False)
+    port = os.ttyname(slave)
+    if link is None:
+        return master, slave, port, None
+    link = Path(link)
+    tmp = link.with_name(link.name + '.tmp')
+    tmp.unlink(missing_ok=True)
+    tmp.symlink_to(port)
+    tmp.replace(link)
+    return master, slave, port, link
+
+
 class PtyDevice:
     """A ``DeviceCore`` on a pseudo-terminal, stepped in real time by a thread.
 
@@ -270,16 +289,7 @@ class PtyDevice:
 
     def __init__(self, core: DeviceCore, link: str | Path | None = None) -> None:
         self.core = core
-        self.master, self.slave = os.openpty()
-        tty.setraw(self.slave)
-        os.set_blocking(self.master, False)
-        self.port = os.ttyname(self.slave)
-        self.link = Path(link) if link else None
-        if self.link is not None:
-            tmp = self.link.with_name(self.link.name + '.tmp')
-            tmp.unlink(missing_ok=True)
-            tmp.symlink_to(self.port)
-            tmp.replace(self.link)
+        self.master, self.slave, self.port, self.link = open_pty(link)
         self._stop = threading.Event()
         self.dropped = 0
         self.thread = threading.Thread(target=self._run, name='vss-device', daemon=True)

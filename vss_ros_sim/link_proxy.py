@@ -18,6 +18,8 @@ import tty
 
 import numpy as np
 
+from vss_ros_sim.device import open_pty
+
 
 @dataclass(frozen=True)
 class Faults:
@@ -74,14 +76,7 @@ class LinkProxy:
         self.dev = self._open_device()
         if self.dev is None:
             raise FileNotFoundError(f'cannot open the device port {device_port}')
-        self.master, self.slave = os.openpty()
-        tty.setraw(self.slave)
-        os.set_blocking(self.master, False)
-        self.port = os.ttyname(self.slave)
-        self.link = Path(link) if link else None
-        if self.link is not None:
-            self.link.unlink(missing_ok=True)
-            self.link.symlink_to(self.port)
+        self.master, self.slave, self.port, self.link = open_pty(link)
         rng = np.random.default_rng(seed)
         self.up = _Direction(rng)      # bridge -> device
         self.down = _Direction(rng)    # device -> bridge

@@ -72,6 +72,8 @@ class ControllerNode(Node):
         self.t_last: float | None = None
         self.gaps = 0
         self._apply([])
+        # load the compiled kernel before the first sample
+        controller_step(np.zeros(2), np.zeros(3), np.zeros(2), self.gains, self.rig.ts)
         self.pub = self.create_publisher(JointState, 'command', PIPELINE_QOS)
         self.create_subscription(JointState, 'joint_states', self._on_joints,
                                  PIPELINE_QOS)

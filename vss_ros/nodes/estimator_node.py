@@ -23,6 +23,7 @@ from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from std_srvs.srv import SetBool, Trigger
 
+from vss_ros.controller import q1_reference
 from vss_ros.ekf import Estimator, EstimatorConfig, IDW, IKW, STATE_NAMES
 from vss_ros.nodes.common import (
     accept,
@@ -69,6 +70,7 @@ class EstimatorNode(Node):
         self.add_post_set_parameters_callback(self._apply)
         self.est = Estimator(self.rig, self._config())
         self.phys = self.rig.physics_array()
+        self._warm_up()
         self.read_joints = JointReader(('r', 'q1', 'q2'))
         self.read_cmd = JointReader(('q1', 'q2'), 'velocity')
         self.read_svf = JointReader(SVF_NAMES)
@@ -84,6 +86,21 @@ class EstimatorNode(Node):
         self.create_service(Trigger, '~/reset', self._srv_reset)
         self.create_service(SetBool, '~/enable', self._srv_enable)
         self.create_timer(1.0, self._diagnostics)
+
+    def _warm_up(self) -> None:
+        """Run the compiled kernels once on a sample at rest, then start afresh.
+
+        numba loads (or compiles) a kernel on its first call; in the first live sample that
+        took longer than the 200-deep queue lasts at 400 Hz (33 samples lost in one run).
+        """
+        q1 = q1_reference(self.rig, 400.0)
+        z = np.array([0.0, q1, 0.0, 0.0])
+        svf = unflatten(np.zeros(len(SVF_NAMES)))
+        svf[0, 1] = q1                    # the SVF state at rest: q1 is held, all else 0
+        ul = wall_torque_rate(svf, self.phys, self.est.config.belt_anticipation)
+        self.est.step(z, np.zeros(2), ul)
+        self.est.predict(np.zeros(2), NO_UL)
+        self.est.reset()
 
     # parameters -----------------------------------------------------------------------
     def _config(self) -> EstimatorConfig:

@@ -40,6 +40,8 @@ class SvfNode(Node):
         self.filter = StateVariableFilter(self.get_parameter('wn').value,
                                           self.get_parameter('svf_damping').value,
                                           self.rig.ts, channels=len(CHANNELS))
+        self.filter.step(np.zeros(len(CHANNELS)))   # load the compiled kernel before data
+        self.filter.reset()
         self.read = JointReader(CHANNELS)
         self.last_t: float | None = None
         self.last_u: np.ndarray | None = None

@@ -243,7 +243,9 @@ def test_frame_loss_is_counted_and_survived(link, loss):
     time.sleep(3.0)
     proxy.faults = Faults()
     got, lost = bench.stats.samples - n0, bench.stats.lost - lost0
-    assert lost / (got + lost) == pytest.approx(loss, rel=0.6, abs=0.006)
+    n = got + lost                  # the device's frames in the window; binomial losses
+    sigma = math.sqrt(n * loss * (1.0 - loss))
+    assert lost > 0 and abs(lost - loss * n) <= 4.0 * sigma + 1.0, (lost, n)
     assert bench.state is State.READY
     assert _stamps_increase(bench)
     assert any(lvl == DiagnosticStatus.WARN and 'lost' in msg for _t, lvl, msg, _v in bench.diag)

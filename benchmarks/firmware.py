@@ -23,8 +23,8 @@ import serial
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from graph_latency import write_rig  # noqa: E402
+from link import connect  # noqa: E402
 
-from vss_ros.link import LinkSession, State  # noqa: E402
 from vss_ros.rig import load_rig  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -42,14 +42,7 @@ def run(elf: Path, rate: float, duration: float) -> tuple[str, float, tuple[int,
         while not link.is_symlink() and time.monotonic() < end:
             time.sleep(0.02)
         ser = serial.Serial(str(link), 115200, timeout=0.002)
-        s = LinkSession(rig, ser)
-        s.start(time.time())
-        end = time.monotonic() + 20
-        while s.state is not State.READY and time.monotonic() < end:
-            s.receive(ser.read(max(1, ser.in_waiting)), time.time())
-            s.poll(time.time())
-        if s.state is not State.READY:
-            raise RuntimeError(f'not READY at {rate} Hz: {s.state} {s.fault} {s.stats}')
+        s = connect(rig, ser, 20.0)
         n0, lost0, skip0 = s.stats.samples, s.stats.lost, s.stats.device_skipped
         t0 = time.monotonic()
         while time.monotonic() - t0 < duration:

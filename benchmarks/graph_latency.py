@@ -42,12 +42,8 @@ def write_rig(rate: float, tmp: Path) -> Path:
 
 def start_emulator(rig_file: Path, tmp: Path) -> tuple[subprocess.Popen, Path]:
     """``vss device`` in its own process; returns it and its port's link."""
-    link = tmp / 'device'
-    proc = subprocess.Popen([sys.executable, '-m', 'vss_ros.cli', 'device', '--rig',
-                             str(rig_file), '--link', str(link)], stdout=subprocess.PIPE,
-                            text=True)
-    proc.stdout.readline()
-    return proc, link
+    from vss_ros_sim.device import spawn
+    return spawn(rig_file, tmp / 'device'), tmp / 'device'
 
 
 def run(rate: float, duration: float, source: str = 'plant') -> None:

@@ -34,22 +34,28 @@ from vss_ros.protocol import Command, frame_size, Sample  # noqa: E402
 from vss_ros.rig import load_rig  # noqa: E402
 
 
+def connect(rig, ser: serial.Serial, timeout: float) -> LinkSession:
+    """A ``LinkSession`` over ``ser`` driven as the bridge's reader does, until READY."""
+    session = LinkSession(rig, ser)
+    session.start(time.time())
+    end = time.monotonic() + timeout
+    while session.state is not State.READY and time.monotonic() < end:
+        session.receive(ser.read(max(1, ser.in_waiting)), time.time())
+        session.poll(time.time())
+    if session.state is not State.READY:
+        raise RuntimeError(f'the device did not get READY: {session.state} {session.fault} '
+                           f'{session.stats}')
+    return session
+
+
 def link_only(rate: float, duration: float) -> None:
     tmp = Path(tempfile.mkdtemp())
     rig_file = write_rig(rate, tmp)
     rig = load_rig(rig_file)
     device, link = start_emulator(rig_file, tmp)
     ser = serial.Serial(str(link), 115200, timeout=0.002, exclusive=True)
-    session = LinkSession(rig, ser)
     try:
-        session.start(time.time())
-        end = time.monotonic() + 15.0
-        while session.state is not State.READY and time.monotonic() < end:
-            session.receive(ser.read(max(1, ser.in_waiting)), time.time())
-            session.poll(time.time())
-        if session.state is not State.READY:
-            raise RuntimeError(f'the emulator did not get READY: {session.state} '
-                               f'{session.fault}')
+        session = connect(rig, ser, 15.0)
         s0 = session.stats.samples
         lost0 = session.stats.lost
         cpu0 = resource.getrusage(resource.RUSAGE_SELF)

@@ -223,18 +223,14 @@ def _summary(args, rig, monitor, bag, read_recording, replay, IKW) -> int:
 
 def _start_emulator(args) -> tuple[str, subprocess.Popen]:
     """``vss device`` in a process of its own; returns (its port's link, the process)."""
+    from vss_ros_sim.device import spawn
     link = Path(tempfile.mkdtemp(prefix='vss_device_')) / 'device'
-    cmd = [sys.executable, '-m', 'vss_ros.cli', 'device', '--rig', args.rig, '--link', str(link),
-           '--wall-stiffness', str(args.wall_stiffness),
-           '--wall-damping', str(args.wall_damping)]
+    extra = ['--wall-stiffness', str(args.wall_stiffness), '--wall-damping',
+             str(args.wall_damping)]
     for e in args.effect or ():
-        cmd += ['--effect', e]
-    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, text=True)
-    line = proc.stdout.readline()
-    if not link.is_symlink():
-        proc.kill()
-        raise RuntimeError(f'the device emulator did not start: {line!r}')
-    print(line.strip())
+        extra += ['--effect', e]
+    proc = spawn(args.rig, link, *extra)
+    print(f'device emulator on {os.readlink(link)} (link {link})')
     return str(link), proc
 
 

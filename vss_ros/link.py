@@ -212,29 +212,34 @@ class LinkSession:
         self.log = log or (lambda level, msg: None)
         self.stats = LinkStats()
         self.state = State.DISCONNECTED
-        self.fault = ''
-        self.hello: Hello | None = None
-        self.decoder = FrameDecoder()
-        self.clock = ClockMap(self.cfg.clock_window)
-        self._last_dev: float | None = None
         self._seq = 0
-        self._rx_seq: int | None = None
-        self._pending: dict[int, float] = {}
-        self._last_cmd_seen: int | None = None
         self._user: tuple[float, int, int] | None = None   # (time, n1, n2)
         self._sent_at = -math.inf
-        self._last_rx = -math.inf
         self._deadline = math.inf
-        self._attempt = 0
-        self._enabled = False
-        self._config_pending = False
-        self.stale = False
         self._homing_seen = False
         self._home_sent_at = -math.inf
         self.last_sample: Sample | None = None
         self.last_r = math.nan
+        self._forget_device(-math.inf)
+
+    def _forget_device(self, now: float) -> None:
+        """Everything that belongs to one connection (a reconnect is a new device)."""
+        self.decoder = FrameDecoder()
+        self.clock = ClockMap(self.cfg.clock_window)
+        self._last_dev: float | None = None
+        self._rx_seq: int | None = None
+        self._pending: dict[int, float] = {}     # command seq -> time sent, oldest first
+        self._last_cmd_seen: int | None = None
+        self._enabled = False
+        self._config_pending = False
+        self.stale = False
+        self._attempt = 0
+        self._hello_tries = 1
+        self.hello: Hello | None = None
+        self.fault = ''
         self.bytes_in = 0
         self.first_bytes = b''
+        self._last_rx = now
 
     # sending ---------------------------------------------------------------------------
     def _send(self, body, now: float) -> int:
@@ -251,22 +256,7 @@ class LinkSession:
 
     def start(self, now: float) -> None:
         """A fresh connection: forget the old device and say hello."""
-        self.decoder = FrameDecoder()
-        self.clock = ClockMap(self.cfg.clock_window)
-        self._last_dev = None
-        self._rx_seq = None
-        self._pending.clear()
-        self._last_cmd_seen = None
-        self._enabled = False
-        self._config_pending = False
-        self.stale = False
-        self._attempt = 0
-        self.hello = None
-        self.fault = ''
-        self.bytes_in = 0
-        self.first_bytes = b''
-        self._hello_tries = 1
-        self._last_rx = now
+        self._forget_device(now)
         self.state = State.HANDSHAKE
         self._deadline = now + self.cfg.hello_timeout
         self._send(HelloRequest(PROTOCOL_VERSION), now)
@@ -478,8 +468,10 @@ class LinkSession:
             sent = self._pending.pop(s.last_command, None)
             if sent is not None:
                 self.stats.latency.append(now - sent)
-                for old in [q for q in self._pending if ((s.last_command - q) & 0xFFFF) < 0x8000]:
-                    del self._pending[old]
+                # commands apply in order: the ones sent before it will not be seen now
+                while self._pending and ((s.last_command - next(iter(self._pending)))
+                                         & 0xFFFF) < 0x8000:
+                    self._pending.pop(next(iter(self._pending)))
             self._last_cmd_seen = s.last_command
         # while homing, a latched watchdog in samples sent before our ENABLE is old news
         if s.status & Status.WATCHDOG and (self.state is State.READY or (

@@ -24,6 +24,8 @@ import math
 import os
 from pathlib import Path
 import select
+import subprocess
+import sys
 import threading
 import time
 import tty
@@ -291,7 +293,6 @@ class PtyDevice:
         self.core = core
         self.master, self.slave, self.port, self.link = open_pty(link)
         self._stop = threading.Event()
-        self.dropped = 0
         self.thread = threading.Thread(target=self._run, name='vss-device', daemon=True)
 
     @property
@@ -328,7 +329,7 @@ class PtyDevice:
                 try:
                     os.write(self.master, out)
                 except BlockingIOError:
-                    self.dropped += 1             # nobody reads the port: the UART drops
+                    pass                          # nobody reads the port: the UART drops
                 except OSError:
                     pass
             k += 1
@@ -369,3 +370,18 @@ class ForeignDevice(PtyDevice):
             except OSError:
                 pass
             k += 1
+
+
+def spawn(rig_file: str | Path, link: str | Path, *args: str) -> subprocess.Popen:
+    """``vss device --rig RIG --link LINK ARGS`` in a process of its own, once its port is up.
+
+    Raises RuntimeError with what it printed if the port did not appear.
+    """
+    proc = subprocess.Popen([sys.executable, '-m', 'vss_ros.cli', 'device', '--rig',
+                             str(rig_file), '--link', str(link), *args],
+                            stdout=subprocess.PIPE, text=True)
+    line = proc.stdout.readline()
+    if not Path(link).is_symlink():
+        proc.kill()
+        raise RuntimeError(f'the device emulator did not start: {line!r}')
+    return proc

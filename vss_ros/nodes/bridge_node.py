@@ -292,8 +292,6 @@ class BridgeNode(Node):
                 'reordered',
                 'bad_frames', 'device_errors', 'saturated', 'clamped', 'refused',
                 'watchdog_trips', 'reconnects', 'homing_attempts', 'commands_sent')}
-            lat = stats.percentiles('latency')
-            jit = stats.percentiles('jitter')
             stale, cmd_stale = s.stale, s.command_stale(now)
             fault, hello = s.fault, s.hello
             last_error = stats.last_error
@@ -325,6 +323,8 @@ class BridgeNode(Node):
             level, message = DiagnosticStatus.OK, 'READY'
         if level == self._diag_level and now - self._diag_time < 1.0:
             return
+        with self.lock:     # percentiles only for a message that goes out (1 Hz)
+            lat, jit = stats.percentiles('latency'), stats.percentiles('jitter')
         self._last_diag = counters
         dt = now - self._diag_time
         self._diag_level, self._diag_time = level, now

@@ -49,18 +49,19 @@ def main() -> None:
         print(f'{label:18s}: one live sample (SVF + update-law inputs + EKF update/predict, '
               f'the Python calls the node makes) {1e6 * t:6.1f} us')
     from vss_ros.ekf import ekf_predict, ekf_update, kernel_config, process_noise
+    from vss_ros.update_law import N_UL
     est = Estimator(rig, EstimatorConfig(alpha_k=300.0, alpha_d=300.0))
-    est.step(np.array([0.1, 0.019, 0.11, np.nan]), u, np.full(5, np.nan))
+    est.step(np.array([0.1, 0.019, 0.11, np.nan]), u, np.full(N_UL, np.nan))
     cfgv, qc = kernel_config(rig, est.config), process_noise(est.config, rig)
-    x, P, aux = est.x, est.P, est.aux
+    x, P, aux, buf = est.x, est.P, est.aux, est.buf
     yv, sv = np.empty(5), np.empty(5)
-    ul = np.array([0.01, 0.1, 0.2, 0.1, 0.2])
+    ul = np.array([0.01, 0.1, 0.2, 0.1, 0.2, 1.0, 0.1])
     zz = np.array([0.1, 0.019, 0.11, 0.0])
 
     def kernel_loop(n=20000):
         for _ in range(n):
             ekf_update(x, P, zz, cfgv, phys, aux, yv, sv)
-            ekf_predict(x, P, u, ul, cfgv, phys, qc, aux)
+            ekf_predict(x, P, u, ul, cfgv, phys, qc, aux, buf)
     kernel_loop(10)
     t = best_of(kernel_loop, 3) / 20000
     print(f'EKF + update law kernel step (update + predict, compiled): {1e6 * t:6.2f} us '

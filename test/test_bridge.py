@@ -4,6 +4,7 @@ One suite parametrised by device (``DEVICES``): the Python emulator (vss_ros_sim
 and the firmware of firmware/ built for the atmega2560 and run in simavr. Real DDS on
 loopback, a private rclpy context per test.
 """
+import gc
 import math
 import os
 from pathlib import Path
@@ -128,6 +129,9 @@ class Bench:
     """Bridge (+ optional proxy) in a private context, a helper that commands and listens."""
 
     def __init__(self, port, params=(), nodes=()):
+        # as spin_node does in the node processes: the test process's heap out of the
+        # collector's way, so a full collection cannot stall the link threads for 80 ms
+        gc.freeze()
         self.ctx = rclpy.Context()
         rclpy.init(context=self.ctx)
         self.bridge = BridgeNode(context=self.ctx, parameter_overrides=[
@@ -248,7 +252,8 @@ def test_frame_loss_is_counted_and_survived(link, loss):
     assert lost > 0 and abs(lost - loss * n) <= 4.0 * sigma + 1.0, (lost, n)
     assert bench.state is State.READY
     assert _stamps_increase(bench)
-    assert any(lvl == DiagnosticStatus.WARN and 'lost' in msg for _t, lvl, msg, _v in bench.diag)
+    bench.wait(lambda: any(lvl == DiagnosticStatus.WARN and 'lost' in msg
+                           for _t, lvl, msg, _v in bench.diag), 2.0, 'a WARN naming the losses')
 
 
 def test_corrupt_duplicated_reordered_frames(link):
@@ -326,7 +331,9 @@ def test_emulator_killed_and_restarted_on_the_same_port(tmp_path, device_kind):
 def test_off_centre_homing_is_repeated_until_centred(link):
     _dev, _proxy, bench = link(options=DeviceOptions(off_centre_homings=2))
     bench.ready(timeout=20.0)
-    assert bench.stats.homing_attempts == 3
+    # two forced off-centre, then centred; a watchdog trip (a host stall) restarts homing
+    s = bench.stats
+    assert 3 <= s.homing_attempts <= 3 + s.watchdog_trips, s
     assert abs(bench.bridge.session.last_r) <= 0.02
 
 

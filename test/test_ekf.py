@@ -13,7 +13,11 @@ from vss_ros.ekf import (
     IDW,
     IKW,
     IR,
+    IXW,
     kernel_config,
+    N_STATES,
+    new_aux,
+    new_history,
     process_noise,
 )
 from vss_ros.rig import load_rig
@@ -21,13 +25,12 @@ from vss_ros.rig import load_rig
 RIG = load_rig()
 
 
-def _predict(x, cfg, u=(0.001, 0.2), ul=(0.05, 0.1, 0.3, 0.12, 0.35)):
+def _predict(x, cfg, u=(0.001, 0.2), ul=(0.05, 0.1, 0.3, 0.12, 0.35, 1.0, 0.13)):
     phys = RIG.physics_array()
     x = np.array(x, dtype=float)
-    P = np.eye(7)
-    aux = np.zeros(4)
+    P = np.eye(N_STATES)
     F = ekf_predict(x, P, np.array(u), np.array(ul), kernel_config(RIG, cfg), phys,
-                    process_noise(cfg, RIG), aux)
+                    process_noise(cfg, RIG), new_aux(found=True), new_history(RIG))
     return x, F
 
 
@@ -38,10 +41,10 @@ def _predict(x, cfg, u=(0.001, 0.2), ul=(0.05, 0.1, 0.3, 0.12, 0.35)):
                                                  wall_exponent=1.4),
                                  EstimatorConfig(spring_limit=0.005, friction_torque=0.1)])
 def test_prediction_jacobian_matches_finite_differences(cfg):
-    x0 = np.array([0.137, 0.12, 0.019, 0.15, 395.0, 800.0, 3.0])
+    x0 = np.array([0.137, 0.12, 0.019, 0.15, 395.0, 800.0, 3.0, 0.0113])
     _, F = _predict(x0, cfg)
-    num = np.zeros((7, 7))
-    for j in range(7):
+    num = np.zeros((N_STATES, N_STATES))
+    for j in range(N_STATES):
         h = 1e-6 * max(1.0, abs(x0[j]))
         xp, xm = x0.copy(), x0.copy()
         xp[j] += h
@@ -50,17 +53,20 @@ def test_prediction_jacobian_matches_finite_differences(cfg):
     assert_allclose(F, num, rtol=1e-5, atol=5e-8)
 
 
-def test_covariance_stays_symmetric_positive_definite():
-    est = Estimator(RIG)
+@pytest.mark.parametrize('std', [0.0, 0.005])
+def test_covariance_stays_symmetric_positive_definite(std):
+    # with the rig file's wall taken as exact (std 0) the wall position has no variance
+    est = Estimator(RIG, EstimatorConfig(wall_rest_std=std))
     rng = np.random.default_rng(1)
     for k in range(2000):
         t = k * RIG.ts
         r = 0.137 + 0.04 * math.sin(math.pi * t)
         z = np.array([round(r / RIG.r_resolution) * RIG.r_resolution, 0.019, r + 0.013,
                       np.nan])
-        _, P = est.step(z + [rng.normal(0, 1e-5), 0, 0, 0], [0.0, 0.0], [np.nan] * 5)
+        _, P = est.step(z + [rng.normal(0, 1e-5), 0, 0, 0], [0.0, 0.0], [np.nan] * 7)
         assert_allclose(P, P.T, atol=0.0)
-    assert np.linalg.eigvalsh(P).min() > 0.0
+    keep = [i for i in range(N_STATES) if std > 0.0 or i != IXW]
+    assert np.linalg.eigvalsh(P[np.ix_(keep, keep)]).min() > 0.0
 
 
 def test_out_of_contact_the_wall_estimate_holds():
@@ -68,7 +74,7 @@ def test_out_of_contact_the_wall_estimate_holds():
     for k in range(1000):
         # r = 0.02 rad: r L = 4 mm < xw0 = 10 mm, no contact
         x, P = est.step([0.02 + 1e-3 * math.sin(k * 0.1), 0.019, 0.021, np.nan],
-                        [0.0, 0.1 * math.cos(k * 0.1)], [1.0, 0.5, 0.5, 0.5, 0.5])
+                        [0.0, 0.1 * math.cos(k * 0.1)], [1.0, 0.5, 0.5, 0.5, 0.5, 0.0, 0.02])
     assert not est.contact
     assert x[IKW] == 700.0 and x[IDW] == 3.0
     assert P[IKW, IKW] == pytest.approx(EstimatorConfig().kw0_std ** 2)
@@ -76,10 +82,10 @@ def test_out_of_contact_the_wall_estimate_holds():
 
 def test_missing_sample_predicts_only():
     est = Estimator(RIG)
-    est.step([0.1, 0.019, 0.11, np.nan], [0.0, 0.1], [np.nan] * 5)
+    est.step([0.1, 0.019, 0.11, np.nan], [0.0, 0.1], [np.nan] * 7)
     x_before = est.x.copy()
     P_before = est.P.copy()
-    est.predict([0.0, 0.1], [np.nan] * 5)
+    est.predict([0.0, 0.1], [np.nan] * 7)
     assert est.x[3] == pytest.approx(x_before[3] + 0.1 * RIG.ts)
     assert est.P[IR, IR] > P_before[IR, IR]
 

@@ -1,6 +1,6 @@
-"""Extended Kalman filter with the update law (SPEC 2.2, 2.3): 7 states.
+"""Extended Kalman filter with the update law (SPEC 2.2, 2.3): 8 states.
 
-``x = [r, r_dot, q1, q2, Kvsa, Kw, Dw]`` (rad, rad/s, m, rad, Nm/rad, N/m, N s/m),
+``x = [r, r_dot, q1, q2, Kvsa, Kw, Dw, xw0]`` (rad, rad/s, m, rad, Nm/rad, N/m, N s/m, m),
 inputs ``u = [u1, u2]`` (m/s, rad/s), sample time ``Ts``.
 
 Order of operations at sample k (the timing pitfall of SPEC 2.2): the prior for t(k) is
@@ -21,6 +21,11 @@ Deviations from the report, each measured in ``benchmarks/accuracy.py``:
   when the output moves less than a step per sample), so the covariance stays honest.
 - out of contact Kw and Dw are frozen (zero gain, zero process noise): they are not
   observable there, so they hold instead of drifting.
+- the wall is not the rig file's (SPEC 1.3): its rest position ``xw0`` is a state whose
+  prior is the rig file's value with the width ``wall_rest_std``; the wall force is clipped
+  at zero (the string cannot push) in the dynamics and the Jacobians; and the wall
+  parameters are re-learnt after a contact is lost and made again, or when the innovations
+  say the wall changed (``ChangeDetector``).
 """
 from __future__ import annotations
 
@@ -40,22 +45,33 @@ from vss_ros.model import (
     P_KB,
     P_L,
     P_LEVER,
-    P_XW0,
     zero_deflection_stiffness,
 )
 from vss_ros.rig import Rig
 
-N_STATES = 7
-STATE_NAMES = ('r', 'r_dot', 'q1', 'q2', 'kvsa', 'kw', 'dw')
-IR, IRD, IQ1, IQ2, IK, IKW, IDW = range(N_STATES)
+N_STATES = 8
+STATE_NAMES = ('r', 'r_dot', 'q1', 'q2', 'kvsa', 'kw', 'dw', 'wall_rest')
+IR, IRD, IQ1, IQ2, IK, IKW, IDW, IXW = range(N_STATES)
+WALL_STATES = (IKW, IDW, IXW)
 
 # kernel configuration vector
 (C_TS, C_NSUB, C_BELT, C_ALPHA_K, C_ALPHA_D, C_RSTEP, C_Q1STEP, C_Q2STEP, C_QUANT,
  C_QUANT_MAX, C_R_RDOT, C_USE_KVSA, C_TAU, C_ALPHA_BOOST, C_Q_BOOST, C_KVSA_FLOOR,
- C_IV, C_PLAY, C_FRICTION, C_RB, C_LIMIT, C_KSTOP, C_EXPONENT) = range(23)
-N_CFG = 23
-# aux vector: time in contact [s], NIS sum, NIS count, contact flag of last predict
-A_TC, A_NIS, A_NNIS, A_CONTACT = range(4)
+ C_IV, C_PLAY, C_FRICTION, C_RB, C_LIMIT, C_KSTOP, C_EXPONENT, C_XW_STD, C_DET_K, C_DET_MIN,
+ C_RELEARN, C_KW0_STD, C_DW0_STD, C_XW_PRIOR, C_UNILATERAL, C_SVF_DELAY, C_CHG_Z,
+ C_CHG_T, C_CHG_WARM, C_CHG_FLOOR) = range(36)
+N_CFG = 36
+# aux vector: time in contact [s], NIS sum, NIS count, contact flag of last predict, wall
+# found (contact detected in the data), free-motion mean square of the wall torque [Nm^2],
+# free samples seen, samples above the threshold in a row, time out of contact [s], ring
+# buffer head and fill, contacts detected so far; change detector: residual variance
+# [Nm^2], samples behind it, signed run length, changes detected, time of the last [s],
+# filter time [s]
+(A_TC, A_NIS, A_NNIS, A_CONTACT, A_FOUND, A_MS, A_NFREE, A_ABOVE, A_OUT, A_HEAD, A_NBUF,
+ A_CONTACTS, A_EVAR, A_NE, A_RUN, A_CHANGES, A_LAST_CHANGE, A_TIME) = range(18)
+N_AUX = 18
+DETECT_WINDOW = 0.5     # [s] of (r, T_w) history the contact detector fits its hinge to
+DETECT_SAMPLES = 4      # samples above the threshold in a row that make a contact
 
 
 class ConfigError(ValueError):
@@ -98,12 +114,24 @@ class EstimatorConfig:
     dw0: float = 0.0                # initial Dw [N s/m]
     kw0_std: float = 3000.0         # initial Kw standard deviation [N/m]
     dw0_std: float = 50.0           # initial Dw standard deviation [N s/m]
+    wall_rest_std: float = 0.0      # std [m] of the rig file's wall_rest (the prior of xw0);
+                                    # 0: the rig file's wall is exact, as in the report
+    wall_rest_noise: float = 1e-4   # xw0 random walk in contact [m/sqrt(s)]
+    contact_threshold: float = 6.0  # contact: wall torque above this many free-motion RMS
+    contact_torque_min: float = 0.05  # ... and above this [Nm]
+    relearn_after: float = 0.5      # [s] out of contact after which the next is a new wall
+    unilateral_wall: bool = True    # the wall force is clipped at zero (a string can't push)
+    change_threshold: float = 4.0   # wall change: torque residual beyond this many RMS ...
+    change_floor: float = 0.005     # ... (an RMS of at least this share of the wall torque)
+    change_time: float = 0.15       # ... on one side for this long [s]; 0: never
+    change_warmup: float = 2.0      # [s] in contact after a (re)start before it learns the RMS
 
     def __post_init__(self) -> None:
         for f in fields(self):
             v = getattr(self, f.name)
             if isinstance(v, bool) or f.name in ('belt_anticipation', 'use_kvsa_measurement',
-                                                  'quantisation_aware', 'ul_instrument'):
+                                                  'quantisation_aware', 'ul_instrument',
+                                                  'unilateral_wall'):
                 if not isinstance(v, bool):
                     raise ConfigError(f'{f.name} must be true or false, got {v!r}')
                 continue
@@ -141,8 +169,9 @@ class EstimatorConfig:
         return replace(self, **changes)
 
 
-def kernel_config(rig: Rig, cfg: EstimatorConfig) -> np.ndarray:
-    """Pack rig and tuning into the kernels' configuration vector."""
+def kernel_config(rig: Rig, cfg: EstimatorConfig, svf_delay: float = 0.038) -> np.ndarray:
+    """Pack rig and tuning into the kernels' configuration vector (``svf_delay`` [s]: the
+    SVF's group delay, ``svf.group_delay``)."""
     c = np.zeros(N_CFG)
     c[C_TS] = rig.ts
     c[C_NSUB] = cfg.n_substeps
@@ -167,7 +196,32 @@ def kernel_config(rig: Rig, cfg: EstimatorConfig) -> np.ndarray:
     c[C_LIMIT] = cfg.spring_limit
     c[C_KSTOP] = cfg.stop_stiffness
     c[C_EXPONENT] = cfg.wall_exponent
+    c[C_XW_STD] = cfg.wall_rest_std
+    c[C_DET_K] = cfg.contact_threshold
+    c[C_DET_MIN] = cfg.contact_torque_min
+    c[C_RELEARN] = cfg.relearn_after
+    c[C_KW0_STD] = cfg.kw0_std
+    c[C_DW0_STD] = cfg.dw0_std
+    c[C_XW_PRIOR] = rig.wall_rest
+    c[C_UNILATERAL] = 1.0 if cfg.unilateral_wall else 0.0
+    c[C_SVF_DELAY] = svf_delay
+    c[C_CHG_Z] = cfg.change_threshold
+    c[C_CHG_T] = cfg.change_time
+    c[C_CHG_WARM] = cfg.change_warmup
+    c[C_CHG_FLOOR] = cfg.change_floor
     return c
+
+
+def new_aux(found: bool = False) -> np.ndarray:
+    """The kernels' bookkeeping vector; ``found``: the wall is taken as in touch already."""
+    aux = np.zeros(N_AUX)
+    aux[A_FOUND] = 1.0 if found else 0.0
+    return aux
+
+
+def new_history(rig: Rig) -> np.ndarray:
+    """The contact detector's ring buffer of (r [rad], T_w [Nm], r_dot [rad/s]) (SVF)."""
+    return np.zeros((max(8, int(round(DETECT_WINDOW * rig.sample_rate))), 3))
 
 
 def process_noise(cfg: EstimatorConfig, rig: Rig) -> np.ndarray:
@@ -180,6 +234,7 @@ def process_noise(cfg: EstimatorConfig, rig: Rig) -> np.ndarray:
     q[IK] = cfg.kvsa_noise ** 2
     q[IKW] = cfg.kw_noise ** 2
     q[IDW] = cfg.dw_noise ** 2
+    q[IXW] = cfg.wall_rest_noise ** 2 if cfg.wall_rest_std > 0.0 else 0.0
     return q
 
 
@@ -189,10 +244,23 @@ def initial_state(z: np.ndarray, rig: Rig, cfg: EstimatorConfig) -> tuple[np.nda
     x[IR], x[IQ1], x[IQ2] = z[0], z[1], z[2]
     x[IK] = kvsa(z[1], z[2] - z[0], rig.spring_stiffness, rig.pivot_travel)
     x[IKW], x[IDW] = cfg.kw0, cfg.dw0
+    x[IXW] = rig.wall_rest
     p = np.array([rig.r_resolution ** 2, 0.5 ** 2, rig.q1_resolution ** 2,
                   rig.q2_resolution ** 2, (0.1 * x[IK] + 1.0) ** 2,
-                  cfg.kw0_std ** 2, cfg.dw0_std ** 2])
+                  cfg.kw0_std ** 2, cfg.dw0_std ** 2, cfg.wall_rest_std ** 2])
     return x, np.diag(p)
+
+
+@njit(cache=True)
+def wall_contact(x, L):
+    """1.0 when the estimated wall pulls on the output: penetration > 0 and the clipped
+    force not at zero (a wall at rest with Kw = Dw = 0 counts: it has yet to be learnt)."""
+    delta = x[IR] * L - x[IXW]
+    if delta <= 0.0:
+        return 0.0
+    kw = x[IKW] if x[IKW] > 0.0 else 0.0
+    dw = x[IDW] if x[IDW] > 0.0 else 0.0
+    return 0.0 if kw * delta + dw * L * x[IRD] < 0.0 else 1.0
 
 
 @njit(cache=True)
@@ -210,6 +278,7 @@ def _scalar_update(x, P, j, y, R, freeze_wall, K):
     if freeze_wall:
         K[IKW] = 0.0
         K[IDW] = 0.0
+        K[IXW] = 0.0
     Pj = P[j, :].copy()
     for a in range(n):
         x[a] += K[a] * y
@@ -269,12 +338,220 @@ def ekf_update(x, P, z, cfg, phys, aux, y_out, s_out):
         y = km - x[IK]
         y_out[4] = y
         s_out[4] = _scalar_update(x, P, IK, y, R, freeze, K)
+    # estimate projection onto Kw >= 0 (a wall does not push with its stiffness): a negative
+    # Kw has no effect in the dynamics (clamped there), so left in the state it drifts where
+    # the Jacobian says it matters and the prediction says it does not
+    if x[IKW] < 0.0:
+        x[IKW] = 0.0
     nis = 0.0
     for i in range(3):
         if not math.isnan(y_out[i]):
             nis += y_out[i] * y_out[i] / s_out[i]
             aux[A_NNIS] += 1.0
     aux[A_NIS] += nis
+
+
+@njit(cache=True)
+def _hinge_sse(buf, nbuf, L, xc, st):
+    """Least squares of ``T_w = max(0, r L - xc) a + [r L > xc] b r_dot`` for one ``xc``:
+    (sum of squared residuals, a [Nm/m], b [Nm s/rad])."""
+    s11, s12, s22, s1t, s2t = 0.0, 0.0, 0.0, 0.0, 0.0
+    for i in range(nbuf):
+        d = buf[i, 0] * L - xc
+        if d > 0.0:
+            v = buf[i, 2]
+            s11 += d * d
+            s12 += d * v
+            s22 += v * v
+            s1t += d * buf[i, 1]
+            s2t += v * buf[i, 1]
+    det = s11 * s22 - s12 * s12
+    if s11 > 0.0 and det > 1e-12 * s11 * s22:
+        a = (s22 * s1t - s12 * s2t) / det
+        b = (s11 * s2t - s12 * s1t) / det
+        if a > 0.0:
+            return st - a * s1t - b * s2t, a, b
+    if s11 > 0.0 and s1t > 0.0:
+        return st - s1t * s1t / s11, s1t / s11, 0.0
+    return st, 0.0, 0.0
+
+
+@njit(cache=True)
+def _hinge_fit(buf, nbuf, L, rstep):
+    """The wall from the detector's history: the least-squares hinge of ``_hinge_sse`` (the
+    wall's spring and damper starting at ``xw0``), over a grid of ``xw0``. Returns (xw0 [m],
+    its std [m], Kw [N/m], Dw [N s/m]); the std is a quarter of the width of the region
+    within 2 sigma of the best fit.
+    """
+    rmin, rmax, st = 1e300, -1e300, 0.0
+    for i in range(nbuf):
+        rmin = min(rmin, buf[i, 0])
+        rmax = max(rmax, buf[i, 0])
+        st += buf[i, 1] * buf[i, 1]
+    lo, hi = rmin * L - 0.02, rmax * L
+    ng = 400
+    sse = np.empty(ng)
+    for g in range(ng):
+        sse[g] = _hinge_sse(buf, nbuf, L, lo + (hi - lo) * g / (ng - 1), st)[0]
+    best = int(np.argmin(sse))
+    sigma2 = max(sse[best], 1e-300) / max(nbuf - 3, 1)
+    first, last = best, best
+    for g in range(ng):
+        if sse[g] <= sse[best] + 4.0 * sigma2:
+            first = min(first, g)
+            last = max(last, g)
+    xw = lo + (hi - lo) * best / (ng - 1)
+    _s, a, b = _hinge_sse(buf, nbuf, L, xw, st)
+    std = 0.25 * (hi - lo) * (last - first + 1) / (ng - 1)
+    if first == 0:          # no kink in the window (contact from the start): the prior rules
+        std = 1.0
+    return xw, max(std, L * rstep / math.sqrt(12.0)), a / L, b / (L * L)
+
+
+@njit(cache=True)
+def _restart_wall(x, P, cfg, aux):
+    """Learn Kw and Dw afresh (a new or changed wall): prior widths from where they are,
+    cross-covariances cleared, the boost schedule restarted, as at a fresh start."""
+    for j in (IKW, IDW):
+        for i in range(x.shape[0]):
+            P[i, j] = 0.0
+            P[j, i] = 0.0
+    P[IKW, IKW] = cfg[C_KW0_STD] ** 2
+    P[IDW, IDW] = cfg[C_DW0_STD] ** 2
+    aux[A_TC] = 0.0
+    aux[A_RUN] = 0.0
+    aux[A_CONTACTS] += 1.0
+
+
+@njit(cache=True)
+def _watch_contact(x, P, ul, cfg, phys, aux, buf):
+    """Contact detection from the data (SPEC 1.3: the wall is unknown).
+
+    Until a contact is found the filter runs without a wall. The wall torque measured
+    through the SVF, ``T_w``, is compared with its free-motion RMS; ``DETECT_SAMPLES`` in a
+    row above ``contact_threshold`` times that RMS (and above ``contact_torque_min``) make
+    a contact. Its rest position is then fitted to the last ``DETECT_WINDOW`` s as a hinge
+    and fused with the rig file's prior; Kw, Dw restart from their prior widths with the
+    boost schedule (a new wall learns as fast as at a fresh start). After ``relearn_after``
+    s out of contact the next contact counts as a new wall.
+    """
+    L = phys[P_LEVER]
+    ts = cfg[C_TS]
+    nb = buf.shape[0]
+    if cfg[C_XW_STD] == 0.0:
+        return      # the rig file's wall is exact, in the model from the start (a new
+        #             wall there shows in the change detector's residual)
+    if aux[A_FOUND] > 0.0:
+        if x[IR] * L - x[IXW] > 0.0:
+            aux[A_OUT] = 0.0
+        else:
+            aux[A_OUT] += ts
+            if aux[A_OUT] > cfg[C_RELEARN]:
+                aux[A_FOUND] = 0.0
+                aux[A_ABOVE] = 0.0
+                aux[A_NBUF] = 0.0
+        return
+    tw, rs = ul[5], ul[6]
+    if math.isnan(tw) or math.isnan(rs):
+        return
+    head = int(aux[A_HEAD])
+    buf[head, 0], buf[head, 1], buf[head, 2] = rs, tw, ul[1]
+    aux[A_HEAD] = (head + 1) % nb
+    aux[A_NBUF] = min(aux[A_NBUF] + 1.0, nb)
+    thr = max(cfg[C_DET_K] * math.sqrt(aux[A_MS]), cfg[C_DET_MIN])
+    if tw > thr:
+        aux[A_ABOVE] += 1.0
+    else:
+        # the noise level, from the first window of free motion only: a threshold that kept
+        # learning would climb with a slowly rising contact torque and never be crossed
+        aux[A_ABOVE] = 0.0
+        if aux[A_NFREE] < nb:
+            aux[A_NFREE] += 1.0
+            aux[A_MS] += (tw * tw - aux[A_MS]) / aux[A_NFREE]
+    # a contact needs some free motion to judge the noise by, or a whole window in touch
+    # (a recording that starts in contact)
+    if not ((aux[A_ABOVE] >= DETECT_SAMPLES and aux[A_NFREE] >= nb // 2)
+            or aux[A_ABOVE] >= nb):
+        return
+    aux[A_FOUND] = 1.0
+    aux[A_OUT] = 0.0
+    _restart_wall(x, P, cfg, aux)
+    for i in range(x.shape[0]):
+        P[i, IXW] = 0.0
+        P[IXW, i] = 0.0
+    s0 = cfg[C_XW_STD]
+    m0 = cfg[C_XW_PRIOR]
+    xh, sh, kwh, dwh = _hinge_fit(buf, int(aux[A_NBUF]), L, cfg[C_RSTEP])
+    # the SVF rounds the hinge (the filtered torque of a hinge lies above the hinge of the
+    # filtered angle), which moves the fitted wall nearer by up to the distance the lever
+    # travels in the filter's delay: that is the fit's width at least
+    sh = math.sqrt(sh * sh + (abs(ul[1]) * L * cfg[C_SVF_DELAY]) ** 2)
+    w = s0 * s0 / (s0 * s0 + sh * sh)
+    x[IXW] = m0 + w * (xh - m0)
+    P[IXW, IXW] = s0 * s0 * sh * sh / (s0 * s0 + sh * sh)
+
+
+@njit(cache=True)
+def _watch_change(x, P, ul, cfg, phys, aux):
+    """Wall change detection while in contact (the wall is not constant: SPEC 1.3).
+
+    The residual ``e = T_w - L F_hat`` compares the wall torque measured through the SVF
+    with the torque the current estimate gives for the same SVF-filtered r, r_dot (so both
+    carry the filter's delay). Its RMS is learnt in contact once the estimate has settled
+    (``change_warmup`` s after a start); a residual beyond ``change_threshold`` RMS on one
+    side for ``change_time`` s is a changed wall: Kw and Dw go back to their prior widths
+    (means kept) and the boost schedule restarts, as for a new contact. A converged filter's
+    residual changes sign with the noise; a wrong wall's residual does not.
+    """
+    aux[A_TIME] += cfg[C_TS]
+    if cfg[C_CHG_T] <= 0.0 or aux[A_CONTACT] == 0.0 or math.isnan(ul[5]):
+        aux[A_RUN] = 0.0
+        return
+    if aux[A_TC] < cfg[C_CHG_WARM]:
+        aux[A_NE] = 0.0
+        aux[A_EVAR] = 0.0
+        aux[A_RUN] = 0.0
+        return
+    L = phys[P_LEVER]
+    t_hat = L * _wall_force_hat(x, ul[6], ul[1], L, cfg[C_UNILATERAL] > 0.0)
+    e = ul[5] - t_hat
+    n_learn = 1.0 / cfg[C_TS]
+    if aux[A_NE] < n_learn:                 # the first second: plain mean
+        aux[A_NE] += 1.0
+        aux[A_EVAR] += (e * e - aux[A_EVAR]) / aux[A_NE]
+        return
+    sd = max(math.sqrt(aux[A_EVAR]), cfg[C_CHG_FLOOR] * abs(t_hat))
+    z = cfg[C_CHG_Z]
+    if abs(e) <= z * sd:
+        aux[A_RUN] = 0.0
+        # slow, gated update: a change's own residual never enters
+        aux[A_EVAR] += (e * e - aux[A_EVAR]) * cfg[C_TS] / 5.0
+        return
+    if e * aux[A_RUN] < 0.0:
+        aux[A_RUN] = 0.0
+    aux[A_RUN] += 1.0 if e > 0.0 else -1.0
+    if abs(aux[A_RUN]) * cfg[C_TS] < cfg[C_CHG_T]:
+        return
+    # Kw and Dw restart from where they are with their prior widths. Tried and dropped:
+    # starting from a least-squares fit of the run's residuals (over 0.1 s of SVF-delayed
+    # signals a stiffness step leaks into the damping term; Kw = 0 from the fit threw the
+    # output state off), and resetting only the parameter the fit named (a damping step
+    # was named a stiffness step)
+    aux[A_CHANGES] += 1.0
+    aux[A_LAST_CHANGE] = aux[A_TIME]
+    _restart_wall(x, P, cfg, aux)
+
+
+@njit(cache=True)
+def _wall_force_hat(x, r, rd, L, unilateral):
+    """The estimate's wall force [N] at output angle ``r``, rate ``rd``."""
+    delta = r * L - x[IXW]
+    if delta <= 0.0:
+        return 0.0
+    kw = x[IKW] if x[IKW] > 0.0 else 0.0
+    dw = x[IDW] if x[IDW] > 0.0 else 0.0
+    f = kw * delta + dw * L * rd
+    return 0.0 if (f < 0.0 and unilateral) else f
 
 
 @njit(cache=True)
@@ -296,31 +573,41 @@ def _project(old, new):
 
 
 @njit(cache=True)
-def ekf_predict(x, P, u, ul, cfg, phys, qc, aux):
+def ekf_predict(x, P, u, ul, cfg, phys, qc, aux, buf):
     """Predict from t(k) to t(k+1) in place.
 
     ``u = [u1, u2]`` is the command in effect over the interval, ``ul = [T_w_dot, r_dot,
     r_ddot, q2_dot, q2_ddot]`` the update-law inputs from the SVF (NaN: update law off this
     step; ``update_law.wall_torque_rate``), ``qc``
-    the continuous process-noise densities (``process_noise``).
+    the continuous process-noise densities (``process_noise``), ``aux`` the bookkeeping
+    (``new_aux``) and ``buf`` the contact detector's history (``new_history``).
     """
+    _watch_contact(x, P, ul, cfg, phys, aux, buf)
+    _watch_change(x, P, ul, cfg, phys, aux)
     n = N_STATES
     ts = cfg[C_TS]
     nsub = int(cfg[C_NSUB])
     h = ts / nsub
     k, lp, J, dvsa, kb = phys[P_K], phys[P_L], phys[P_J], phys[P_DVSA], phys[P_KB]
-    L, xw0 = phys[P_LEVER], phys[P_XW0]
+    L = phys[P_LEVER]
     belt = cfg[C_BELT] > 0.0
     u1, u2 = u[0], u[1]
-    contact = 1.0 if x[IR] * L - xw0 > 0.0 else 0.0
+    found = aux[A_FOUND] > 0.0
+    unilateral = cfg[C_UNILATERAL] > 0.0
+    if not found:
+        contact = 0.0
+    elif unilateral:
+        contact = wall_contact(x, L)
+    else:
+        contact = 1.0 if x[IR] * L - x[IXW] > 0.0 else 0.0
     aux[A_CONTACT] = contact
     F = np.eye(n)
     tmp = np.empty((n, n))
     g = np.zeros(n)  # d rd_new / d x of a sub-step
     rowr, rowrd, rowk = np.empty(n), np.empty(n), np.empty(n)
     for _ in range(nsub):
-        r, rd, q1, q2, kv, kw, dw = x[0], x[1], x[2], x[3], x[4], x[5], x[6]
-        c = 1.0 if r * L - xw0 > 0.0 else 0.0
+        r, rd, q1, q2, kv, kw, dw, xw0 = x[0], x[1], x[2], x[3], x[4], x[5], x[6], x[7]
+        c = 1.0 if found and r * L - xw0 > 0.0 else 0.0
         if belt:
             kvp = kv if kv > 1e-9 else 1e-9
             ke = kvp * kb / (kvp + kb)
@@ -380,6 +667,13 @@ def ekf_predict(x, P, u, ul, cfg, phys, qc, aux):
         a0 = (tau_s + de * u2 - c * kwp * dn * L) / J
         den = 1.0 + h * (dvsa + de + c * dwp * dmul * L * L) / J
         rd_new = (rd + h * a0) / den
+        if c > 0.0 and unilateral and kwp * dn + dwp * dmul * L * rd_new < 0.0:
+            # the string cannot push: with the force clipped at zero the output moves free
+            # (the implicit step decides with the velocity it ends at, as a complementarity)
+            c = 0.0
+            a0 = (tau_s + de * u2) / J
+            den = 1.0 + h * (dvsa + de) / J
+            rd_new = (rd + h * a0) / den
         stuck = False
         fimp = h * cfg[C_FRICTION] / (J * den)
         if fimp > 0.0:
@@ -411,6 +705,7 @@ def ekf_predict(x, P, u, ul, cfg, phys, qc, aux):
             g[IK] = h * (dtau_dk + dde * (u2 - rd_new)) / J / den
             g[IKW] = -h * c * dn * L / J / den
             g[IDW] = -h * c * dmul * L * L / J * rd_new / den
+            g[IXW] = h * c * (kwp * ddn * L + dwp * ddmul * L * L * rd_new) / J / den
         # row IK of Fh: e_K + h (dkd_drd e_RD + dkd_dq1 e_Q1 + dkd_dq2 (e_Q2 - e_R))
         for j in range(n):
             f_rd = 0.0
@@ -474,7 +769,7 @@ def ekf_predict(x, P, u, ul, cfg, phys, qc, aux):
     qb = 1.0 + (cfg[C_Q_BOOST] - 1.0) * boost_decay
     for i in range(n):
         q = qc[i] * ts
-        if i == IKW or i == IDW:
+        if i == IKW or i == IDW or i == IXW:
             q = q * qb * contact
         P[i, i] += q
     # keep P exactly symmetric
@@ -487,25 +782,26 @@ def ekf_predict(x, P, u, ul, cfg, phys, qc, aux):
 
 
 @njit(cache=True)
-def run_batch(x0, P0, Z, U, UL, cfg, phys, qc):
+def run_batch(x0, P0, Z, U, UL, cfg, phys, qc, aux, buf):
     """Run the filter over whole recordings (offline replay).
 
     ``Z`` (n, 4) measurements at t(k) (NaN rows: sample missing, predict only), ``U`` (n, 2)
     commands in effect from t(k) to t(k+1), ``UL`` (n, 5) update-law inputs. Returns the
     posterior states (n, 7), their covariance diagonals (n, 7), innovations (n, 5), the
-    Kw/Dw covariance (n,) and the contact flags (n,).
+    Kw/Dw covariance (n,), the contact flags (n,) and the count of wall (re)starts so far
+    (n,: contacts found, changes detected). ``aux`` and ``buf`` (``new_aux``,
+    ``new_history``) are updated in place.
     """
     n = Z.shape[0]
     x = x0.copy()
     P = P0.copy()
-    aux = np.zeros(4)
-    aux[A_CONTACT] = 1.0 if x[IR] * phys[P_LEVER] - phys[P_XW0] > 0.0 else 0.0
     X = np.empty((n, N_STATES))
     Pd = np.empty((n, N_STATES))
     Y = np.empty((n, 5))
     S = np.empty((n, 5))
     Cw = np.empty(n)
     contact = np.empty(n)
+    starts = np.empty(n)
     y = np.empty(5)
     s = np.empty(5)
     for kk in range(n):
@@ -517,8 +813,9 @@ def run_batch(x0, P0, Z, U, UL, cfg, phys, qc):
         Y[kk] = y
         S[kk] = s
         contact[kk] = aux[A_CONTACT]
-        ekf_predict(x, P, U[kk], UL[kk], cfg, phys, qc, aux)
-    return X, Pd, Y, S, Cw, contact
+        starts[kk] = aux[A_CONTACTS]
+        ekf_predict(x, P, U[kk], UL[kk], cfg, phys, qc, aux, buf)
+    return X, Pd, Y, S, Cw, contact, starts
 
 
 class Estimator:
@@ -544,7 +841,8 @@ class Estimator:
         """Forget everything: the next sample initialises the state (Kw = kw0 again)."""
         self.x: np.ndarray | None = None
         self.P: np.ndarray | None = None
-        self.aux = np.zeros(4)
+        self.aux = new_aux(found=self.config.wall_rest_std == 0.0)
+        self.buf = new_history(self.rig)
         self.y = np.full(5, np.nan)
         self.s = np.full(5, np.nan)
         self.samples = 0
@@ -560,7 +858,6 @@ class Estimator:
             if np.isnan(z[:3]).any():
                 raise ValueError('the first sample must contain r, q1 and q2')
             self.x, self.P = initial_state(z, self.rig, self.config)
-            self.aux[A_CONTACT] = float(z[0] * self.rig.lever_length > self.rig.wall_rest)
         ekf_update(self.x, self.P, z, self.cfg, self.phys, self.aux, self.y, self.s)
         x, P = self.x.copy(), self.P.copy()
         self.predict(u, ul)
@@ -570,7 +867,8 @@ class Estimator:
     def predict(self, u: np.ndarray, ul: np.ndarray) -> None:
         """Predict only (a missing sample)."""
         ekf_predict(self.x, self.P, np.asarray(u, dtype=np.float64),
-                    np.asarray(ul, dtype=np.float64), self.cfg, self.phys, self.qc, self.aux)
+                    np.asarray(ul, dtype=np.float64), self.cfg, self.phys, self.qc, self.aux,
+                    self.buf)
 
     @property
     def contact(self) -> bool:

@@ -91,7 +91,7 @@ def run_graph(args) -> int:
     from rclpy.executors import SingleThreadedExecutor
 
     from vss_ros.bag import read_recording
-    from vss_ros.ekf import IKW
+    from vss_ros.ekf import IKW, N_STATES
     from vss_ros.nodes.controller_node import ControllerNode
     from vss_ros.nodes.estimator_node import EstimatorNode
     from vss_ros.nodes.recorder_node import RecorderNode
@@ -158,7 +158,7 @@ def run_graph(args) -> int:
             # the first estimate
             t_sim = e[-1][0] - e[0][0] if e else 0.0
             if t_sim >= next_print:
-                kw, var = e[-1][1 + IKW], e[-1][8 + IKW]
+                kw, var = e[-1][1 + IKW], e[-1][1 + N_STATES + IKW]
                 # the truth at that sample (a wall changed live shows here), else the set one
                 truth = monitor.truth.get(round(e[-1][0], 6), (args.wall_stiffness,))[0]
                 print(f'  t = {t_sim:5.1f} s   Kw = {kw:8.1f} +- {1.96 * np.sqrt(var):6.1f} N/m '

@@ -18,6 +18,8 @@ from vss_ros.ekf import (
     IKW,
     initial_state,
     kernel_config,
+    new_aux,
+    new_history,
     process_noise,
     run_batch,
     STATE_NAMES,
@@ -88,7 +90,8 @@ class EstimateResult:
     """Estimator output over a recording: posterior at each sample time.
 
     t (n,) [s]; x (n, 7) states (``STATE_NAMES``); var (n, 7) variances; innov (n, 5)
-    innovations (r, q1, q2, r_dot, Kvsa); contact (n,) bool; svf (n, 4, 3).
+    innovations (r, q1, q2, r_dot, Kvsa); contact (n,) bool; svf (n, 4, 3); wall_starts (n,)
+    the count of wall (re)starts so far.
     """
 
     t: np.ndarray
@@ -99,6 +102,13 @@ class EstimateResult:
     contact: np.ndarray
     svf: np.ndarray
     cov_kw_dw: np.ndarray
+    wall_starts: np.ndarray
+
+    def restarts(self) -> np.ndarray:
+        """Times [s] at which the wall was learnt afresh: a contact found in the data, a
+        change detected in contact."""
+        s = np.nan_to_num(self.wall_starts, nan=0.0)
+        return self.t[np.flatnonzero(np.diff(s, prepend=0.0) > 0)]
 
     @property
     def kw(self) -> np.ndarray:
@@ -150,15 +160,18 @@ def estimate(rig: Rig, t: np.ndarray, y: np.ndarray, u_t: np.ndarray, u: np.ndar
     Z[missing] = np.nan
     first = int(np.flatnonzero(~missing)[0])
     x0, P0 = initial_state(Z[first], rig, config)
-    X, Pd, Y, S, Cw, contact = run_batch(x0, P0, np.ascontiguousarray(Z[first:]),
+    X, Pd, Y, S, Cw, contact, starts = run_batch(x0, P0, np.ascontiguousarray(Z[first:]),
                                          np.ascontiguousarray(U[first:]),
                                          np.ascontiguousarray(UL[first:]),
                                          kernel_config(rig, config), phys,
-                                         process_noise(config, rig))
+                                         process_noise(config, rig),
+                                         new_aux(found=config.wall_rest_std == 0.0),
+                                         new_history(rig))
     pad = first
     if pad:
         def _p(a):
             return np.concatenate([np.full((pad,) + a.shape[1:], np.nan), a])
-        X, Pd, Y, S, Cw, contact = map(_p, (X, Pd, Y, S, Cw, contact))
+        X, Pd, Y, S, Cw, contact, starts = map(_p, (X, Pd, Y, S, Cw, contact, starts))
     return EstimateResult(t=np.asarray(t), x=X, var=Pd, innov=Y, innov_var=S,
-                          contact=contact > 0.5, svf=svf_states, cov_kw_dw=Cw)
+                          contact=contact > 0.5, svf=svf_states, cov_kw_dw=Cw,
+                          wall_starts=starts)

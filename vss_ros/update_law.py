@@ -24,15 +24,17 @@ from vss_ros.model import (
     zero_deflection_stiffness,
 )
 
-N_UL = 5
+N_UL = 7
 
 
 @njit(cache=True)
 def wall_torque_rate(svf: np.ndarray, phys: np.ndarray, belt: bool) -> np.ndarray:
-    """UL inputs ``[T_w_dot, r_dot, r_ddot, q2_dot, q2_ddot]`` from SVF states.
+    """UL inputs ``[T_w_dot, r_dot, r_ddot, q2_dot, q2_ddot, T_w, r]`` from SVF states.
 
-    The last two are the instruments of the instrumental-variable form of the law (see
-    ``ekf.ekf_predict``): clean signals in phase with r_dot, r_ddot.
+    q2_dot, q2_ddot are the instruments of the instrumental-variable form of the law (see
+    ``ekf.ekf_predict``): clean signals in phase with r_dot, r_ddot. ``T_w`` [Nm] (the wall
+    torque itself) and the filtered ``r`` [rad] feed the contact detector (``ekf``); both
+    carry the SVF's delay, so they are aligned with each other.
 
     Parameters
     ----------
@@ -61,4 +63,6 @@ def wall_torque_rate(svf: np.ndarray, phys: np.ndarray, belt: bool) -> np.ndarra
     out[2] = rdd
     out[3] = q2d
     out[4] = svf[2, 2]
+    out[5] = ke * phi - dvsa * rd - J * rdd
+    out[6] = r
     return out

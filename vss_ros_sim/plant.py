@@ -10,6 +10,7 @@ real-time plant node (``Plant``), so a recording of either is the same physics.
 """
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 import math
 
@@ -25,7 +26,6 @@ from vss_ros.model import (
     P_KB,
     P_L,
     P_LEVER,
-    P_XW0,
     series_deflection,
     spring_torque_limited,
     wall_force,
@@ -59,16 +59,27 @@ N_TRUTH = len(TRUTH_NAMES)
 
 @dataclass(frozen=True)
 class Wall:
-    """The environment: stiffness [N/m] (N/m^n for Hunt-Crossley), damping [N s/m]."""
+    """The environment: stiffness [N/m] (N/m^n for Hunt-Crossley), damping [N s/m], rest
+    position [m] of its contact point along the lever's path (None: the rig file's
+    ``wall_rest``; the world need not match the rig file).
+    """
 
     stiffness: float = 1000.0
     damping: float = 2.0
+    rest: float | None = None
+
+    def array(self, rig: Rig) -> np.ndarray:
+        """``[Kw, Dw, xw0]`` as the kernels take it."""
+        return np.array([self.stiffness, self.damping,
+                         rig.wall_rest if self.rest is None else self.rest])
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.stiffness) and self.stiffness >= 0.0):
             raise ValueError(f'wall stiffness must be >= 0 N/m, got {self.stiffness!r}')
         if not (math.isfinite(self.damping) and self.damping >= 0.0):
             raise ValueError(f'wall damping must be >= 0 N s/m, got {self.damping!r}')
+        if self.rest is not None and not math.isfinite(self.rest):
+            raise ValueError(f'wall rest position must be finite [m], got {self.rest!r}')
 
 
 def plant_constants(rig: Rig) -> np.ndarray:
@@ -86,7 +97,7 @@ def _output_torque(s, r, rd, q2, k0, p, eff, wall, rb_dt, commit):
         s[S_PHI] = phi
     tau_s = spring_torque_limited(k0, phi, eff[E_LIMIT], eff[E_KSTOP])
     L = p[P_LEVER]
-    fw = wall_force(r * L - p[P_XW0], L * rd, wall[0], wall[1], eff[E_HC])
+    fw = wall_force(r * L - wall[2], L * rd, wall[0], wall[1], eff[E_HC])
     return tau_s - (p[P_DVSA] + eff[E_FRAME]) * rd - fw * L
 
 
@@ -204,8 +215,8 @@ def truth_of(s, p, eff, wall, out):
     out[6] = kt
     out[7] = keff
     out[8] = spring_torque_limited(k0, phi, eff[E_LIMIT], eff[E_KSTOP])
-    out[9] = wall_force(r * L - p[P_XW0], L * rd, wall[0], wall[1], eff[E_HC])
-    out[10] = 1.0 if r * L - p[P_XW0] > 0.0 else 0.0
+    out[9] = wall_force(r * L - wall[2], L * rd, wall[0], wall[1], eff[E_HC])
+    out[10] = 1.0 if r * L - wall[2] > 0.0 else 0.0
 
 
 @njit(cache=True)
@@ -249,7 +260,7 @@ def _closed_loop(n, sub, ts, delay_cmd, p, eff, wall, res, gains, q1ref, q2ref, 
     ueff = np.zeros(2)
     for k in range(n):
         measure(s, hist, head, steps_delay, frac, eff, res, Y[k])
-        truth_of(s, p, eff, wall, tr)
+        truth_of(s, p, eff, wall[k], tr)
         T[k] = tr
         ref[0], ref[1], ref[2] = q1ref[k], q2ref[k], q2refd[k]
         U[k] = controller_step(integ, ref, Y[k, 1:], gains, ts)
@@ -260,7 +271,7 @@ def _closed_loop(n, sub, ts, delay_cmd, p, eff, wall, res, gains, q1ref, q2ref, 
                 ueff[0], ueff[1] = U[m, 0], U[m, 1]
             else:
                 ueff[0], ueff[1] = 0.0, 0.0
-            mech_step(s, ueff, p, eff, wall, dt)
+            mech_step(s, ueff, p, eff, wall[k], dt)
             head = (head + 1) % nhist
             hist[head] = s[S_R]
     return Y, U, T
@@ -293,15 +304,20 @@ def initial_state(rig: Rig, q1: float, q2: float = 0.0, r: float = 0.0) -> np.nd
 
 
 def simulate(rig: Rig, duration: float, *, kvsa_reference: float | np.ndarray = 400.0,
-             wall: Wall | None = None, profile: Profile | None = None,
+             wall: Wall | Sequence[tuple[float, Wall]] | None = None,
+             profile: Profile | None = None,
              effects: Effects | None = None, substeps: int | None = None,
              gains: ControllerGains | None = None) -> Recording:
     """Simulate the closed-loop rig for ``duration`` seconds.
 
     ``kvsa_reference`` [Nm/rad] is a number or one value per sample (stiffness steps).
+    ``wall`` is one wall, or a schedule ``[(t_start [s], Wall), ...]`` (the first from 0 s):
+    a wall that changes while in contact, moves away, or comes back different.
     ``substeps`` defaults to a mechanics step of at most 0.25 ms.
     """
-    wall = wall or Wall()
+    steps = [(0.0, wall or Wall())] if not isinstance(wall, (list, tuple)) else list(wall)
+    if not steps or steps[0][0] != 0.0 or any(b[0] <= a[0] for a, b in zip(steps, steps[1:])):
+        raise ValueError('a wall schedule needs increasing start times, the first at 0 s')
     profile = profile or Profile()
     effects = effects or Effects()
     gains = gains or ControllerGains()
@@ -324,13 +340,19 @@ def simulate(rig: Rig, duration: float, *, kvsa_reference: float | np.ndarray = 
     nhist = steps_delay + 3
     s = initial_state(rig, q1ref[0], q2ref[0], q2ref[0])
     res = np.array([rig.r_resolution, rig.q1_resolution, rig.q2_resolution])
-    Y, U, T = _closed_loop(n, sub, ts, rig.command_delay, p, eff,
-                           np.array([wall.stiffness, wall.damping]), res, gains.array(),
+    W = np.empty((n, 3))
+    for t0, w in steps:
+        W[t >= t0 - 1e-12] = w.array(rig)
+    Y, U, T = _closed_loop(n, sub, ts, rig.command_delay, p, eff, W, res, gains.array(),
                            q1ref, q2ref, np.ascontiguousarray(q2refd), s, nhist,
                            steps_delay, frac)
     meta = {'rig': rig.name, 'duration': duration, 'substeps': sub,
             'kvsa_reference': float(kref[0]) if np.all(kref == kref[0]) else 'schedule',
-            'wall': {'stiffness': wall.stiffness, 'damping': wall.damping},
+            'wall': [{'t': t0, 'stiffness': w.stiffness, 'damping': w.damping,
+                      'rest': float(w.array(rig)[2])} for t0, w in steps]
+                    if len(steps) > 1 else {'stiffness': steps[0][1].stiffness,
+                                            'damping': steps[0][1].damping,
+                                            'rest': float(steps[0][1].array(rig)[2])},
             'profile': {'kind': profile.kind, 'center': profile.center,
                         'amplitude': profile.amplitude, 'frequency': profile.frequency,
                         'seed': profile.seed},
@@ -371,7 +393,7 @@ class Plant:
         self.wall = wall
 
     def advance(self, commands: np.ndarray) -> None:
-        w = np.array([self.wall.stiffness, self.wall.damping])
+        w = self.wall.array(self.rig)
         for j in range(self.sub):
             mech_step(self.s, commands[j], self.p, self.eff, w, self.dt)
             self.head = (self.head + 1) % self.hist.shape[0]
@@ -386,6 +408,5 @@ class Plant:
 
     def truth(self) -> np.ndarray:
         out = np.empty(N_TRUTH)
-        truth_of(self.s, self.p, self.eff, np.array([self.wall.stiffness, self.wall.damping]),
-                 out)
+        truth_of(self.s, self.p, self.eff, self.wall.array(self.rig), out)
         return out

@@ -47,6 +47,10 @@ class PlantSimNode(Node):
         self.declare_parameter('wall_stiffness', 1000.0,
                                double('wall stiffness Kw', 'N/m', 0.0, 1e6))
         self.declare_parameter('wall_damping', 2.0, double('wall damping Dw', 'N s/m', 0.0, 1e5))
+        self.declare_parameter('wall_rest', self.rig.wall_rest,
+                               double('where the wall really is: rest position xw0 of its '
+                                      'contact point (the rig file says where it should be)',
+                                      'm', -1.0, 1.0))
         self.declare_parameter('initial_kvsa', 400.0,
                                double('zero-deflection stiffness at start', 'Nm/rad', 1.0, 900.0,
                                       read_only=True))
@@ -92,7 +96,8 @@ class PlantSimNode(Node):
     # parameters -----------------------------------------------------------------------
     def _wall(self) -> Wall:
         return Wall(self.get_parameter('wall_stiffness').value,
-                    self.get_parameter('wall_damping').value)
+                    self.get_parameter('wall_damping').value,
+                    self.get_parameter('wall_rest').value)
 
     def _effects(self, overrides: dict | None = None) -> Effects:
         values = {}
@@ -112,7 +117,7 @@ class PlantSimNode(Node):
 
     def _apply(self, params) -> None:
         names = {p.name for p in params}
-        if names & {'wall_stiffness', 'wall_damping'}:
+        if names & {'wall_stiffness', 'wall_damping', 'wall_rest'}:
             self.plant.set_wall(self._wall())
         if names & set(EFFECT_PARAMS):
             self.plant.set_effects(self._effects())
@@ -171,8 +176,8 @@ class PlantSimNode(Node):
         if self.k == 0 or self.rng.random() >= self.get_parameter('drop_rate').value:
             self.pub_joints.publish(joint_state(t, JOINTS, (y[1], y[2], y[0])))
         wall = self.plant.wall
-        self.pub_truth.publish(joint_state(t, (*TRUTH_NAMES, 'kw', 'dw'),
-                                           (*truth, wall.stiffness, wall.damping)))
+        self.pub_truth.publish(joint_state(t, (*TRUTH_NAMES, 'kw', 'dw', 'wall_rest'),
+                                           (*truth, *wall.array(self.rig))))
         if self.get_parameter('publish_clock').value:
             self.pub_clock.publish(Clock(clock=to_stamp(t)))
         dt = self.plant.dt

@@ -162,7 +162,7 @@ class OutputErrorModel:
 
     def simulate_mix(self, mix: dict, kw, dw) -> list[np.ndarray]:
         eff = self.effects(mix).array()
-        wall = np.array([kw, dw])
+        wall = np.array([kw, dw, self.rig.wall_rest])
         out = []
         for e in self.exps:
             r0 = e.r[np.flatnonzero(~np.isnan(e.r))[0]]

@@ -321,13 +321,15 @@ class BridgeNode(Node):
             level, message = DiagnosticStatus.WARN, 'READY; command input stale: zero sent'
         else:
             level, message = DiagnosticStatus.OK, 'READY'
-        if level == self._diag_level and now - self._diag_time < 1.0:
+        # at 1 Hz, and at once on a new level or link state (HOMING -> READY keeps WARN
+        # when samples were lost, and must not wait a second to say so)
+        if (level, st) == self._diag_level and now - self._diag_time < 1.0:
             return
         with self.lock:     # percentiles only for a message that goes out (1 Hz)
             lat, jit = stats.percentiles('latency'), stats.percentiles('jitter')
         self._last_diag = counters
         dt = now - self._diag_time
-        self._diag_level, self._diag_time = level, now
+        self._diag_level, self._diag_time = (level, st), now
         values = {'port': self.get_parameter('port').value, 'state': st.value, 'link': link,
                   **counters, 'sample_rate': f'{new["samples"] / max(dt, 1e-3):.1f}',
                   'latency_p50_ms': f'{1e3 * lat[0]:.2f}',

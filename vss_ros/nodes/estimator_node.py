@@ -9,7 +9,8 @@ ERROR on ``/diagnostics``. The command used from t(k) to t(k+1) is chosen with t
 the offline replay (``pipeline.command_index``), so a recorded run replays to the same numbers.
 
 Output ``estimate`` (sensor_msgs/JointState): name = ``ekf.STATE_NAMES`` (r, r_dot, q1, q2,
-kvsa, kw, dw), position = posterior mean, effort = posterior variance, stamp = sample time.
+kvsa, kw, dw, wall_rest), position = posterior mean, effort = posterior variance, stamp =
+sample time.
 """
 from __future__ import annotations
 
@@ -24,7 +25,16 @@ from sensor_msgs.msg import JointState
 from std_srvs.srv import SetBool, Trigger
 
 from vss_ros.controller import q1_reference
-from vss_ros.ekf import Estimator, EstimatorConfig, IDW, IKW, STATE_NAMES
+from vss_ros.ekf import (
+    A_CHANGES,
+    A_CONTACTS,
+    Estimator,
+    EstimatorConfig,
+    IDW,
+    IKW,
+    IXW,
+    STATE_NAMES,
+)
 from vss_ros.nodes.common import (
     accept,
     boolean,
@@ -288,6 +298,9 @@ class EstimatorNode(Node):
             values['kw_std'] = f'{math.sqrt(max(self.last_var[IKW], 0.0)):.2f}'
             values['dw'] = f'{self.last_x[IDW]:.3f}'
             values['dw_std'] = f'{math.sqrt(max(self.last_var[IDW], 0.0)):.3f}'
+            values['wall_rest'] = f'{self.last_x[IXW]:.5f}'
+            values['wall_starts'] = int(self.est.aux[A_CONTACTS])   # contacts found + changes
+            values['wall_changes'] = int(self.est.aux[A_CHANGES])
         arr = DiagnosticArray()
         arr.header.stamp = self.get_clock().now().to_msg()
         arr.status = [status(f'{self.get_fully_qualified_name()}: inputs', level, message,

@@ -1,0 +1,96 @@
+"""The estimator in a world it does not know: walls elsewhere, walls that change, a wall
+that can only pull (issue 9). Prints, per scenario on the plant simulation: time until Kw
+stays within 2 % after the change, Kw and Dw errors at the end, and the share of samples
+from 0.5 s after the change on whose 95 % interval holds the true Kw.
+
+Run: ``python benchmarks/tracking.py``. 60 s per recording, random motion (seed 3).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+import time
+
+import numpy as np
+
+from vss_ros.ekf import EstimatorConfig, IKW
+from vss_ros.pipeline import estimate, Z95
+from vss_ros.profiles import Profile
+from vss_ros.rig import Rig
+from vss_ros_sim.plant import simulate, Wall
+from vss_ros_sim.scenarios import encoder_rig, PARASITIC
+
+R10, R14 = encoder_rig(10, 200.0), encoder_rig(14, 400.0)
+UNKNOWN = EstimatorConfig(wall_rest_std=0.01)
+
+
+@dataclass
+class Case:
+    name: str
+    rig: Rig
+    walls: object
+    t_change: float             # [s] the change (first contact for the offsets)
+    kw: float                   # true Kw after it [N/m]
+    dw: float                   # true Dw after it [N s/m]
+    config: EstimatorConfig = EstimatorConfig()
+    profile: Profile = Profile(kind='random', seed=3)
+    effects: object = PARASITIC
+
+
+def cases() -> list[Case]:
+    out = []
+    for off in (-0.005, -0.001, 0.001, 0.005):
+        out.append(Case(f'wall {1e3 * off:+.0f} mm, 10 bit (width 10 mm)', R10,
+                        Wall(1000.0, 2.0, R10.wall_rest + off), 0.0, 1000.0, 2.0, UNKNOWN))
+    out += [
+        Case('Kw 1000 -> 200 at 30 s, 10 bit', R10,
+             [(0.0, Wall(1000.0, 2.0)), (30.0, Wall(200.0, 2.0))], 30.0, 200.0, 2.0),
+        Case('Kw 200 -> 1000 at 30 s, 10 bit', R10,
+             [(0.0, Wall(200.0, 2.0)), (30.0, Wall(1000.0, 2.0))], 30.0, 1000.0, 2.0),
+        Case('Dw 2 -> 50 at 30 s, 14 bit', R14,
+             [(0.0, Wall(1000.0, 2.0)), (30.0, Wall(1000.0, 50.0))], 30.0, 1000.0, 50.0,
+             effects=None),
+        Case('contact lost 30-31 s, then Kw 200, 10 bit', R10,
+             [(0.0, Wall(1000.0, 2.0)), (30.0, Wall(1000.0, 2.0, 1.0)),
+              (31.0, Wall(200.0, 2.0))], 31.0, 200.0, 2.0),
+        Case('Dw 500, clip active, 14 bit', R14, Wall(1000.0, 500.0), 0.0, 1000.0, 500.0,
+             profile=Profile(kind='random', seed=2, frequency=2.5, amplitude=0.08),
+             effects=None),
+        Case('unchanged wall, 10 bit (for reference)', R10, Wall(1000.0, 2.0), 0.0, 1000.0,
+             2.0),
+    ]
+    return out
+
+
+def run(c: Case) -> dict:
+    rec = simulate(c.rig, 60.0, kvsa_reference=400.0, wall=c.walls, profile=c.profile,
+                   effects=c.effects)
+    res = estimate(c.rig, rec.t, rec.y, rec.t, rec.u, c.config)
+    kw, sd = res.kw, np.sqrt(res.var[:, IKW])
+    t0 = c.t_change if c.t_change > 0.0 else (res.first_contact() or 0.0)
+    after = rec.t >= t0
+    bad = np.flatnonzero(after & (np.abs(kw - c.kw) > 0.02 * c.kw))
+    t2 = (rec.t[bad[-1]] + c.rig.ts - t0) if bad.size else 0.0
+    late = rec.t >= t0 + 0.5
+    cover = float(np.mean(np.abs(kw[late] - c.kw) <= Z95 * sd[late]))
+    restarts = [float(t) for t in res.restarts() if t >= t0 - 1.0]
+    return {'t2': t2, 'kw': kw[-1], 'kw_err': (kw[-1] - c.kw) / c.kw, 'dw': res.dw[-1],
+            'dw_err': (res.dw[-1] - c.dw) / c.dw, 'cover': cover, 'restarts': restarts}
+
+
+def main() -> None:
+    t_start = time.time()
+    print(f'{"scenario":44s} {"to 2 %":>8s} {"Kw end":>8s} {"Kw err":>8s} {"Dw end":>8s} '
+          f'{"Dw err":>8s} {"cover":>6s}  restarts [s]')
+    for c in cases():
+        r = run(c)
+        rs = ', '.join(f'{t:.2f}' for t in r['restarts'][:4])
+        print(f'{c.name:44s} {r["t2"]:7.2f}s {r["kw"]:8.1f} {100 * r["kw_err"]:+7.2f}% '
+              f'{r["dw"]:8.1f} {100 * r["dw_err"]:+7.1f}% {100 * r["cover"]:5.1f}%  {rs}')
+    print('to 2 %: from the change (first contact for the offsets and the clip) until Kw stays '
+          'within 2 %; cover: samples from 0.5 s after it whose 95 % interval holds the true '
+          f'Kw. The accuracy table: benchmarks/accuracy.py. '
+          f'Wall time {time.time() - t_start:.1f} s.')
+
+
+if __name__ == '__main__':
+    main()

@@ -107,3 +107,33 @@ def test_two_causes_at_once_are_reported_as_the_main_one_plus_the_other(tmp_path
     assert j['parameters']['width'] == pytest.approx(0.015, rel=0.25)
     assert [o['cause'] for o in j['others']] == ['sensor_delay']
     assert j['others'][0]['parameters']['delay'] == pytest.approx(0.03, rel=0.25)
+
+
+def test_recordings_of_different_walls_name_the_cause_of_either_group(tmp_path):
+    # the report's two springs on one rig: the bags at Kvsa 200 and 400 against the 1000 N/m
+    # wall, the one at 800 against the 200 N/m wall; the backlash is the rig's, shared
+    import dataclasses
+
+    from vss_ros_sim.plant import Wall
+    rig = load_rig()
+    stiff = draw(7000 + CAUSES.index('backlash'), rig, cause='backlash')
+    soft = dataclasses.replace(stiff, wall=Wall(200.0, 2.0))
+    bags = (write_bags(stiff, rig, tmp_path / 'stiff', duration=30.0)[:2]
+            + write_bags(soft, rig, tmp_path / 'soft', duration=30.0)[2:])
+    alone, _ = vss_analyze(bags[:2], tmp_path / 'alone.json')
+    grouped, _ = vss_analyze(bags, tmp_path / 'grouped.json', '--wall-groups', 'k,k,s')
+    per_bag, _ = vss_analyze(bags, tmp_path / 'per_bag.json', '--wall-groups', 'per-bag')
+    for j in (alone, grouped, per_bag):
+        assert j['cause'] == 'backlash'
+        assert j['parameters']['width'] == pytest.approx(stiff.value, rel=0.15)
+    kws = grouped['wall']['stiffness']
+    assert kws[0] == kws[1] == pytest.approx(1000.0, rel=0.05)
+    assert kws[2] == pytest.approx(200.0, rel=0.15)
+    # one wall for all cannot fit; the analysis says so and what a wall per bag would give
+    shared, out = vss_analyze(bags, tmp_path / 'shared.json')
+    assert shared['cause'] == 'unexplained'
+    assert any('--wall-groups' in n and 'backlash' in n for n in shared['notes'])
+    # known walls, one per bag
+    known, _ = vss_analyze(bags, tmp_path / 'known.json', '--wall-stiffness', '1000,1000,200')
+    assert known['cause'] == 'backlash'
+    assert known['gain']['kw_error_extended'] < 0.5 * known['gain']['kw_error_nominal']

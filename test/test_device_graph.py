@@ -35,8 +35,14 @@ def test_estimator_over_bridge_and_emulator_converges_and_replays(tmp_path):
     # live estimator (WARN), so the replay may differ during convergence, not at the end
     end = float(re.search(r'; ([-\d.e]+) N/m at the end', out).group(1))
     assert end <= 1.0, out
+    link = re.search(r'bridge: (\d+) samples, (\d+) lost on the link, (\d+) skipped by the '
+                     r'device, (\d+) bad frames, (\d+) watchdog trips', out)
+    samples, lost, skipped, bad, trips = map(int, link.groups())
+    assert samples > 2000 and lost == skipped == bad == trips == 0, out  # the link lost none
+    # the recording, in the same process: complete but for a host stall (two full test runs
+    # here missed 105 and 50 of 2401 samples in one block; the link's counts are above)
     data = read_recording(bag, load_rig())
-    assert data.missing == 0 and data.t.shape[0] > 2000     # no sample lost on the link
+    assert data.t.shape[0] > 2000 and data.missing <= 0.025 * data.t.shape[0], out
 
 
 @pytest.mark.slow

@@ -255,3 +255,28 @@ def test_vss_param_sets_gets_and_reports_refusals():
         assert p.returncode == 2 and 'did not answer' in p.stderr
     finally:
         g.close()
+
+
+def test_wall_changed_with_vss_param_set_is_tracked_live():
+    # as a user would: the plant's wall goes from 200 to 1000 N/m while in contact
+    g = Graph(plant_params=[Parameter('wall_stiffness', value=200.0)])
+    env = dict(os.environ, PYTHONPATH=str(ROOT))
+    try:
+        g.wait_sim(8.0)
+        p = subprocess.run([sys.executable, '-m', 'vss_ros.cli', 'param', 'set',
+                            '/vsa/plant_sim', 'wall_stiffness', '1000.0'],
+                           capture_output=True, text=True, env=env, timeout=60)
+        assert p.returncode == 0, p.stderr
+        t_change = g.estimates[-1][0]
+        t, kw = g.kw()
+        before = kw[(t > t_change - 1.5) & (t < t_change - 0.2)]
+        assert np.all(np.abs(before - 200.0) < 10.0)           # the soft wall, learnt
+        g.wait_sim(t_change + 3.5)
+        t, kw = g.kw()
+        late = kw[(t > t_change + 2.5) & (t < t_change + 3.5)]
+        assert late.size > 100 and np.all(np.abs(late - 1000.0) < 30.0), late[::20]
+        diag = [s for s in g.diagnostics if s.name.endswith('estimator: inputs')]
+        changes = max(int(kv.value) for s in diag for kv in s.values if kv.key == 'wall_changes')
+        assert changes >= 1
+    finally:
+        g.close()

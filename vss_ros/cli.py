@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 from pathlib import Path
 import sys
 
@@ -21,6 +22,17 @@ def _progress(total: int, desc: str):
     from tqdm import tqdm
     return tqdm(total=total, desc=desc, unit='msg', leave=False,
                 disable=not sys.stderr.isatty(), mininterval=0.5)
+
+
+def _floats(text: str) -> list[float]:
+    """One number or a comma-separated list (one per bag)."""
+    try:
+        values = [float(x) for x in text.split(',')]
+    except ValueError:
+        raise argparse.ArgumentTypeError(f'{text!r} is not a number or a list like 200,1000')
+    if not all(math.isfinite(v) and v >= 0.0 for v in values):
+        raise argparse.ArgumentTypeError(f'{text!r}: values must be finite and >= 0')
+    return values
 
 
 def _add_rig(p: argparse.ArgumentParser) -> None:
@@ -208,8 +220,14 @@ def build_parser() -> argparse.ArgumentParser:
                        'extend the model, measure the gain')
     p.add_argument('bags', nargs='+', metavar='BAG')
     _add_rig(p)
-    p.add_argument('--wall-stiffness', type=float, default=None, help='known Kw [N/m]')
-    p.add_argument('--wall-damping', type=float, default=None, help='known Dw [N s/m]')
+    p.add_argument('--wall-stiffness', type=_floats, default=None,
+                   help='known Kw [N/m]: one value, or one per bag (200,1000,1000)')
+    p.add_argument('--wall-damping', type=_floats, default=None,
+                   help='known Dw [N s/m]: one value, or one per bag')
+    p.add_argument('--wall-groups', default='shared',
+                   help="which bags share a wall: 'shared' (one wall, the default), "
+                   "'per-bag', or one label per bag (soft,stiff,stiff); the rig's causes are "
+                   'shared by all')
     p.add_argument('--json', required=True, help='write the result (SPEC 4.2) here')
     p.add_argument('--report', default=None, help='write an HTML report with plots here')
     p.add_argument('--ignore-rig-mismatch', action='store_true')

@@ -48,6 +48,7 @@ from vss_ros.model import (
     zero_deflection_stiffness,
 )
 from vss_ros.rig import Rig
+from vss_ros.update_law import N_UL
 
 N_STATES = 8
 STATE_NAMES = ('r', 'r_dot', 'q1', 'q2', 'kvsa', 'kw', 'dw', 'wall_rest')
@@ -66,10 +67,12 @@ N_CFG = 36
 # free samples seen, samples above the threshold in a row, time out of contact [s], ring
 # buffer head and fill, contacts detected so far; change detector: residual variance
 # [Nm^2], samples behind it, signed run length, changes detected, time of the last [s],
-# filter time [s]
+# filter time [s]; a contact found this step (re-run the window), the sample record's head
+# and fill
 (A_TC, A_NIS, A_NNIS, A_CONTACT, A_FOUND, A_MS, A_NFREE, A_ABOVE, A_OUT, A_HEAD, A_NBUF,
- A_CONTACTS, A_EVAR, A_NE, A_RUN, A_CHANGES, A_LAST_CHANGE, A_TIME) = range(18)
-N_AUX = 18
+ A_CONTACTS, A_EVAR, A_NE, A_RUN, A_CHANGES, A_LAST_CHANGE, A_TIME, A_REWIND, A_HHEAD,
+ A_HFILL) = range(21)
+N_AUX = 21
 DETECT_WINDOW = 0.5     # [s] of (r, T_w) history the contact detector fits its hinge to
 DETECT_SAMPLES = 4      # samples above the threshold in a row that make a contact
 
@@ -224,6 +227,20 @@ def new_history(rig: Rig) -> np.ndarray:
     return np.zeros((max(8, int(round(DETECT_WINDOW * rig.sample_rate))), 3))
 
 
+# a sample's record for the re-run: z (4), u (2), ul (N_UL), prior x (8), prior P (64)
+R_Z, R_U, R_UL = 0, 4, 6
+R_X = R_UL + N_UL
+R_P = R_X + N_STATES
+N_REC = R_P + N_STATES * N_STATES
+
+
+def new_record(rig: Rig) -> np.ndarray:
+    """The filter's record of its last samples (inputs and priors), as long as the contact
+    detector's window and a little more: a contact found in the data re-runs the filter
+    from the sample the contact began, with the wall in the model."""
+    return np.zeros((new_history(rig).shape[0] + 16, N_REC))
+
+
 def process_noise(cfg: EstimatorConfig, rig: Rig) -> np.ndarray:
     """Continuous process-noise spectral densities, diagonal (units^2 per s)."""
     q = np.zeros(N_STATES)
@@ -343,6 +360,15 @@ def ekf_update(x, P, z, cfg, phys, aux, y_out, s_out):
     # the Jacobian says it matters and the prediction says it does not
     if x[IKW] < 0.0:
         x[IKW] = 0.0
+    # ... and of the wall position onto its prior's 3-sigma range: with a damping-dominated
+    # wall (Dw 500) Kw, Dw and xw0 trade against each other at first, and xw0 ran 10 sigma
+    # away (to -100 mm) while Kw fell to 30 N/m
+    lo = cfg[C_XW_PRIOR] - 3.0 * cfg[C_XW_STD]
+    hi = cfg[C_XW_PRIOR] + 3.0 * cfg[C_XW_STD]
+    if x[IXW] < lo:
+        x[IXW] = lo
+    elif x[IXW] > hi:
+        x[IXW] = hi
     nis = 0.0
     for i in range(3):
         if not math.isnan(y_out[i]):
@@ -489,6 +515,7 @@ def _watch_contact(x, P, ul, cfg, phys, aux, buf):
     w = s0 * s0 / (s0 * s0 + sh * sh)
     x[IXW] = m0 + w * (xh - m0)
     P[IXW, IXW] = s0 * s0 * sh * sh / (s0 * s0 + sh * sh)
+    aux[A_REWIND] = 1.0
 
 
 @njit(cache=True)
@@ -782,15 +809,93 @@ def ekf_predict(x, P, u, ul, cfg, phys, qc, aux, buf):
 
 
 @njit(cache=True)
-def run_batch(x0, P0, Z, U, UL, cfg, phys, qc, aux, buf):
+def _place_wall(x, P, aux, xw, pxw, kw, dw, cfg):
+    """The wall as the detector found it, on a state from before the contact."""
+    for j in WALL_STATES:
+        for i in range(x.shape[0]):
+            P[i, j] = 0.0
+            P[j, i] = 0.0
+    P[IKW, IKW] = cfg[C_KW0_STD] ** 2
+    P[IDW, IDW] = cfg[C_DW0_STD] ** 2
+    P[IXW, IXW] = pxw
+    x[IXW], x[IKW], x[IDW] = xw, kw, dw
+    aux[A_TC] = 0.0
+    aux[A_RUN] = 0.0
+
+
+@njit(cache=True)
+def ekf_step(x, P, z, u, ul, cfg, phys, qc, aux, buf, rec, y_out, s_out, x_post, P_post):
+    """One sample: record it, correct with ``z`` (NaN: missing), write the posterior to
+    ``x_post``/``P_post``, predict to the next sample.
+
+    When this step found a contact in the data, the filter goes back to the recorded
+    sample before the contact began (the estimate's r first beyond the found wall) and runs
+    the recorded samples again with the wall in the model: without it, the samples between
+    the contact and its (SVF-delayed) detection were explained without a wall, and the
+    filter started the wall from a state that had absorbed it (on the ideal rig Kw ran away).
+    The posteriors already given out stay as they were.
+    """
+    nr = rec.shape[0]
+    n = x.shape[0]
+    h = int(aux[A_HHEAD])
+    for i in range(4):
+        rec[h, R_Z + i] = z[i]
+    rec[h, R_U], rec[h, R_U + 1] = u[0], u[1]
+    for i in range(N_UL):
+        rec[h, R_UL + i] = ul[i]
+    for i in range(n):
+        rec[h, R_X + i] = x[i]
+        for j in range(n):
+            rec[h, R_P + i * n + j] = P[i, j]
+    aux[A_HHEAD] = (h + 1) % nr
+    aux[A_HFILL] = min(aux[A_HFILL] + 1.0, nr)
+    ekf_update(x, P, z, cfg, phys, aux, y_out, s_out)
+    x_post[:] = x
+    P_post[:, :] = P
+    ekf_predict(x, P, u, ul, cfg, phys, qc, aux, buf)
+    if aux[A_REWIND] == 0.0:
+        return
+    aux[A_REWIND] = 0.0
+    xw, pxw, kw, dw = x[IXW], P[IXW, IXW], x[IKW], x[IDW]
+    L = phys[P_LEVER]
+    fill = int(aux[A_HFILL])
+    back = 0                      # samples back from this one (0: this one)
+    while back < fill - 1:
+        k = (h - back) % nr
+        if rec[k, R_X + IR] * L <= xw:
+            break
+        back += 1
+    k0 = (h - back) % nr
+    for i in range(n):
+        x[i] = rec[k0, R_X + i]
+        for j in range(n):
+            P[i, j] = rec[k0, R_P + i * n + j]
+    _place_wall(x, P, aux, xw, pxw, kw, dw, cfg)
+    nis, nnis = aux[A_NIS], aux[A_NNIS]
+    zz, uu, ll = np.empty(4), np.empty(2), np.empty(N_UL)
+    y, sv = np.empty(5), np.empty(5)
+    for b in range(back, -1, -1):
+        k = (h - b) % nr
+        for i in range(4):
+            zz[i] = rec[k, R_Z + i]
+        uu[0], uu[1] = rec[k, R_U], rec[k, R_U + 1]
+        for i in range(N_UL):
+            ll[i] = rec[k, R_UL + i]
+        ekf_update(x, P, zz, cfg, phys, aux, y, sv)
+        ekf_predict(x, P, uu, ll, cfg, phys, qc, aux, buf)
+    aux[A_NIS], aux[A_NNIS] = nis, nnis      # the window's innovations count once
+
+
+@njit(cache=True)
+def run_batch(x0, P0, Z, U, UL, cfg, phys, qc, aux, buf, rec):
     """Run the filter over whole recordings (offline replay).
 
     ``Z`` (n, 4) measurements at t(k) (NaN rows: sample missing, predict only), ``U`` (n, 2)
     commands in effect from t(k) to t(k+1), ``UL`` (n, 5) update-law inputs. Returns the
     posterior states (n, 7), their covariance diagonals (n, 7), innovations (n, 5), the
     Kw/Dw covariance (n,), the contact flags (n,) and the count of wall (re)starts so far
-    (n,: contacts found, changes detected). ``aux`` and ``buf`` (``new_aux``,
-    ``new_history``) are updated in place.
+    (n,: contacts found, changes detected). ``aux``, ``buf`` and ``rec`` (``new_aux``,
+    ``new_history``, ``new_record``) are updated in place.
     """
     n = Z.shape[0]
     x = x0.copy()
@@ -804,17 +909,18 @@ def run_batch(x0, P0, Z, U, UL, cfg, phys, qc, aux, buf):
     starts = np.empty(n)
     y = np.empty(5)
     s = np.empty(5)
+    xp = np.empty(N_STATES)
+    Pp = np.empty((N_STATES, N_STATES))
     for kk in range(n):
-        ekf_update(x, P, Z[kk], cfg, phys, aux, y, s)
-        X[kk] = x
+        contact[kk] = aux[A_CONTACT]
+        ekf_step(x, P, Z[kk], U[kk], UL[kk], cfg, phys, qc, aux, buf, rec, y, s, xp, Pp)
+        X[kk] = xp
         for i in range(N_STATES):
-            Pd[kk, i] = P[i, i]
-        Cw[kk] = P[IKW, IDW]
+            Pd[kk, i] = Pp[i, i]
+        Cw[kk] = Pp[IKW, IDW]
         Y[kk] = y
         S[kk] = s
-        contact[kk] = aux[A_CONTACT]
         starts[kk] = aux[A_CONTACTS]
-        ekf_predict(x, P, U[kk], UL[kk], cfg, phys, qc, aux, buf)
     return X, Pd, Y, S, Cw, contact, starts
 
 
@@ -843,6 +949,7 @@ class Estimator:
         self.P: np.ndarray | None = None
         self.aux = new_aux(found=self.config.wall_rest_std == 0.0)
         self.buf = new_history(self.rig)
+        self.rec = new_record(self.rig)
         self.y = np.full(5, np.nan)
         self.s = np.full(5, np.nan)
         self.samples = 0
@@ -858,17 +965,17 @@ class Estimator:
             if np.isnan(z[:3]).any():
                 raise ValueError('the first sample must contain r, q1 and q2')
             self.x, self.P = initial_state(z, self.rig, self.config)
-        ekf_update(self.x, self.P, z, self.cfg, self.phys, self.aux, self.y, self.s)
-        x, P = self.x.copy(), self.P.copy()
-        self.predict(u, ul)
+        x, P = np.empty(N_STATES), np.empty((N_STATES, N_STATES))
+        ekf_step(self.x, self.P, z, np.asarray(u, dtype=np.float64),
+                 np.asarray(ul, dtype=np.float64), self.cfg, self.phys, self.qc, self.aux,
+                 self.buf, self.rec, self.y, self.s, x, P)
         self.samples += 1
         return x, P
 
     def predict(self, u: np.ndarray, ul: np.ndarray) -> None:
-        """Predict only (a missing sample)."""
-        ekf_predict(self.x, self.P, np.asarray(u, dtype=np.float64),
-                    np.asarray(ul, dtype=np.float64), self.cfg, self.phys, self.qc, self.aux,
-                    self.buf)
+        """Predict only (a missing sample: recorded as one, as the replay does)."""
+        self.step(np.full(4, np.nan), u, ul)
+        self.samples -= 1
 
     @property
     def contact(self) -> bool:

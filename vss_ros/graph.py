@@ -12,6 +12,7 @@ same entry points ``ros2 run`` uses.
 """
 from __future__ import annotations
 
+import gc
 import os
 from pathlib import Path
 import random
@@ -141,6 +142,12 @@ def run_graph(args) -> int:
         ex = SingleThreadedExecutor(context=ctx)
         for n in nodes:
             ex.add_node(n)
+        # as spin_node does: the start-up heap (174k objects: numba, llvm, rclpy) out of the
+        # collector's way; a full collection of it takes 36 ms on an idle host and stalls
+        # the composed graph, bridge thread included (suspected in a 250 ms gap, 50 samples
+        # missing, in a recording over the emulator during a full test run)
+        gc.collect()
+        gc.freeze()
         recorder.discover_until(ex, 3.0 if args.processes else 1.0)
         mode = 'separate processes' if args.processes else 'one composed process'
         src = 'plant_sim' if source == 'plant' else f'bridge ({args.port})'
@@ -179,6 +186,11 @@ def run_graph(args) -> int:
             except subprocess.TimeoutExpired:
                 p.kill()
         for n in nodes:
+            if type(n).__name__ == 'BridgeNode':
+                st = n.session.stats
+                print(f'bridge: {st.samples} samples, {st.lost} lost on the link, '
+                      f'{st.device_skipped} skipped by the device, {st.bad_frames} bad '
+                      f'frames, {st.watchdog_trips} watchdog trips')
             n.destroy_node()
         rclpy.try_shutdown(context=ctx)
         if device is not None:      # after the bridge, which stops the motors first

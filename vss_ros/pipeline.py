@@ -20,6 +20,7 @@ from vss_ros.ekf import (
     kernel_config,
     new_aux,
     new_history,
+    new_record,
     process_noise,
     run_batch,
     STATE_NAMES,
@@ -166,7 +167,7 @@ def estimate(rig: Rig, t: np.ndarray, y: np.ndarray, u_t: np.ndarray, u: np.ndar
                                          kernel_config(rig, config), phys,
                                          process_noise(config, rig),
                                          new_aux(found=config.wall_rest_std == 0.0),
-                                         new_history(rig))
+                                         new_history(rig), new_record(rig))
     pad = first
     if pad:
         def _p(a):

@@ -10,11 +10,12 @@ Method
 2. *Noise floor.* A correct model leaves only the encoder's quantisation, variance
    ``step^2 / 12``. The nominal model's residual variance over that floor is the discrepancy.
 3. *Candidates.* Each catalogue cause adds its parameter to the model; it is fitted with the
-   wall (Kw, Dw, shared by the recordings unless given) by least squares on interleaved 2 s
-   blocks, then scored on the held-out blocks. Held-out error guards against a flexible cause
-   fitting noise; a likelihood ratio with an effective sample size (residuals are
-   autocorrelated: quantisation errors persist for many samples) gives significance and
-   weights (confidences).
+   walls (Kw, Dw of each wall group: shared by the recordings of one group, one wall for
+   all by default, or given) by least squares on interleaved 2 s blocks, then scored on the
+   held-out blocks. The causes are the rig's, shared by all recordings. Held-out error
+   guards against a flexible cause fitting noise; a likelihood ratio with an effective
+   sample size (residuals are autocorrelated: quantisation errors persist for many samples)
+   gives significance and weights (confidences).
 4. *Decision.* ``none`` when no candidate improves the held-out error significantly and the
    nominal model sits at the noise floor; ``unexplained`` when a significant discrepancy is
    left that the best candidate does not bring down to the floor; otherwise the best cause.
@@ -112,8 +113,8 @@ class Fit:
 
     cause: str
     value: float | None
-    kw: float
-    dw: float
+    kw: np.ndarray       # of each wall group [N/m]
+    dw: np.ndarray       # [N s/m]
     mse_train: float
     mse_test: float
     mse_all: float = math.nan
@@ -137,8 +138,8 @@ class Fit:
 class OutputErrorModel:
     """Output-error residuals of a set of experiments for a cause and its parameter."""
 
-    def __init__(self, rig: Rig, exps: list[Experiment], wall_stiffness: float | None,
-                 wall_damping: float | None) -> None:
+    def __init__(self, rig: Rig, exps: list[Experiment], wall_stiffness=None,
+                 wall_damping=None, groups: list[str] | None = None) -> None:
         self.rig = rig
         self.exps = exps
         self.p = plant_constants(rig)
@@ -146,8 +147,39 @@ class OutputErrorModel:
         dt = SUBSTEP_10BIT * math.sqrt(rig.r_resolution / (2.0 * math.pi / 1024.0))
         self.sub = max(1, int(math.ceil(rig.ts / dt)))
         self.step = rig.r_resolution
-        self.kw_known = wall_stiffness
-        self.dw_known = wall_damping
+        labels = list(groups) if groups is not None else ['wall'] * len(exps)
+        if len(labels) != len(exps):
+            raise ValueError(f'{len(labels)} wall groups for {len(exps)} recordings: give one '
+                             'label per bag')
+        self.group_names = list(dict.fromkeys(labels))
+        self.gid = np.array([self.group_names.index(g) for g in labels])
+        self.ng = len(self.group_names)
+        self.kw_known = self.per_group(wall_stiffness, 'wall stiffness')
+        self.dw_known = self.per_group(wall_damping, 'wall damping')
+
+    def per_group(self, values, what: str) -> np.ndarray | None:
+        """One value, or one per recording (equal within a wall group), as one per group."""
+        if values is None:
+            return None
+        v = np.atleast_1d(np.asarray(values, dtype=np.float64))
+        if v.size == 1:
+            return np.full(self.ng, float(v[0]))
+        if v.size != len(self.exps):
+            raise ValueError(f'{v.size} values of the {what} for {len(self.exps)} recordings: '
+                             'give one for all or one per bag')
+        out = np.empty(self.ng)
+        for g in range(self.ng):
+            vals = v[self.gid == g]
+            if np.ptp(vals) > 0.0:
+                raise ValueError(f'the {what} differs within wall group '
+                                 f'{self.group_names[g]!r}: {vals.tolist()}')
+            out[g] = vals[0]
+        return out
+
+    def walls(self, kw, dw) -> np.ndarray:
+        """(groups, 2): Kw, Dw of each wall group from one value or one per group."""
+        return np.column_stack([np.broadcast_to(np.asarray(kw, dtype=np.float64), (self.ng,)),
+                                np.broadcast_to(np.asarray(dw, dtype=np.float64), (self.ng,))])
 
     @staticmethod
     def effects(mix: dict) -> Effects:
@@ -162,9 +194,10 @@ class OutputErrorModel:
 
     def simulate_mix(self, mix: dict, kw, dw) -> list[np.ndarray]:
         eff = self.effects(mix).array()
-        wall = np.array([kw, dw, self.rig.wall_rest])
+        w = self.walls(kw, dw)
         out = []
-        for e in self.exps:
+        for e, g in zip(self.exps, self.gid):
+            wall = np.array([w[g, 0], w[g, 1], self.rig.wall_rest])
             r0 = e.r[np.flatnonzero(~np.isnan(e.r))[0]]
             out.append(output_response(e.q1, e.q2, r0, self.rig.ts, self.sub, self.p, eff, wall))
         return out
@@ -215,24 +248,26 @@ class OutputErrorModel:
                 max_nfev: int = 30) -> tuple[dict, float, float]:
         """Least-squares fit of several causes' values and the wall, from ``mix0``."""
         names = list(mix0)
+        ng = self.ng
+        w0 = self.walls(kw0, dw0)
         theta0 = [mix0[n] for n in names]
         lo = [specs[n].low for n in names]
         hi = [specs[n].high for n in names]
         if self.kw_known is None:
-            theta0.append(kw0)
-            lo.append(0.0)
-            hi.append(1e7)
+            theta0 += list(w0[:, 0])
+            lo += [0.0] * ng
+            hi += [1e7] * ng
         if self.dw_known is None:
-            theta0.append(dw0)
-            lo.append(0.0)
-            hi.append(1e4)
+            theta0 += list(w0[:, 1])
+            lo += [0.0] * ng
+            hi += [1e4] * ng
 
         def split(theta):
             mix = {n: float(v) for n, v in zip(names, theta)}
             i = len(names)
-            kw = self.kw_known if self.kw_known is not None else float(theta[i])
-            i += self.kw_known is None
-            dw = self.dw_known if self.dw_known is not None else float(theta[i])
+            kw = self.kw_known if self.kw_known is not None else np.array(theta[i:i + ng])
+            i += ng if self.kw_known is None else 0
+            dw = self.dw_known if self.dw_known is not None else np.array(theta[i:i + ng])
             return mix, kw, dw
 
         def cost(theta):
@@ -240,16 +275,45 @@ class OutputErrorModel:
         if not theta0:
             return split(theta0)
         theta0 = np.clip(theta0, np.array(lo) + 1e-12, np.array(hi) - 1e-12)
+        kwargs = {}
+        if ng > 1:
+            # a wall's parameters act on its own recordings only: the finite-difference
+            # Jacobian perturbs all groups' Kw (or Dw) at once, so per-recording walls cost
+            # no more evaluations than one shared wall
+            kwargs['jac_sparsity'] = self._sparsity(len(names), which)
         sol = least_squares(cost, theta0, bounds=(lo, hi), x_scale='jac', diff_step=1e-3,
-                            max_nfev=max_nfev)
+                            max_nfev=max_nfev, **kwargs)
         return split(sol.x)
 
-    def _hc_kw(self, kw_lin: float, n: float) -> float:
-        """Kw [N/m^n] giving the linear wall's force at the typical penetration."""
+    def _sparsity(self, n_causes: int, which: str) -> np.ndarray:
+        rows = []
+        for e, g in zip(self.exps, self.gid):
+            mask = e.train if which == 'train' else (e.use & ~e.train if which == 'test'
+                                                     else e.use)
+            block = np.zeros((int(mask.sum()), n_causes + 2 * self.ng), dtype=bool)
+            block[:, :n_causes] = True
+            col = n_causes
+            if self.kw_known is None:
+                block[:, col + g] = True
+                col += self.ng
+            if self.dw_known is None:
+                block[:, col + g] = True
+                col += self.ng
+            rows.append(block[:, :col])
+        return np.vstack(rows)
+
+    def _hc_kw(self, kw_lin, n: float) -> np.ndarray:
+        """Kw [N/m^n] of each group giving the linear wall's force at its typical
+        penetration."""
         L, xw0 = self.rig.lever_length, self.rig.wall_rest
-        d = np.concatenate([e.r[e.use] * L - xw0 for e in self.exps])
-        d = float(np.median(d[d > 0])) if np.any(d > 0) else 0.01
-        return kw_lin * d ** (1.0 - n)
+        kw_lin = self.walls(kw_lin, 0.0)[:, 0]
+        out = np.empty(self.ng)
+        for g in range(self.ng):
+            d = np.concatenate([e.r[e.use] * L - xw0
+                                for e, gg in zip(self.exps, self.gid) if gg == g])
+            d = float(np.median(d[d > 0])) if np.any(d > 0) else 0.01
+            out[g] = kw_lin[g] * d ** (1.0 - n)
+        return out
 
     def finish(self, fit: Fit) -> Fit:
         """Residuals and simulated output over all samples for the report."""
@@ -293,7 +357,8 @@ class Analysis:
     kw_extended: list = field(default_factory=list)
     kw_simulated: list = field(default_factory=list)
     kvsa: list = field(default_factory=list)
-    wall_stiffness: float | None = None
+    wall_stiffness: list | None = None    # known Kw of each recording [N/m]
+    walls: list = field(default_factory=list)   # fitted (Kw, Dw) of each recording
     step: float = math.nan
     exps: list = field(default_factory=list)
     notes: list = field(default_factory=list)
@@ -304,7 +369,7 @@ class Analysis:
     def kw_error(self, kws: list) -> float | None:
         if self.wall_stiffness is None or not kws:
             return None
-        return float(np.mean([abs(k - self.wall_stiffness) / self.wall_stiffness for k in kws]))
+        return float(np.mean([abs(k - w) / w for k, w in zip(kws, self.wall_stiffness)]))
 
     def to_json(self) -> dict:
         nom, ext = self.residual_rms(self.nominal), self.residual_rms(self.extended)
@@ -325,24 +390,40 @@ class Analysis:
             'noise_floor_rms': math.sqrt(self.floor) * self.step,
             'nominal_heldout_mse_ratio': self.nominal.mse_test / self.floor,
             'effective_samples': self.n_eff,
-            'wall': {'stiffness': self.extended.kw, 'damping': self.extended.dw},
+            # one wall: numbers; walls that differ between recordings: one per recording
+            'wall': ({'stiffness': self.walls[0][0], 'damping': self.walls[0][1]}
+                     if len({tuple(w) for w in self.walls}) <= 1 else
+                     {'stiffness': [w[0] for w in self.walls],
+                      'damping': [w[1] for w in self.walls]}),
             'per_recording': [
                 {'bag': e.name, 'kvsa': e.kvsa, 'kw_nominal': kn, 'kw_extended': ke,
-                 'kw_simulated': ks}
-                for e, kn, ke, ks in zip(self.exps, *(v or [None] * len(self.exps) for v in (
-                    self.kw_nominal, self.kw_extended, self.kw_simulated)))],
+                 'kw_simulated': ks, 'wall_stiffness': w[0], 'wall_damping': w[1]}
+                for e, w, kn, ke, ks in zip(self.exps, self.walls, *(
+                    v or [None] * len(self.exps) for v in (
+                        self.kw_nominal, self.kw_extended, self.kw_simulated)))],
             'notes': self.notes,
         }
 
 
-def analyze(datas: list[BagData], rig: Rig, wall_stiffness: float | None = None,
-            wall_damping: float | None = None, kw_start: float | None = None,
-            second_cause: bool = True, workers: int | None = None) -> Analysis:
-    """Name the cause of the discrepancy between the nominal model and the recordings."""
+def analyze(datas: list[BagData], rig: Rig, wall_stiffness=None, wall_damping=None,
+            kw_start=None, second_cause: bool = True, workers: int | None = None,
+            groups: list[str] | None = None) -> Analysis:
+    """Name the cause of the discrepancy between the nominal model and the recordings.
+
+    ``wall_stiffness``, ``wall_damping``: known, one value or one per recording (None:
+    fitted). ``groups``: a wall label per recording, recordings of one label share a wall
+    (None: one wall for all). ``kw_start``: start of the Kw fit, one value or one
+    per recording (the median over a group's recordings is used).
+    """
     exps = [prepare(d, rig) for d in datas]
-    model = OutputErrorModel(rig, exps, wall_stiffness, wall_damping)
-    kw0 = wall_stiffness if wall_stiffness is not None else (kw_start or 1000.0)
-    dw0 = wall_damping if wall_damping is not None else 2.0
+    model = OutputErrorModel(rig, exps, wall_stiffness, wall_damping, groups)
+    if model.kw_known is not None:
+        kw0 = model.kw_known
+    else:
+        ks = np.broadcast_to(np.asarray(kw_start if kw_start is not None else 1000.0,
+                                        dtype=np.float64), (len(exps),))
+        kw0 = np.array([float(np.median(ks[model.gid == g])) for g in range(model.ng)])
+    dw0 = model.dw_known if model.dw_known is not None else np.full(model.ng, 2.0)
     floor = 1.0 / 12.0
     specs = _specs(rig, exps)
     nominal = model.fit('none', specs, kw0, dw0)
@@ -419,7 +500,11 @@ def analyze(datas: list[BagData], rig: Rig, wall_stiffness: float | None = None,
     return Analysis(cause=cause, parameters=ext.parameters if cause not in
                     ('none', 'unexplained') else {}, confidence=conf, nominal=nominal,
                     extended=ext, candidates=cands, floor=floor, n_eff=n_eff, others=others,
-                    kvsa=[e.kvsa for e in exps], wall_stiffness=wall_stiffness,
+                    kvsa=[e.kvsa for e in exps],
+                    wall_stiffness=(None if model.kw_known is None
+                                    else [float(model.kw_known[g]) for g in model.gid]),
+                    walls=[(float(w[0]), float(w[1]))
+                           for w in model.walls(ext.kw, ext.dw)[model.gid]],
                     step=rig.r_resolution, exps=exps, notes=notes)
 
 

@@ -69,7 +69,8 @@ def summary_lines(a: Analysis, j: dict) -> list[str]:
                  f'alone explains {floor:.3g} rad)')
     if a.kw_nominal:
         ks = ', '.join(f'{k:.0f} at Kvsa {kv:.0f}' for k, kv in zip(a.kw_nominal, a.kvsa))
-        truth = f' (truth {a.wall_stiffness:g})' if a.wall_stiffness is not None else ''
+        truth = (f' (truth {", ".join(f"{w:g}" for w in a.wall_stiffness)})'
+                 if a.wall_stiffness is not None else '')
         lines.append(f'  Kw estimated from the measurements: {ks} N/m{truth}')
     if a.kw_simulated:
         ks = ', '.join(f'{k:.0f}' for k in a.kw_simulated)
@@ -95,14 +96,34 @@ def summary_lines(a: Analysis, j: dict) -> list[str]:
 
 
 def analyze_bags(paths, rig, wall_stiffness=None, wall_damping=None,
-                 check_rig: bool = True):
-    """Read, analyse, and run the estimator nominal vs extended: (Analysis, JSON dict, data)."""
+                 check_rig: bool = True, groups: str = 'shared'):
+    """Read, analyse, and run the estimator nominal vs extended: (Analysis, JSON dict, data).
+
+    ``wall_stiffness``/``wall_damping``: one value or one per bag; ``groups``: which bags
+    share a wall (``wall_groups``)."""
     t0 = time.time()
     datas = [read_recording(b, rig, check_rig=check_rig) for b in paths]
     kw_nominal = final_kw(datas, rig, EstimatorConfig())
-    kw_start = float(np.median(kw_nominal)) if np.all(np.isfinite(kw_nominal)) else None
-    a = analyze(datas, rig, wall_stiffness, wall_damping,
-                kw_start=max(kw_start, 1.0) if kw_start else None)
+    kw_start = ([max(k, 1.0) for k in kw_nominal] if np.all(np.isfinite(kw_nominal))
+                else None)
+    labels = wall_groups(groups, len(datas))
+    known = np.atleast_1d(np.asarray(wall_stiffness if wall_stiffness is not None else [],
+                                     dtype=np.float64))
+    if labels is None and np.unique(known).size > 1:
+        labels = [f'kw{k:g}' for k in known]       # known walls that differ: a group each
+    a = analyze(datas, rig, wall_stiffness, wall_damping, kw_start=kw_start, groups=labels)
+    if labels is None and len(datas) > 1 and a.cause == 'unexplained':
+        # one wall does not fit. Walls that differ between the bags and a rig effect that
+        # moves with Kvsa are confounded in the data (a wall per bag fitted an encoder
+        # harmonic error to 1.04 x the floor, with Kw falling 3-fold from Kvsa 200 to 800):
+        # only the user knows which spring was on; say what a wall per bag would give.
+        b = analyze(datas, rig, wall_stiffness, wall_damping, kw_start=kw_start,
+                    groups=wall_groups('per-bag', len(datas)))
+        if b.cause != 'unexplained':
+            walls = ', '.join(f'{w[0]:.0f}' for w in b.walls)
+            a.notes.append(f'with a wall per bag (Kw {walls} N/m) the cause would be '
+                           f'{b.cause} {b.parameters}: if the bags are of different walls, '
+                           'say which with --wall-groups (or --wall-stiffness per bag)')
     a.kw_nominal = kw_nominal
     a.kw_simulated = simulated_kw(a, datas, rig, EstimatorConfig())
     a.kw_extended = (final_kw(datas, rig, extended_config(a))
@@ -112,10 +133,24 @@ def analyze_bags(paths, rig, wall_stiffness=None, wall_damping=None,
     return a, j, datas
 
 
+def wall_groups(spec: str, n: int) -> list[str] | None:
+    """``--wall-groups`` as labels: 'shared' (None), 'per-bag', or one label per bag."""
+    if spec == 'shared':
+        return None
+    if spec == 'per-bag':
+        return [f'bag{i}' for i in range(n)]
+    labels = [x.strip() for x in spec.split(',')]
+    if len(labels) != n or not all(labels):
+        raise ValueError(f'--wall-groups {spec!r}: give shared, per-bag, or one label per bag '
+                         f'({n} bags), e.g. soft,stiff,stiff')
+    return labels
+
+
 def run_analyze(args) -> int:
     rig = load_rig(args.rig)
     a, j, datas = analyze_bags(args.bags, rig, args.wall_stiffness, args.wall_damping,
-                               check_rig=not args.ignore_rig_mismatch)
+                               check_rig=not args.ignore_rig_mismatch,
+                               groups=args.wall_groups)
     if args.report:
         from vss_ros.analysis.report import write_report
         j['report'] = str(write_report(args.report, a, j, datas, rig,

@@ -67,7 +67,8 @@ def write_report(out_dir, a, j: dict, datas, rig, lines: list[str]) -> Path:
             ax.plot(a.kvsa, a.kw_simulated, '^:', color='0.4',
                     label='nominal estimator on the nominal simulation')
         if a.wall_stiffness is not None:
-            ax.axhline(a.wall_stiffness, color='k', lw=0.8, label='truth')
+            for i, kw in enumerate(sorted(set(a.wall_stiffness))):
+                ax.axhline(kw, color='k', lw=0.8, label='truth' if i == 0 else None)
         ax.set_xlabel('Kvsa [Nm/rad]')
         ax.set_ylabel('Kw estimate [N/m]')
         ax.legend(fontsize=8)

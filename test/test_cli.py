@@ -72,3 +72,31 @@ def test_csv_keeps_wall_clock_stamps_apart(tmp_path):
     assert np.unique(rows[:, 0]).size == n
     np.testing.assert_allclose(rows[:, 0], t, rtol=0, atol=1e-6)
     np.testing.assert_allclose(rows[:, 1], t - t[0], rtol=0, atol=1e-9)
+
+
+def test_replay_finds_a_wall_that_is_not_where_the_rig_file_says(tmp_path):
+    bag = tmp_path / 'rec'
+    vss('simulate', '--out', bag, '--duration', 40, '--profile', 'random', '--seed', 3,
+        '--wall-rest', 0.014)                               # the rig file says 0.010 m
+    vss('replay', bag, '--json', tmp_path / 'a.json')
+    exact = json.loads((tmp_path / 'a.json').read_text())
+    assert abs(exact['kw']['value'] - 1000.0) > 150.0      # taken as exact: far off
+    out = vss('replay', bag, '--wall-rest-std', 0.01, '--json', tmp_path / 'b.json').stdout
+    res = json.loads((tmp_path / 'b.json').read_text())
+    assert res['kw']['low95'] <= 1000.0 <= res['kw']['high95']
+    assert abs(res['kw']['value'] - 1000.0) < 40.0
+    assert abs(res['wall_rest']['value'] - 0.014) < 1e-3
+    assert 'wall_rest = ' in out and 'truth 0.014' in out and 'wall learnt afresh at' in out
+
+
+def test_a_wall_schedule_is_recorded_as_the_truth_of_each_sample(tmp_path):
+    from vss_ros.bag import read_recording, write_recording
+    from vss_ros.rig import load_rig
+    from vss_ros_sim.plant import simulate, Wall
+    rig = load_rig()
+    rec = simulate(rig, 4.0, wall=[(0.0, Wall(1000.0, 2.0)), (2.0, Wall(200.0, 5.0, 0.012))])
+    data = read_recording(write_recording(tmp_path / 'steps', rig, rec), rig)
+    kw, rest = data.truth['kw'], data.truth['wall_rest']
+    assert np.all(kw[data.t - data.t[0] < 1.99] == 1000.0)
+    assert np.all(kw[data.t - data.t[0] > 2.01] == 200.0)
+    assert rest[0] == rig.wall_rest and rest[-1] == 0.012

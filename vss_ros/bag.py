@@ -132,9 +132,14 @@ def write_recording(path: str | Path, rig: Rig, rec, progress=None,
     no scenario metadata (what the tests of the analysis use, so it cannot peek).
     """
     from vss_ros_sim.plant import TRUTH_NAMES
-    truth_names = (*TRUTH_NAMES, 'kw', 'dw')
-    wall = rec.meta.get('wall', {})
-    kw, dw = wall.get('stiffness', np.nan), wall.get('damping', np.nan)
+    truth_names = (*TRUTH_NAMES, 'kw', 'dw', 'wall_rest')
+    # the wall in effect at each sample: one wall, or a schedule [{t, stiffness, ...}, ...]
+    steps = rec.meta.get('wall', {})
+    steps = steps if isinstance(steps, list) else [{'t': 0.0, **steps}]
+    walls = np.full((rec.t.shape[0], 3), np.nan)
+    for st in steps:
+        walls[rec.t - rec.t[0] >= st.get('t', 0.0) - 1e-12] = [
+            st.get('stiffness', np.nan), st.get('damping', np.nan), st.get('rest', np.nan)]
     with BagWriter(path, rig, rec.meta if with_truth else {}) as w:
         for k in range(rec.t.shape[0]):
             tk = float(rec.t[k])
@@ -145,7 +150,7 @@ def write_recording(path: str | Path, rig: Rig, rec, progress=None,
                     joint_state(float(rec.u_t[k]), COMMAND_NAMES, velocity=rec.u[k]))
             if with_truth and rec.truth is not None:
                 w.write(TOPIC_TRUTH, tk,
-                        joint_state(tk, truth_names, (*rec.truth[k], kw, dw)))
+                        joint_state(tk, truth_names, (*rec.truth[k], *walls[k])))
             if progress is not None:
                 progress(1)
     return Path(path)

@@ -48,6 +48,9 @@ def _add_estimator(p: argparse.ArgumentParser) -> None:
                    help='use Kvsa instead of the belt-corrected Kvsa_eff')
     g.add_argument('--wn', type=float, default=None, help='SVF bandwidth [rad/s]')
     g.add_argument('--svf-damping', type=float, default=None, help='SVF damping ratio a')
+    g.add_argument('--wall-rest-std', type=float, default=None,
+                   help="[m] width of the rig file's wall_rest as a prior: > 0 finds the wall "
+                   'in the data (0: the rig file is exact, the default)')
     g.add_argument('--estimator-params', default=None,
                    help='ROS 2 parameter file with estimator.* keys (as the node reads)')
 
@@ -60,6 +63,8 @@ def _estimator_config(args):
                 else (EstimatorConfig(), SvfConfig()))
     cfg = cfg.replace(alpha_k=args.alpha_k, alpha_d=args.alpha_d,
                       belt_anticipation=not args.no_belt_anticipation)
+    if args.wall_rest_std is not None:
+        cfg = cfg.replace(wall_rest_std=args.wall_rest_std)
     svf = SvfConfig(wn=args.wn if args.wn is not None else svf.wn,
                     a=args.svf_damping if args.svf_damping is not None else svf.a)
     return cfg, svf
@@ -77,7 +82,8 @@ def cmd_simulate(args) -> int:
     profile = Profile(kind=args.profile, center=args.center, amplitude=args.amplitude,
                       frequency=args.frequency, seed=args.seed)
     rec = simulate(rig, args.duration, kvsa_reference=args.kvsa,
-                   wall=Wall(args.wall_stiffness, args.wall_damping), profile=profile,
+                   wall=Wall(args.wall_stiffness, args.wall_damping, args.wall_rest),
+                   profile=profile,
                    effects=effects)
     if args.drop_rate > 0.0:
         rng = np.random.default_rng(args.seed + 7919)
@@ -114,6 +120,12 @@ def cmd_replay(args) -> int:
     print('  ' + summary['kw'].line(_truth('kw')))
     print('  ' + summary['dw'].line(_truth('dw')))
     print('  ' + summary['kvsa'].line())
+    print('  ' + summary['wall_rest'].line(_truth('wall_rest'))
+          + ('' if cfg.wall_rest_std > 0.0 else "  (the rig file's, taken as exact)"))
+    starts = result.restarts()
+    if starts.size:
+        print(f'  wall learnt afresh at {", ".join(f"{t - data.t[0]:.2f}" for t in starts[:10])}'
+              f' s{" ..." if starts.size > 10 else ""} (contact found, or a change detected)')
     if args.out:
         bar = _progress(result.t.shape[0], 'writing estimates')
         write_estimates_bag(args.out, rig, result, progress=bar.update)
@@ -193,6 +205,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument('--kvsa', type=float, default=400.0, help='Kvsa reference [Nm/rad]')
     p.add_argument('--wall-stiffness', type=float, default=1000.0, help='Kw [N/m]')
     p.add_argument('--wall-damping', type=float, default=2.0, help='Dw [N s/m]')
+    p.add_argument('--wall-rest', type=float, default=None,
+                   help="[m] where the wall really is (default: the rig file's wall_rest)")
     p.add_argument('--profile', default='sine', choices=('sine', 'multisine', 'random', 'hold'))
     p.add_argument('--center', type=float, default=0.15, help='q2 centre [rad]')
     p.add_argument('--amplitude', type=float, default=0.05, help='q2 amplitude [rad]')

@@ -43,7 +43,7 @@ class Interval:
 
 def summarise(result: EstimateResult) -> dict[str, Interval]:
     out = {}
-    for name, unit in (('kw', 'N/m'), ('dw', 'N s/m'), ('kvsa', 'Nm/rad')):
+    for name, unit in (('kw', 'N/m'), ('dw', 'N s/m'), ('kvsa', 'Nm/rad'), ('wall_rest', 'm')):
         v, lo, hi = result.final(name)
         out[name] = Interval(name, v, lo, hi, unit)
     return out

@@ -80,3 +80,17 @@ def test_damping_step_at_14_bit_is_detected():
     assert changes.size == 1 and 20.0 < changes[0] < 21.0, changes
     assert res.final('dw')[0] == pytest.approx(50.0, rel=0.05)
     assert res.final('kw')[0] == pytest.approx(1000.0, rel=0.005)
+
+
+def test_width_set_to_zero_live_puts_the_rig_file_wall_back_in_the_model():
+    from vss_ros.ekf import Estimator
+    est = Estimator(R10, EstimatorConfig(wall_rest_std=0.01))
+    z = [0.1, 0.019, 0.11, np.nan]                  # r L = 20 mm: past the rig file's wall
+    ul = [np.nan] * 7
+    for _ in range(3):
+        est.step(z, [0.0, 0.0], ul)
+    assert not est.contact                          # not found in the data (yet)
+    est.configure(est.config.replace(wall_rest_std=0.0))
+    for _ in range(2):
+        est.step(z, [0.0, 0.0], ul)
+    assert est.contact

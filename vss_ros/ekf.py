@@ -465,8 +465,10 @@ def _watch_contact(x, P, ul, cfg, phys, aux, buf):
     ts = cfg[C_TS]
     nb = buf.shape[0]
     if cfg[C_XW_STD] == 0.0:
-        return      # the rig file's wall is exact, in the model from the start (a new
-        #             wall there shows in the change detector's residual)
+        # the rig file's wall is exact, in the model from the start (also after the width
+        # was set to 0 live); a new wall there shows in the change detector's residual
+        aux[A_FOUND] = 1.0
+        return
     if aux[A_FOUND] > 0.0:
         if x[IR] * L - x[IXW] > 0.0:
             aux[A_OUT] = 0.0

@@ -69,8 +69,9 @@ def summary_lines(a: Analysis, j: dict) -> list[str]:
                  f'alone explains {floor:.3g} rad)')
     if a.kw_nominal:
         ks = ', '.join(f'{k:.0f} at Kvsa {kv:.0f}' for k, kv in zip(a.kw_nominal, a.kvsa))
-        truth = (f' (truth {", ".join(f"{w:g}" for w in a.wall_stiffness)})'
-                 if a.wall_stiffness is not None else '')
+        walls = a.wall_stiffness or []
+        truth = (f' (truth {", ".join(f"{w:g}" for w in walls)})' if len(set(walls)) > 1
+                 else f' (truth {walls[0]:g})' if walls else '')
         lines.append(f'  Kw estimated from the measurements: {ks} N/m{truth}')
     if a.kw_simulated:
         ks = ', '.join(f'{k:.0f}' for k in a.kw_simulated)

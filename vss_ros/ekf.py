@@ -22,10 +22,10 @@ Deviations from the report, each measured in ``benchmarks/accuracy.py``:
 - out of contact Kw and Dw are frozen (zero gain, zero process noise): they are not
   observable there, so they hold instead of drifting.
 - the wall is not the rig file's (SPEC 1.3): its rest position ``xw0`` is a state whose
-  prior is the rig file's value with the width ``wall_rest_std``; the wall force is clipped
-  at zero (the string cannot push) in the dynamics and the Jacobians; and the wall
-  parameters are re-learnt after a contact is lost and made again, or when the innovations
-  say the wall changed (``ChangeDetector``).
+  prior is the rig file's value with the width ``wall_rest_std`` (found in the data at each
+  contact: ``_watch_contact``, ``ekf_step``); the wall force is clipped at zero (the string
+  cannot push) in the dynamics and the Jacobians; and Kw, Dw are learnt afresh when the
+  wall torque's residual says the wall changed (``_watch_change``).
 """
 from __future__ import annotations
 
@@ -379,8 +379,8 @@ def ekf_update(x, P, z, cfg, phys, aux, y_out, s_out):
 
 @njit(cache=True)
 def _hinge_sse(buf, nbuf, L, xc, st):
-    """Least squares of ``T_w = max(0, r L - xc) a + [r L > xc] b r_dot`` for one ``xc``:
-    (sum of squared residuals, a [Nm/m], b [Nm s/rad])."""
+    """Sum of squared residuals of the least-squares ``T_w = max(0, r L - xc) a +
+    [r L > xc] b r_dot`` (a > 0) for one ``xc`` [m]; ``st`` is the sum of T_w^2."""
     s11, s12, s22, s1t, s2t = 0.0, 0.0, 0.0, 0.0, 0.0
     for i in range(nbuf):
         d = buf[i, 0] * L - xc
@@ -396,18 +396,18 @@ def _hinge_sse(buf, nbuf, L, xc, st):
         a = (s22 * s1t - s12 * s2t) / det
         b = (s11 * s2t - s12 * s1t) / det
         if a > 0.0:
-            return st - a * s1t - b * s2t, a, b
+            return st - a * s1t - b * s2t
     if s11 > 0.0 and s1t > 0.0:
-        return st - s1t * s1t / s11, s1t / s11, 0.0
-    return st, 0.0, 0.0
+        return st - s1t * s1t / s11
+    return st
 
 
 @njit(cache=True)
 def _hinge_fit(buf, nbuf, L, rstep):
     """The wall from the detector's history: the least-squares hinge of ``_hinge_sse`` (the
     wall's spring and damper starting at ``xw0``), over a grid of ``xw0``. Returns (xw0 [m],
-    its std [m], Kw [N/m], Dw [N s/m]); the std is a quarter of the width of the region
-    within 2 sigma of the best fit.
+    its std [m]); the std is a quarter of the width of the region within 2 sigma of the
+    best fit.
     """
     rmin, rmax, st = 1e300, -1e300, 0.0
     for i in range(nbuf):
@@ -418,7 +418,7 @@ def _hinge_fit(buf, nbuf, L, rstep):
     ng = 400
     sse = np.empty(ng)
     for g in range(ng):
-        sse[g] = _hinge_sse(buf, nbuf, L, lo + (hi - lo) * g / (ng - 1), st)[0]
+        sse[g] = _hinge_sse(buf, nbuf, L, lo + (hi - lo) * g / (ng - 1), st)
     best = int(np.argmin(sse))
     sigma2 = max(sse[best], 1e-300) / max(nbuf - 3, 1)
     first, last = best, best
@@ -427,11 +427,10 @@ def _hinge_fit(buf, nbuf, L, rstep):
             first = min(first, g)
             last = max(last, g)
     xw = lo + (hi - lo) * best / (ng - 1)
-    _s, a, b = _hinge_sse(buf, nbuf, L, xw, st)
     std = 0.25 * (hi - lo) * (last - first + 1) / (ng - 1)
     if first == 0:          # no kink in the window (contact from the start): the prior rules
         std = 1.0
-    return xw, max(std, L * rstep / math.sqrt(12.0)), a / L, b / (L * L)
+    return xw, max(std, L * rstep / math.sqrt(12.0))
 
 
 @njit(cache=True)
@@ -509,7 +508,7 @@ def _watch_contact(x, P, ul, cfg, phys, aux, buf):
         P[IXW, i] = 0.0
     s0 = cfg[C_XW_STD]
     m0 = cfg[C_XW_PRIOR]
-    xh, sh, kwh, dwh = _hinge_fit(buf, int(aux[A_NBUF]), L, cfg[C_RSTEP])
+    xh, sh = _hinge_fit(buf, int(aux[A_NBUF]), L, cfg[C_RSTEP])
     # the SVF rounds the hinge (the filtered torque of a hinge lies above the hinge of the
     # filtered angle), which moves the fitted wall nearer by up to the distance the lever
     # travels in the filter's delay: that is the fit's width at least

@@ -66,13 +66,11 @@ N_CFG = 36
 # found (contact detected in the data), free-motion mean square of the wall torque [Nm^2],
 # free samples seen, samples above the threshold in a row, time out of contact [s], ring
 # buffer head and fill, contacts detected so far; change detector: residual variance
-# [Nm^2], samples behind it, signed run length, changes detected, time of the last [s],
-# filter time [s]; a contact found this step (re-run the window), the sample record's head
-# and fill
+# [Nm^2], samples behind it, signed run length, changes detected; a contact found this step
+# (re-run the window), the sample record's head and fill
 (A_TC, A_NIS, A_NNIS, A_CONTACT, A_FOUND, A_MS, A_NFREE, A_ABOVE, A_OUT, A_HEAD, A_NBUF,
- A_CONTACTS, A_EVAR, A_NE, A_RUN, A_CHANGES, A_LAST_CHANGE, A_TIME, A_REWIND, A_HHEAD,
- A_HFILL) = range(21)
-N_AUX = 21
+ A_CONTACTS, A_EVAR, A_NE, A_RUN, A_CHANGES, A_REWIND, A_HHEAD, A_HFILL) = range(19)
+N_AUX = 19
 DETECT_WINDOW = 0.5     # [s] of (r, T_w) history the contact detector fits its hinge to
 DETECT_SAMPLES = 4      # samples above the threshold in a row that make a contact
 
@@ -269,15 +267,21 @@ def initial_state(z: np.ndarray, rig: Rig, cfg: EstimatorConfig) -> tuple[np.nda
 
 
 @njit(cache=True)
+def _wall_force_est(x, r, rd, L):
+    """(penetration [m], unclipped Kelvin-Voigt force [N]) of the estimated wall (Kw, Dw
+    taken >= 0, as the dynamics take them) at output angle ``r``, rate ``rd``."""
+    delta = r * L - x[IXW]
+    kw = x[IKW] if x[IKW] > 0.0 else 0.0
+    dw = x[IDW] if x[IDW] > 0.0 else 0.0
+    return delta, kw * delta + dw * L * rd
+
+
+@njit(cache=True)
 def wall_contact(x, L):
     """1.0 when the estimated wall pulls on the output: penetration > 0 and the clipped
     force not at zero (a wall at rest with Kw = Dw = 0 counts: it has yet to be learnt)."""
-    delta = x[IR] * L - x[IXW]
-    if delta <= 0.0:
-        return 0.0
-    kw = x[IKW] if x[IKW] > 0.0 else 0.0
-    dw = x[IDW] if x[IDW] > 0.0 else 0.0
-    return 0.0 if kw * delta + dw * L * x[IRD] < 0.0 else 1.0
+    delta, f = _wall_force_est(x, x[IR], x[IRD], L)
+    return 0.0 if delta <= 0.0 or f < 0.0 else 1.0
 
 
 @njit(cache=True)
@@ -445,7 +449,6 @@ def _restart_wall(x, P, cfg, aux):
     P[IDW, IDW] = cfg[C_DW0_STD] ** 2
     aux[A_TC] = 0.0
     aux[A_RUN] = 0.0
-    aux[A_CONTACTS] += 1.0
 
 
 @njit(cache=True)
@@ -500,9 +503,12 @@ def _watch_contact(x, P, ul, cfg, phys, aux, buf):
     if not ((aux[A_ABOVE] >= DETECT_SAMPLES and aux[A_NFREE] >= nb // 2)
             or aux[A_ABOVE] >= nb):
         return
+    # where the wall is goes to ekf_step in x and P, which re-runs the window from the
+    # contact and starts Kw, Dw there (_place_wall); this step's prediction is discarded
     aux[A_FOUND] = 1.0
     aux[A_OUT] = 0.0
-    _restart_wall(x, P, cfg, aux)
+    aux[A_TC] = 0.0
+    aux[A_CONTACTS] += 1.0
     for i in range(x.shape[0]):
         P[i, IXW] = 0.0
         P[IXW, i] = 0.0
@@ -531,7 +537,6 @@ def _watch_change(x, P, ul, cfg, phys, aux):
     (means kept) and the boost schedule restarts, as for a new contact. A converged filter's
     residual changes sign with the noise; a wrong wall's residual does not.
     """
-    aux[A_TIME] += cfg[C_TS]
     if cfg[C_CHG_T] <= 0.0 or aux[A_CONTACT] == 0.0 or math.isnan(ul[5]):
         aux[A_RUN] = 0.0
         return
@@ -566,19 +571,16 @@ def _watch_change(x, P, ul, cfg, phys, aux):
     # output state off), and resetting only the parameter the fit named (a damping step
     # was named a stiffness step)
     aux[A_CHANGES] += 1.0
-    aux[A_LAST_CHANGE] = aux[A_TIME]
+    aux[A_CONTACTS] += 1.0
     _restart_wall(x, P, cfg, aux)
 
 
 @njit(cache=True)
 def _wall_force_hat(x, r, rd, L, unilateral):
     """The estimate's wall force [N] at output angle ``r``, rate ``rd``."""
-    delta = r * L - x[IXW]
+    delta, f = _wall_force_est(x, r, rd, L)
     if delta <= 0.0:
         return 0.0
-    kw = x[IKW] if x[IKW] > 0.0 else 0.0
-    dw = x[IDW] if x[IDW] > 0.0 else 0.0
-    f = kw * delta + dw * L * rd
     return 0.0 if (f < 0.0 and unilateral) else f
 
 
@@ -810,18 +812,15 @@ def ekf_predict(x, P, u, ul, cfg, phys, qc, aux, buf):
 
 
 @njit(cache=True)
-def _place_wall(x, P, aux, xw, pxw, kw, dw, cfg):
-    """The wall as the detector found it, on a state from before the contact."""
-    for j in WALL_STATES:
-        for i in range(x.shape[0]):
-            P[i, j] = 0.0
-            P[j, i] = 0.0
-    P[IKW, IKW] = cfg[C_KW0_STD] ** 2
-    P[IDW, IDW] = cfg[C_DW0_STD] ** 2
+def _place_wall(x, P, aux, xw, pxw, cfg):
+    """The wall as the detector found it, on a state from before the contact (its Kw, Dw
+    are the detection's: out of contact they are frozen)."""
+    _restart_wall(x, P, cfg, aux)
+    for i in range(x.shape[0]):
+        P[i, IXW] = 0.0
+        P[IXW, i] = 0.0
     P[IXW, IXW] = pxw
-    x[IXW], x[IKW], x[IDW] = xw, kw, dw
-    aux[A_TC] = 0.0
-    aux[A_RUN] = 0.0
+    x[IXW] = xw
 
 
 @njit(cache=True)
@@ -857,7 +856,7 @@ def ekf_step(x, P, z, u, ul, cfg, phys, qc, aux, buf, rec, y_out, s_out, x_post,
     if aux[A_REWIND] == 0.0:
         return
     aux[A_REWIND] = 0.0
-    xw, pxw, kw, dw = x[IXW], P[IXW, IXW], x[IKW], x[IDW]
+    xw, pxw = x[IXW], P[IXW, IXW]
     L = phys[P_LEVER]
     fill = int(aux[A_HFILL])
     back = 0                      # samples back from this one (0: this one)
@@ -871,7 +870,7 @@ def ekf_step(x, P, z, u, ul, cfg, phys, qc, aux, buf, rec, y_out, s_out, x_post,
         x[i] = rec[k0, R_X + i]
         for j in range(n):
             P[i, j] = rec[k0, R_P + i * n + j]
-    _place_wall(x, P, aux, xw, pxw, kw, dw, cfg)
+    _place_wall(x, P, aux, xw, pxw, cfg)
     nis, nnis = aux[A_NIS], aux[A_NNIS]
     zz, uu, ll = np.empty(4), np.empty(2), np.empty(N_UL)
     y, sv = np.empty(5), np.empty(5)
@@ -981,6 +980,16 @@ class Estimator:
     @property
     def contact(self) -> bool:
         return bool(self.aux[A_CONTACT])
+
+    @property
+    def wall_starts(self) -> int:
+        """Walls learnt afresh so far: contacts found in the data and changes detected."""
+        return int(self.aux[A_CONTACTS])
+
+    @property
+    def wall_changes(self) -> int:
+        """Wall changes detected in contact so far."""
+        return int(self.aux[A_CHANGES])
 
     @property
     def nis_mean(self) -> float:

@@ -122,6 +122,7 @@ def run_graph(args) -> int:
     rclpy.init(context=ctx)
     procs: list[subprocess.Popen] = []
     nodes = []
+    bridge = None
     try:
         monitor_node = rclpy.create_node('graph_monitor', namespace='/vsa', context=ctx)
         monitor = Monitor(monitor_node)
@@ -133,7 +134,8 @@ def run_graph(args) -> int:
         else:
             if source == 'bridge':
                 from vss_ros.nodes.bridge_node import BridgeNode
-                nodes.append(BridgeNode(context=ctx, parameter_overrides=params['bridge']))
+                bridge = BridgeNode(context=ctx, parameter_overrides=params['bridge'])
+                nodes.append(bridge)
             else:
                 nodes.append(PlantSimNode(context=ctx, parameter_overrides=params['plant']))
             nodes += [ControllerNode(context=ctx, parameter_overrides=params['controller']),
@@ -185,12 +187,12 @@ def run_graph(args) -> int:
                 p.wait(timeout=10)
             except subprocess.TimeoutExpired:
                 p.kill()
+        if bridge is not None:
+            st = bridge.session.stats
+            print(f'bridge: {st.samples} samples, {st.lost} lost on the link, '
+                  f'{st.device_skipped} skipped by the device, {st.bad_frames} bad '
+                  f'frames, {st.watchdog_trips} watchdog trips')
         for n in nodes:
-            if type(n).__name__ == 'BridgeNode':
-                st = n.session.stats
-                print(f'bridge: {st.samples} samples, {st.lost} lost on the link, '
-                      f'{st.device_skipped} skipped by the device, {st.bad_frames} bad '
-                      f'frames, {st.watchdog_trips} watchdog trips')
             n.destroy_node()
         rclpy.try_shutdown(context=ctx)
         if device is not None:      # after the bridge, which stops the motors first

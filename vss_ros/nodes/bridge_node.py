@@ -129,7 +129,7 @@ class BridgeNode(Node):
         self.create_service(SetBool, '~/enable', self._srv_enable)
         # diagnostics at 1 Hz, and at once when the level changes (a trip, a lost link)
         self.create_timer(0.1, self._diagnostics)
-        self._diag_level = None
+        self._diag_key = None
         self._diag_time = 0.0
         self.open_problem = ''
         self._reopen = threading.Event()
@@ -323,13 +323,13 @@ class BridgeNode(Node):
             level, message = DiagnosticStatus.OK, 'READY'
         # at 1 Hz, and at once on a new level or link state (HOMING -> READY keeps WARN
         # when samples were lost, and must not wait a second to say so)
-        if (level, st) == self._diag_level and now - self._diag_time < 1.0:
+        if (level, st) == self._diag_key and now - self._diag_time < 1.0:
             return
         with self.lock:     # percentiles only for a message that goes out (1 Hz)
             lat, jit = stats.percentiles('latency'), stats.percentiles('jitter')
         self._last_diag = counters
         dt = now - self._diag_time
-        self._diag_level, self._diag_time = (level, st), now
+        self._diag_key, self._diag_time = (level, st), now
         values = {'port': self.get_parameter('port').value, 'state': st.value, 'link': link,
                   **counters, 'sample_rate': f'{new["samples"] / max(dt, 1e-3):.1f}',
                   'latency_p50_ms': f'{1e3 * lat[0]:.2f}',

@@ -26,8 +26,6 @@ from std_srvs.srv import SetBool, Trigger
 
 from vss_ros.controller import q1_reference
 from vss_ros.ekf import (
-    A_CHANGES,
-    A_CONTACTS,
     Estimator,
     EstimatorConfig,
     IDW,
@@ -299,8 +297,8 @@ class EstimatorNode(Node):
             values['dw'] = f'{self.last_x[IDW]:.3f}'
             values['dw_std'] = f'{math.sqrt(max(self.last_var[IDW], 0.0)):.3f}'
             values['wall_rest'] = f'{self.last_x[IXW]:.5f}'
-            values['wall_starts'] = int(self.est.aux[A_CONTACTS])   # contacts found + changes
-            values['wall_changes'] = int(self.est.aux[A_CHANGES])
+            values['wall_starts'] = self.est.wall_starts
+            values['wall_changes'] = self.est.wall_changes
         arr = DiagnosticArray()
         arr.header.stamp = self.get_clock().now().to_msg()
         arr.status = [status(f'{self.get_fully_qualified_name()}: inputs', level, message,

@@ -31,6 +31,7 @@ setup(
             'recorder = vss_ros.nodes.recorder_node:main',
             'plant_sim = vss_ros_sim.plant_sim_node:main',
             'bridge = vss_ros.nodes.bridge_node:main',
+            'composed = vss_ros.composed:main',
         ],
     },
 )

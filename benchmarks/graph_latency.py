@@ -1,11 +1,15 @@
 """Live-graph performance: samples dropped, CPU per node, latency joint_states -> estimate.
 
-Run: ``python benchmarks/graph_latency.py [--duration 60] [--rates 200 1000]``. Each node
-runs in its own process (the entry points ``ros2 run`` uses) on loopback DDS; a monitor in
-this process timestamps the arrival of every joint_states and estimate message, so the
-latency is the whole path plant -> svf -> estimator -> estimate as a subscriber sees it.
-CPU per node is read from /proc (user + system time over the run). ``--source emulator``
-replaces plant_sim by the bridge node and the device emulator (``vss device``) over a pty.
+Run: ``python benchmarks/graph_latency.py [--duration 60] [--rates 200 400 1000]
+[--modes processes composed]``. ``processes``: each node in its own process (the entry
+points ``ros2 run`` uses); ``composed``: plant_sim, controller, svf and estimator in one
+process (``ros2 run vss_ros composed``). DDS on loopback; a monitor in this process
+timestamps the arrival of every joint_states and estimate message, so the latency is the
+whole path plant -> estimator -> estimate as a subscriber sees it. CPU per process is read
+from /proc (user + system time over the run). ``--source emulator`` replaces plant_sim by
+the bridge node and the device emulator (``vss device``) over a pty. The table at the end
+puts the numbers beside those measured when issue 10 was filed (before: SVF topic waited
+for, rclpy message objects on every hop).
 """
 from __future__ import annotations
 
@@ -46,7 +50,14 @@ def start_emulator(rig_file: Path, tmp: Path) -> tuple[subprocess.Popen, Path]:
     return spawn(rig_file, tmp / 'device'), tmp / 'device'
 
 
-def run(rate: float, duration: float, source: str = 'plant') -> None:
+# issue 10, measured before the change (processes, 45 s): produced, without estimate,
+# CPU plant / controller / svf / estimator, latency p50 / p99 [ms]
+BEFORE = {200: ('100 %', '0', '22 / 13 / 11 / 26 %', '1.72 / 3.53'),
+          400: ('100 %', '0', '39 / 25 / 22 / 49 %', '1.26 / 195'),
+          1000: ('99 %', '27220 of 44416', '43 / 39 / 35 / 50 %', '189 / 237')}
+
+
+def run(rate: float, duration: float, source: str = 'plant', mode: str = 'processes') -> dict:
     import rclpy
     from rclpy.executors import SingleThreadedExecutor
     from sensor_msgs.msg import JointState
@@ -56,20 +67,24 @@ def run(rate: float, duration: float, source: str = 'plant') -> None:
     env = localhost_env(dict(os.environ))
     procs = {}
     nodes = dict(NODES)
-    device = None
+    device = link = None
     if source == 'emulator':
         device, link = start_emulator(rig_file, tmp)
         del nodes['plant_sim']
         nodes = {'bridge': 'vss_ros.nodes.bridge_node', **nodes}
+    extra = {'plant_sim': ['start_delay:=3.0'],
+             'bridge': [f'port:={link}', f'baud:={460800 if rate > 400 else 115200}']}
+    if mode == 'composed':
+        src = 'bridge' if source == 'emulator' else 'plant_sim'
+        nodes = {'composed': 'vss_ros.composed'}
+        extra = {'composed': [f'{src}:{p}' for p in extra[src]]}
     for name, module in nodes.items():
-        args = [sys.executable, '-m', module, '--ros-args', '-r', '__ns:=/vsa',
-                '-p', f'rig_file:={rig_file}']
-        if name == 'plant_sim':
-            args += ['-p', 'start_delay:=3.0']
-        if name == 'bridge':
-            args += ['-p', f'port:={link}', '-p', f'baud:={460800 if rate > 400 else 115200}']
-        if name == 'estimator' and source == 'emulator':
-            args += ['-p', 'svf_wait_samples:=10']
+        args = [sys.executable, '-m', module]
+        if mode == 'composed':
+            args += ['--source', 'bridge' if source == 'emulator' else 'plant']
+        args += ['--ros-args', '-r', '__ns:=/vsa', '-p', f'rig_file:={rig_file}']
+        for p in extra.get(name, ()):
+            args += ['-p', p]
         procs[name] = subprocess.Popen(args, env=env, stdout=subprocess.DEVNULL,
                                        stderr=open(tmp / f'{name}.log', 'w'))
     os.environ.update(env)
@@ -147,7 +162,7 @@ def run(rate: float, duration: float, source: str = 'plant') -> None:
     missing_est = sum(k not in arrivals_est for k in ks[:-10] if k >= k_first)
     before = sum(k < k_first for k in ks)
     sim_rate = produced / wall
-    print(f'{rate:6.0f} Hz for {wall:.0f} s ({source}): {produced} samples produced '
+    print(f'{rate:6.0f} Hz for {wall:.0f} s ({source}, {mode}): {produced} samples produced '
           f'({sim_rate:.0f}/s, {100 * sim_rate / rate:.0f} % of real time), '
           f'{expected - produced} stamps skipped, {missing_est} samples without an estimate '
           f'(after {before} samples published before the first estimate)')
@@ -156,25 +171,46 @@ def run(rate: float, duration: float, source: str = 'plant') -> None:
               f'{bridge_diag.get("lost")} lost on the link, {bridge_diag.get("device_skipped")} '
               f'periods the device skipped, {bridge_diag.get("published")} '
               f'published, {bridge_diag.get("bad_frames")} bad frames')
-    print('        CPU per node: ' + ', '.join(f'{n} {100 * (cpu1[n] - cpu0[n]) / wall:.0f} %'
-                                               for n in cpu1))
+    cpu = {n: 100 * (cpu1[n] - cpu0[n]) / wall for n in cpu1}
+    print('        CPU per process: ' + ', '.join(f'{n} {c:.0f} %' for n, c in cpu.items()))
+    row = {'rate': rate, 'mode': mode, 'produced': f'{100 * sim_rate / rate:.0f} %',
+           'missing': f'{missing_est} of {len(ks)}', 'cpu': ' / '.join(f'{c:.0f}' for c in
+                                                                      cpu.values()) + ' %',
+           'latency': 'no estimates'}
     if lat_warm.size:
-        print(f'        latency joint_states -> estimate after {WARMUP:g} s: p50 '
-              f'{1e3 * np.percentile(lat_warm, 50):.2f} ms, p99 '
-              f'{1e3 * np.percentile(lat_warm, 99):.2f} ms, max {1e3 * lat_warm.max():.2f} ms '
-              f'(whole run: p99 {1e3 * np.percentile(lat, 99):.2f} ms, max '
-              f'{1e3 * lat.max():.2f} ms)')
+        p50, p99, mx = (1e3 * np.percentile(lat_warm, 50), 1e3 * np.percentile(lat_warm, 99),
+                        1e3 * lat_warm.max())
+        print(f'        latency joint_states -> estimate after {WARMUP:g} s: p50 {p50:.2f} ms, '
+              f'p99 {p99:.2f} ms, max {mx:.2f} ms (whole run: p99 '
+              f'{1e3 * np.percentile(lat, 99):.2f} ms, max {1e3 * lat.max():.2f} ms)')
+        row['latency'] = f'{p50:.2f} / {p99:.2f} / {mx:.1f}'
+    return row
+
+
+def table(rows: list[dict], source: str) -> None:
+    """The rows as a markdown table, the numbers from when issue 10 was filed beside."""
+    print('\n| rate | mode | produced | without estimate | CPU per process | '
+          'latency p50 / p99 / max [ms] | before (issue 10): without estimate, p50 / p99 |')
+    print('|---|---|---|---|---|---|---|')
+    for r in rows:
+        before = BEFORE.get(int(r['rate'])) if source == 'plant' else None
+        was = f'{before[1]}, {before[3]}' if before and r['mode'] == 'processes' else ''
+        print(f"| {r['rate']:g} Hz | {r['mode']} | {r['produced']} | {r['missing']} | "
+              f"{r['cpu']} | {r['latency']} | {was} |")
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument('--duration', type=float, default=60.0)
-    ap.add_argument('--rates', type=float, nargs='+', default=[200.0, 1000.0])
+    ap.add_argument('--rates', type=float, nargs='+', default=[200.0, 400.0, 1000.0])
+    ap.add_argument('--modes', nargs='+', choices=('processes', 'composed'),
+                    default=['processes', 'composed'])
     ap.add_argument('--source', choices=('plant', 'emulator'), default='plant',
                     help='plant_sim, or the bridge + device emulator over a pty')
     args = ap.parse_args()
-    for rate in args.rates:
-        run(rate, args.duration, args.source)
+    rows = [run(rate, args.duration, args.source, mode)
+            for rate in args.rates for mode in args.modes]
+    table(rows, args.source)
 
 
 if __name__ == '__main__':

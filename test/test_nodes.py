@@ -155,6 +155,10 @@ def test_live_parameters_take_effect_and_bad_values_are_refused_with_the_reason(
         s = np.array(g.svf_msgs[n0 + 20:])
         assert np.std(np.diff(s[:, 2])) > 2.0 * rd_before
         assert g.svf.filter.wn == 400.0
+        # the estimator's own SVF (svf_source internal) is tuned on the estimator
+        assert not g.set(g.estimator, 'wn', -5.0).successful
+        assert g.set(g.estimator, 'wn', 150.0).successful
+        assert g.estimator.grid.filter.wn == 150.0
         # and the nodes kept running
         n = len(g.estimates)
         time.sleep(0.3)
@@ -193,8 +197,20 @@ def test_dropped_joint_states_give_predict_only_and_a_warning():
     assert abs(g.kw()[1][-1] - 1000.0) < 30.0
 
 
+def test_without_an_svf_node_the_internal_svf_estimates_in_full():
+    g = Graph(svf=False)
+    try:
+        g.wait_sim(4.0)
+    finally:
+        g.close()
+    st = g.estimator.stats
+    assert st['missing_svf'] == 0 and st['processed'] > 500
+    assert abs(g.kw()[1][-1] - 1000.0) < 20.0
+
+
 def test_missing_svf_warns_and_stale_inputs_are_an_error():
-    g = Graph(svf=False, estimator_params=[Parameter('stale_timeout', value=0.3)])
+    g = Graph(svf=False, estimator_params=[Parameter('stale_timeout', value=0.3),
+                                           Parameter('svf_source', value='topic')])
     try:
         g.wait_sim(2.0)
         time.sleep(1.2)

@@ -89,10 +89,10 @@ def _node_params(args, rig_file: str) -> dict[str, list]:
 def run_graph(args) -> int:
     localhost_env()
     import rclpy
-    from rclpy.executors import SingleThreadedExecutor
 
     from vss_ros.bag import read_recording
     from vss_ros.ekf import IKW, N_STATES
+    from vss_ros.nodes.common import make_executor
     from vss_ros.nodes.controller_node import ControllerNode
     from vss_ros.nodes.estimator_node import EstimatorNode
     from vss_ros.nodes.recorder_node import RecorderNode
@@ -141,7 +141,7 @@ def run_graph(args) -> int:
             nodes += [ControllerNode(context=ctx, parameter_overrides=params['controller']),
                       SvfNode(context=ctx, parameter_overrides=params['svf']),
                       EstimatorNode(context=ctx, parameter_overrides=params['estimator'])]
-        ex = SingleThreadedExecutor(context=ctx)
+        ex = make_executor(ctx)
         for n in nodes:
             ex.add_node(n)
         # as spin_node does: the start-up heap (174k objects: numba, llvm, rclpy) out of the

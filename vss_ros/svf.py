@@ -132,3 +132,35 @@ class StateVariableFilter:
             self._started = True
         svf_step(self.X, self.Ad, self.Bd, u)
         return self.X.copy()
+
+
+class GridSvf:
+    """A streaming SVF fed on the rig's sample grid, as the offline replay feeds it.
+
+    Samples are numbered by their slot on the grid (``round((t - t0) / Ts)``). A slot that
+    never came, or a sample with a non-finite value, holds the last input (the replay's
+    ``hold_missing``), so the filter's time stays on the grid and live equals offline.
+    """
+
+    def __init__(self, filt: StateVariableFilter) -> None:
+        self.filter = filt
+        self.reset()
+
+    def reset(self) -> None:
+        self.filter.reset()
+        self.last_k: int | None = None
+        self.last_u = np.zeros(self.filter.channels)
+        self.filled = 0
+
+    def step(self, k: int, u: np.ndarray) -> np.ndarray | None:
+        """States (4, channels) after slot ``k``; None if ``k`` is not after the last slot."""
+        if self.last_k is not None:
+            if k <= self.last_k:
+                return None
+            for _ in range(k - self.last_k - 1):
+                self.filter.step(self.last_u)
+                self.filled += 1
+        if np.isfinite(u).all():
+            self.last_u = np.asarray(u, dtype=np.float64)
+        self.last_k = k
+        return self.filter.step(self.last_u)

@@ -29,7 +29,8 @@ from vss_ros.nodes.common import (
     refuse,
     spin_node,
 )
-from vss_ros.nodes.conversions import joint_state, JointReader, to_sec, to_stamp
+from vss_ros.nodes.conversions import to_stamp
+from vss_ros.nodes.joint_state_cdr import JointStateDecoder, JointStateEncoder
 from vss_ros_sim.effects import CATALOGUE, EffectError, Effects, EXTRA
 from vss_ros_sim.plant import Plant, TRUTH_NAMES, Wall
 
@@ -79,12 +80,15 @@ class PlantSimNode(Node):
                            q1=q1_reference(self.rig, self.get_parameter('initial_kvsa').value))
         self.rng = np.random.default_rng(self.get_parameter('seed').value)
         self.commands: list[tuple[float, np.ndarray]] = []
-        self.read_cmd = JointReader(('q1', 'q2'), 'velocity')
+        self.read_cmd = JointStateDecoder(('q1', 'q2'), 'velocity')
+        self.write_joints = JointStateEncoder(JOINTS)
+        self.write_truth = JointStateEncoder((*TRUTH_NAMES, 'kw', 'dw', 'wall_rest'))
         self.pub_joints = self.create_publisher(JointState, 'joint_states',
                                                 PIPELINE_QOS)
         self.pub_truth = self.create_publisher(JointState, 'ground_truth', 10)
         self.pub_clock = self.create_publisher(Clock, '/clock', QoSProfile(depth=10))
-        self.create_subscription(JointState, 'command', self._on_command, PIPELINE_QOS)
+        self.create_subscription(JointState, 'command', self._on_command, PIPELINE_QOS,
+                                 raw=True)
         self.k = 0
         self.bad_commands = 0
         factor = self.factor = self.get_parameter('rate_factor').value
@@ -123,17 +127,18 @@ class PlantSimNode(Node):
             self.plant.set_effects(self._effects())
 
     # data -------------------------------------------------------------------------------
-    def _on_command(self, msg: JointState) -> None:
-        u = read_or_warn(self, self.read_cmd, msg, 'command')
-        if u is None:
+    def _on_command(self, msg: bytes) -> None:
+        read = read_or_warn(self, self.read_cmd, msg, 'command')
+        if read is None:
             self.bad_commands += 1
             return
+        t, u = read
         if not np.isfinite(u).all():
             self.bad_commands += 1
             self.get_logger().warn('ignored a NaN/inf command; the drives keep the last one',
                                    throttle_duration_sec=2.0)
             return
-        self.commands.append((to_sec(msg.header.stamp), u))
+        self.commands.append((t, u))
 
     def _effective(self, t: float) -> np.ndarray:
         """The setpoint in effect at simulated time t: last command stamped <= t - delay."""
@@ -172,12 +177,11 @@ class PlantSimNode(Node):
     def _sample(self) -> None:
         t = self.k * self.rig.ts
         y = self.plant.measure()
-        truth = self.plant.truth()
         if self.k == 0 or self.rng.random() >= self.get_parameter('drop_rate').value:
-            self.pub_joints.publish(joint_state(t, JOINTS, (y[1], y[2], y[0])))
-        wall = self.plant.wall
-        self.pub_truth.publish(joint_state(t, (*TRUTH_NAMES, 'kw', 'dw', 'wall_rest'),
-                                           (*truth, *wall.array(self.rig))))
+            self.pub_joints.publish(self.write_joints.encode(t, y[[1, 2, 0]]))
+        if self.pub_truth.get_subscription_count():     # nobody listening: not built
+            self.pub_truth.publish(self.write_truth.encode(
+                t, np.concatenate([self.plant.truth(), self.plant.wall.array(self.rig)])))
         if self.get_parameter('publish_clock').value:
             self.pub_clock.publish(Clock(clock=to_stamp(t)))
         dt = self.plant.dt

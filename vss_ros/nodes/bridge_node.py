@@ -39,7 +39,8 @@ from vss_ros.nodes.common import (
     spin_node,
     string,
 )
-from vss_ros.nodes.conversions import joint_state, JointReader, status
+from vss_ros.nodes.conversions import status
+from vss_ros.nodes.joint_state_cdr import JointStateDecoder, JointStateEncoder
 
 JOINTS = ('q1', 'q2', 'r')
 BAUDS = (57600, 115200, 230400, 250000, 460800, 500000, 921600, 1000000, 2000000)
@@ -121,10 +122,12 @@ class BridgeNode(Node):
         self.lock = threading.Lock()
         self.tx = _SerialTx()
         self.session = LinkSession(self.rig, self.tx, self._link_config(), log=self._log)
-        self.read_cmd = JointReader(('q1', 'q2'), 'velocity')
+        self.read_cmd = JointStateDecoder(('q1', 'q2'), 'velocity')
+        self.write = JointStateEncoder(JOINTS)
         self.pub = self.create_publisher(JointState, 'joint_states', PIPELINE_QOS)
         self.pub_diag = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
-        self.create_subscription(JointState, 'command', self._on_command, PIPELINE_QOS)
+        self.create_subscription(JointState, 'command', self._on_command, PIPELINE_QOS,
+                                 raw=True)
         self.create_service(Trigger, '~/home', self._srv_home)
         self.create_service(SetBool, '~/enable', self._srv_enable)
         # diagnostics at 1 Hz, and at once when the level changes (a trip, a lost link)
@@ -247,17 +250,18 @@ class BridgeNode(Node):
                 silent = (0.0 if self.session.state is State.HANDSHAKE
                           else self.session.silent_for(now))
             for r in readings:
-                self.pub.publish(joint_state(r.t, JOINTS, (r.q1, r.q2, r.r)))
+                self.pub.publish(self.write.encode(r.t, (r.q1, r.q2, r.r)))
             if silent > silent_limit:
                 with self.lock:
                     self.session.disconnected(f'no frame from {port} for {silent:.1f} s')
                 return
 
     # ROS side ---------------------------------------------------------------------------
-    def _on_command(self, msg: JointState) -> None:
-        u = read_or_warn(self, self.read_cmd, msg, 'command')
-        if u is None:
+    def _on_command(self, msg: bytes) -> None:
+        read = read_or_warn(self, self.read_cmd, msg, 'command')
+        if read is None:
             return
+        u = read[1]
         with self.lock:
             _sent, warn = self.session.command(float(u[0]), float(u[1]), time.time())
         if warn:

@@ -116,18 +116,24 @@ def spin_until_shutdown(executor, context=None) -> None:
 
 
 def spin_node(node_class, args=None, **kwargs) -> None:
-    """The ros2/demos main(): init, construct, spin, clean up whatever happens.
+    """The ros2/demos main(): init, construct, spin, clean up whatever happens."""
+    spin_nodes([node_class], args, **kwargs)
+
+
+def spin_nodes(node_classes, args=None, **kwargs) -> None:
+    """Construct the nodes in one process and spin them on one executor until shutdown.
 
     The garbage collector's generations are frozen after construction (``gc.freeze``): the
     objects made at start-up are never scanned again, which shortens the collections that
     otherwise land in the sample-to-estimate latency's tail.
     """
     rclpy.init(args=args)
-    node = None
+    nodes = []
     try:
-        node = node_class(**kwargs)
         executor = make_executor()
-        executor.add_node(node)
+        for node_class in node_classes:
+            nodes.append(node_class(**kwargs))
+            executor.add_node(nodes[-1])
         gc.collect()
         gc.freeze()
         spin_until_shutdown(executor)
@@ -138,6 +144,6 @@ def spin_node(node_class, args=None, **kwargs) -> None:
         if rclpy.ok():
             raise
     finally:
-        if node is not None:
+        for node in nodes:
             node.destroy_node()
         rclpy.try_shutdown()

@@ -30,7 +30,7 @@ from vss_ros.nodes.common import (
     spin_node,
     string,
 )
-from vss_ros.nodes.conversions import joint_state, JointReader, to_sec
+from vss_ros.nodes.joint_state_cdr import JointStateDecoder, JointStateEncoder
 from vss_ros.profiles import KINDS, Profile, ProfileError
 
 PROFILE_PARAMS = ('profile', 'center', 'amplitude', 'frequency', 'ramp', 'seed')
@@ -65,7 +65,8 @@ class ControllerNode(Node):
                                       0.01, 600.0))
         self.add_on_set_parameters_callback(self._validate)
         self.add_post_set_parameters_callback(self._apply)
-        self.read = JointReader(('q1', 'q2'))
+        self.read = JointStateDecoder(('q1', 'q2'))
+        self.write = JointStateEncoder(('q1', 'q2'), ('velocity',))
         self.integ = np.zeros(2)
         self.t0: float | None = None
         self.q2_start = 0.0
@@ -75,8 +76,8 @@ class ControllerNode(Node):
         # load the compiled kernel before the first sample
         controller_step(np.zeros(2), np.zeros(3), np.zeros(2), self.gains, self.rig.ts)
         self.pub = self.create_publisher(JointState, 'command', PIPELINE_QOS)
-        self.create_subscription(JointState, 'joint_states', self._on_joints,
-                                 PIPELINE_QOS)
+        self.create_subscription(JointState, 'joint_states', self._on_joints, PIPELINE_QOS,
+                                 raw=True)
 
     def _profile(self, overrides: dict | None = None) -> Profile:
         v = {n: (overrides or {}).get(n, self.get_parameter(n).value) for n in PROFILE_PARAMS}
@@ -119,11 +120,11 @@ class ControllerNode(Node):
             self.get_logger().warn(f'joint_states resumed after {gap:.3f} s: profile paused '
                                    'over the gap, integrators held')
 
-    def _on_joints(self, msg: JointState) -> None:
-        t = to_sec(msg.header.stamp)
-        q = read_or_warn(self, self.read, msg, 'joint_states')
-        if q is None:
+    def _on_joints(self, msg: bytes) -> None:
+        read = read_or_warn(self, self.read, msg, 'joint_states')
+        if read is None:
             return
+        t, q = read
         if self.get_parameter('stop').value or not np.isfinite(q).all():
             u = np.zeros(2)
         else:
@@ -136,7 +137,7 @@ class ControllerNode(Node):
             q2, q2d = self.profile.evaluate(t - self.t0)
             ref = np.array([self.q1_ref, float(q2), float(q2d)])
             u = controller_step(self.integ, ref, q, self.gains, self.rig.ts)
-        self.pub.publish(joint_state(t, ('q1', 'q2'), velocity=u))
+        self.pub.publish(self.write.encode(t, u))
 
 
 def main(args=None) -> None:

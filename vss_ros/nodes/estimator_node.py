@@ -1,9 +1,19 @@
-"""estimator: EKF + update law over joint_states, command and svf -> estimate, diagnostics.
+"""estimator: EKF + update law over joint_states and command -> estimate, diagnostics.
 
-Inputs are synchronised by stamp on the rig's sample grid, never by arrival order: sample k
-is processed when its joint_states and its svf message (same stamp) are both in, or, if the
-svf message has not come within ``svf_wait_samples`` later samples, without it (the update
-law and the SVF velocity are skipped for that sample; WARN). A joint_states sample missing
+The derivatives come from the state variable filter. With ``svf_source: internal`` (the
+default) the estimator runs the SVF node's own filter (``svf.GridSvf``, same kernel, same
+``wn`` and ``svf_damping`` parameters) over the joint_states it receives: a sample is
+estimated the moment it arrives, with no second message to wait for, and the offline replay
+(which recomputes the SVF from the recorded joint_states) is equal to it by construction.
+The svf node and its topic stay for everyone else (plots, recordings, other consumers).
+At 1 kHz the extra subscription and the wait for the svf message were a third of the
+estimator's CPU and most of its latency (README, the live graph).
+
+With ``svf_source: topic`` it takes the ``svf`` topic instead. Inputs are synchronised by
+stamp on the rig's sample grid, never by arrival order: sample k is processed when its
+joint_states and its svf message (same stamp) are both in, or, if the svf message has not
+come within ``svf_wait_samples`` later samples, without it (the update law and the SVF
+velocity are skipped for that sample; WARN). A joint_states sample missing
 from the grid is a prediction-only step (WARN). No joint_states for ``stale_timeout`` s is an
 ERROR on ``/diagnostics``. The command used from t(k) to t(k+1) is chosen with the same rule as
 the offline replay (``pipeline.command_index``), so a recorded run replays to the same numbers.
@@ -20,6 +30,7 @@ import time
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 import numpy as np
+from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from std_srvs.srv import SetBool, Trigger
@@ -44,13 +55,16 @@ from vss_ros.nodes.common import (
     refuse,
     spin_node,
 )
-from vss_ros.nodes.conversions import joint_state, JointReader, status, to_sec
-from vss_ros.pipeline import command_lag
+from vss_ros.nodes.conversions import status
+from vss_ros.nodes.joint_state_cdr import JointStateDecoder, JointStateEncoder
+from vss_ros.pipeline import command_lag, SvfConfig
 from vss_ros.settings import check, defaults, PARAMETERS, to_configs
-from vss_ros.svf import SVF_NAMES, unflatten
+from vss_ros.svf import CHANNELS, GridSvf, StateVariableFilter, SVF_NAMES, unflatten
 from vss_ros.update_law import N_UL, wall_torque_rate
 
 TUNABLES = tuple(p for p in PARAMETERS if p.name not in ('wn', 'svf_damping', 'sensor_delay'))
+SVF_TUNABLES = tuple(p for p in PARAMETERS if p.name in ('wn', 'svf_damping'))
+SVF_SOURCES = ('internal', 'topic')
 NO_UL = np.full(N_UL, np.nan)
 
 
@@ -59,7 +73,16 @@ class EstimatorNode(Node):
         super().__init__('estimator', namespace=kwargs.pop('namespace', '/vsa'), **kwargs)
         self.rig = declare_rig(self)
         init = defaults()
-        for p in TUNABLES:
+        self.svf_source = self.declare_parameter(
+            'svf_source', 'internal',
+            ParameterDescriptor(description='where the derivatives come from: internal (the '
+                                'SVF run here on joint_states) or topic (the svf topic)',
+                                read_only=True)).value
+        if self.svf_source not in SVF_SOURCES:
+            raise SystemExit(f'estimator: svf_source must be one of {SVF_SOURCES}, '
+                             f'got {self.svf_source!r}')
+        self.tunables = TUNABLES + (SVF_TUNABLES if self.svf_source == 'internal' else ())
+        for p in self.tunables:
             value = init[p.name]
             if p.low is None:
                 self.declare_parameter(p.name, bool(value), boolean(p.description))
@@ -76,21 +99,26 @@ class EstimatorNode(Node):
                                integer('samples to wait for an svf message', 0, 100))
         self.add_on_set_parameters_callback(self._validate)
         self.add_post_set_parameters_callback(self._apply)
-        self.est = Estimator(self.rig, self._config())
+        config, svf = self._configs()
+        self.est = Estimator(self.rig, config)
+        self.grid = GridSvf(StateVariableFilter(svf.wn, svf.a, self.rig.ts,
+                                                channels=len(CHANNELS)))
         self.phys = self.rig.physics_array()
         self._warm_up()
-        self.read_joints = JointReader(('r', 'q1', 'q2'))
-        self.read_cmd = JointReader(('q1', 'q2'), 'velocity')
-        self.read_svf = JointReader(SVF_NAMES)
+        self.read_joints = JointStateDecoder(CHANNELS)
+        self.read_cmd = JointStateDecoder(('q1', 'q2'), 'velocity')
+        self.read_svf = JointStateDecoder(SVF_NAMES)
+        self.write = JointStateEncoder(STATE_NAMES, ('position', 'effort'))
         self.enabled = True
         self._reset_streams()
         self.pub = self.create_publisher(JointState, 'estimate', PIPELINE_QOS)
         self.pub_diag = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
-        self.create_subscription(JointState, 'joint_states', self._on_joints,
-                                 PIPELINE_QOS)
-        self.create_subscription(JointState, 'command', self._on_command,
-                                 PIPELINE_QOS)
-        self.create_subscription(JointState, 'svf', self._on_svf, PIPELINE_QOS)
+        self.create_subscription(JointState, 'joint_states', self._on_joints, PIPELINE_QOS,
+                                 raw=True)
+        self.create_subscription(JointState, 'command', self._on_command, PIPELINE_QOS,
+                                 raw=True)
+        if self.svf_source == 'topic':
+            self.create_subscription(JointState, 'svf', self._on_svf, PIPELINE_QOS, raw=True)
         self.create_service(Trigger, '~/reset', self._srv_reset)
         self.create_service(SetBool, '~/enable', self._srv_enable)
         self.create_timer(1.0, self._diagnostics)
@@ -109,14 +137,15 @@ class EstimatorNode(Node):
         self.est.step(z, np.zeros(2), ul)
         self.est.predict(np.zeros(2), NO_UL)
         self.est.reset()
+        self.grid.step(0, z[:3])
+        self.grid.reset()
 
     # parameters -----------------------------------------------------------------------
-    def _config(self) -> EstimatorConfig:
-        values = {p.name: self.get_parameter(p.name).value for p in TUNABLES}
-        return to_configs(values)[0]
+    def _configs(self) -> tuple[EstimatorConfig, SvfConfig]:
+        return to_configs({p.name: self.get_parameter(p.name).value for p in self.tunables})
 
     def _validate(self, params):
-        values = {p.name: self.get_parameter(p.name).value for p in TUNABLES}
+        values = {p.name: self.get_parameter(p.name).value for p in self.tunables}
         for p in params:
             if p.name in values:
                 reason = check(p.name, p.value)
@@ -130,8 +159,11 @@ class EstimatorNode(Node):
         return accept()
 
     def _apply(self, params) -> None:
-        if any(p.name in {t.name for t in TUNABLES} for p in params):
-            self.est.configure(self._config())
+        if any(p.name in {t.name for t in self.tunables} for p in params):
+            config, svf = self._configs()
+            self.est.configure(config)
+            if self.svf_source == 'internal':
+                self.grid.filter.retune(svf.wn, svf.a)
             changed = ', '.join(f'{p.name}={p.value}' for p in params)
             self.get_logger().info(f'estimator retuned: {changed}')
 
@@ -139,6 +171,7 @@ class EstimatorNode(Node):
     def _reset_streams(self) -> None:
         self.t0: float | None = None
         self.next_slot = 0
+        self.grid.reset()
         self.samples: dict[int, np.ndarray] = {}
         self.svf: dict[int, np.ndarray] = {}
         self.max_slot = -1
@@ -175,16 +208,17 @@ class EstimatorNode(Node):
             self.t0 = t
         return int(round((t - self.t0) * self.rig.sample_rate))
 
-    def _on_joints(self, msg: JointState) -> None:
+    def _on_joints(self, msg: bytes) -> None:
         if not self.enabled:
             return
-        z = read_or_warn(self, self.read_joints, msg, 'joint_states')
-        if z is None:
+        read = read_or_warn(self, self.read_joints, msg, 'joint_states')
+        if read is None:
             self.stats['bad_messages'] += 1
             return
+        t, z = read
         self.last_joint_wall = time.monotonic()
         self.window['joint_states'] += 1
-        k = self._slot(to_sec(msg.header.stamp))
+        k = self._slot(t)
         if k < self.next_slot or not np.isfinite(z).all():
             self.stats['bad_messages'] += 1
             return
@@ -192,33 +226,34 @@ class EstimatorNode(Node):
         self.max_slot = max(self.max_slot, k)
         self._drain()
 
-    def _on_svf(self, msg: JointState) -> None:
+    def _on_svf(self, msg: bytes) -> None:
         if not self.enabled:
             return
-        values = read_or_warn(self, self.read_svf, msg, 'svf')
-        if values is None:
+        read = read_or_warn(self, self.read_svf, msg, 'svf')
+        if read is None:
             self.stats['bad_messages'] += 1
             return
+        t, values = read
         self.last_svf_wall = time.monotonic()
         self.window['svf'] += 1
         if self.t0 is None:
             return
-        k = self._slot(to_sec(msg.header.stamp))
+        k = self._slot(t)
         if k < self.next_slot:
             self.stats['late_svf'] += 1
             return
         self.svf[k] = unflatten(values)
         self._drain()
 
-    def _on_command(self, msg: JointState) -> None:
-        u = read_or_warn(self, self.read_cmd, msg, 'command')
-        if u is None:
+    def _on_command(self, msg: bytes) -> None:
+        read = read_or_warn(self, self.read_cmd, msg, 'command')
+        if read is None:
             self.stats['bad_messages'] += 1
             return
+        t, u = read
         if not np.isfinite(u).all():
             self.stats['bad_messages'] += 1
             return
-        t = to_sec(msg.header.stamp)
         i = bisect_right(self.cmd_t, t)
         self.cmd_t.insert(i, t)
         self.cmd_u.insert(i, u)
@@ -235,11 +270,16 @@ class EstimatorNode(Node):
         while self.next_slot <= self.max_slot:
             k = self.next_slot
             z = self.samples.get(k)
-            s = self.svf.get(k)
             t = self.t0 + k * self.rig.ts
-            if z is not None and (s is not None or self.max_slot - k >= wait):
+            if z is not None:
+                if self.svf_source == 'internal':
+                    s = self.grid.step(k, z)
+                else:
+                    s = self.svf.get(k)
+                    if s is None and self.max_slot - k < wait:
+                        return          # its svf message may still come
                 self._step(t, z, s)
-            elif z is None and self.max_slot > k:
+            elif self.max_slot > k:
                 self.stats['missing_joint_states'] += 1
                 self.window['missing_joint_states'] += 1
                 self.get_logger().warn(f'joint_states sample at t={t:.3f} s missing: '
@@ -265,16 +305,17 @@ class EstimatorNode(Node):
             ul = wall_torque_rate(svf, self.phys, self.est.config.belt_anticipation)
         x, P = self.est.step(zz, self._command_for(t), ul)
         self.stats['processed'] += 1
-        self.pub.publish(joint_state(t, STATE_NAMES, x, effort=np.diag(P)))
         self.last_x, self.last_var = x, np.diag(P)
+        self.pub.publish(self.write.encode(t, x, self.last_var))
 
     # diagnostics ------------------------------------------------------------------------
     def _diagnostics(self) -> None:
         now = time.monotonic()
         timeout = self.get_parameter('stale_timeout').value
-        stale = [name for name, last in (('joint_states', self.last_joint_wall),
-                                         ('svf', self.last_svf_wall))
-                 if now - last > timeout]
+        inputs = [('joint_states', self.last_joint_wall)]
+        if self.svf_source == 'topic':
+            inputs.append(('svf', self.last_svf_wall))
+        stale = [name for name, last in inputs if now - last > timeout]
         w = self.window
         if not self.enabled:
             level, message = DiagnosticStatus.OK, 'disabled'

@@ -3,7 +3,8 @@
 Output: sensor_msgs/JointState, name = ``svf.SVF_NAMES`` (r, r_dot, r_ddot, r_dddot, q1, ...),
 position = the values, stamped with the source sample's stamp. A gap in the joint_states
 stamps is filled by holding the last input for the missing samples (as the offline replay
-does), so the filter's timing stays on the sample grid. ``wn`` and ``svf_damping`` are live.
+does), so the filter's timing stays on the sample grid (``svf.GridSvf``). ``wn`` and
+``svf_damping`` are live.
 """
 from __future__ import annotations
 
@@ -20,10 +21,10 @@ from vss_ros.nodes.common import (
     refuse,
     spin_node,
 )
-from vss_ros.nodes.conversions import joint_state, JointReader, to_sec
+from vss_ros.nodes.joint_state_cdr import JointStateDecoder, JointStateEncoder
 from vss_ros.pipeline import SvfConfig
 from vss_ros.settings import BY_NAME, check
-from vss_ros.svf import CHANNELS, flatten, StateVariableFilter, SVF_NAMES
+from vss_ros.svf import CHANNELS, flatten, GridSvf, StateVariableFilter, SVF_NAMES
 
 
 class SvfNode(Node):
@@ -41,14 +42,13 @@ class SvfNode(Node):
                                           self.get_parameter('svf_damping').value,
                                           self.rig.ts, channels=len(CHANNELS))
         self.filter.step(np.zeros(len(CHANNELS)))   # load the compiled kernel before data
-        self.filter.reset()
-        self.read = JointReader(CHANNELS)
-        self.last_t: float | None = None
-        self.last_u: np.ndarray | None = None
-        self.filled = 0
+        self.grid = GridSvf(self.filter)
+        self.read = JointStateDecoder(CHANNELS)
+        self.write = JointStateEncoder(SVF_NAMES)
+        self.t0: float | None = None
         self.pub = self.create_publisher(JointState, 'svf', PIPELINE_QOS)
-        self.create_subscription(JointState, 'joint_states', self._on_joints,
-                                 PIPELINE_QOS)
+        self.create_subscription(JointState, 'joint_states', self._on_joints, PIPELINE_QOS,
+                                 raw=True)
 
     def _validate(self, params):
         for p in params:
@@ -65,26 +65,20 @@ class SvfNode(Node):
             self.get_logger().info(f'SVF retuned: Wn = {self.filter.wn:g} rad/s, '
                                    f'a = {self.filter.a:g}')
 
-    def _on_joints(self, msg: JointState) -> None:
-        t = to_sec(msg.header.stamp)
-        u = read_or_warn(self, self.read, msg, 'joint_states')
-        if u is None:
+    def _on_joints(self, msg: bytes) -> None:
+        read = read_or_warn(self, self.read, msg, 'joint_states')
+        if read is None:
             return
-        if self.last_t is not None:
-            gap = int(round((t - self.last_t) * self.rig.sample_rate))
-            if gap <= 0:
-                self.get_logger().warn(f'joint_states stamp {t:.6f} s is not after '
-                                       f'{self.last_t:.6f} s; dropped', throttle_duration_sec=2.0)
-                return
-            for _ in range(gap - 1):  # missing samples: hold the last input
-                self.filter.step(self.last_u)
-                self.filled += 1
-        if not np.isfinite(u).all():
-            u = self.last_u if self.last_u is not None else np.zeros(len(CHANNELS))
-        states = self.filter.step(u)
-        self.last_t, self.last_u = t, u
-        self.pub.publish(joint_state(t, SVF_NAMES, flatten(states)))
-
+        t, u = read
+        if self.t0 is None:
+            self.t0 = t
+        k = int(round((t - self.t0) * self.rig.sample_rate))
+        states = self.grid.step(k, u)
+        if states is None:
+            self.get_logger().warn(f'joint_states stamp {t:.6f} s is not after the last one; '
+                                   'dropped', throttle_duration_sec=2.0)
+            return
+        self.pub.publish(self.write.encode(t, flatten(states)))
 
 def main(args=None) -> None:
     spin_node(SvfNode, args)

@@ -77,7 +77,10 @@ def run(rate: float, duration: float, source: str = 'plant', mode: str = 'proces
     if mode == 'composed':
         src = 'bridge' if source == 'emulator' else 'plant_sim'
         nodes = {'composed': 'vss_ros.composed'}
-        extra = {'composed': [f'{src}:{p}' for p in extra[src]]}
+        params = tmp / 'source.yaml'     # the source node's parameters: its own section
+        params.write_text(f'/vsa/{src}:\n  ros__parameters:\n' + ''.join(
+            f'    {p.split(":=")[0]}: {p.split(":=")[1]}\n' for p in extra[src]))
+        extra = {}
     for name, module in nodes.items():
         args = [sys.executable, '-m', module]
         if mode == 'composed':
@@ -85,6 +88,8 @@ def run(rate: float, duration: float, source: str = 'plant', mode: str = 'proces
         args += ['--ros-args', '-r', '__ns:=/vsa', '-p', f'rig_file:={rig_file}']
         for p in extra.get(name, ()):
             args += ['-p', p]
+        if mode == 'composed':
+            args += ['--params-file', str(params)]
         procs[name] = subprocess.Popen(args, env=env, stdout=subprocess.DEVNULL,
                                        stderr=open(tmp / f'{name}.log', 'w'))
     os.environ.update(env)

@@ -1,14 +1,14 @@
 """composed: the live graph's nodes in one process, for the lowest latency.
 
 ``ros2 run vss_ros composed [--source plant|bridge] --ros-args -r __ns:=/vsa
--p rig_file:=RIG [-p plant_sim:wall_stiffness:=200.0 ...]``
+-p rig_file:=RIG [--params-file nodes.yaml]``
 
 The same node classes, topics and parameters as when each runs in its own process
 (``plant_sim`` or ``bridge``, ``controller``, ``svf``, ``estimator``), spun by one rclpy
 EventsExecutor. A message between them skips the inter-process wake-ups (about 100 us of
 CPU per hop here), which at 1 kHz is most of what the sample-to-estimate latency is made of
-(README, the live graph). ``-p name:=value`` sets a parameter on every node that declares it,
-``-p node:name:=value`` on that node only (ROS 2 rules).
+(README, the live graph). ``-p name:=value`` sets a parameter on every node that declares it;
+a parameter file's ``/vsa/plant_sim:`` section (``--params-file``) on that node only.
 """
 from __future__ import annotations
 

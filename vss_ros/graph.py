@@ -5,8 +5,8 @@
 against any device (the rig). Everything downstream of joint_states is the same.
 
 By default the five nodes (plant_sim, controller, svf, estimator, recorder) are composed in
-one process on one single-threaded executor: intra-process hops cost no extra process
-wake-ups, which on a 2-core machine keeps the sample-to-estimate latency lowest (see
+one process on one EventsExecutor: intra-process hops cost no extra process wake-ups, which
+on a 2-core machine keeps the sample-to-estimate latency lowest (see
 ``benchmarks/graph_latency.py``). ``--processes`` runs each node as its own process through the
 same entry points ``ros2 run`` uses.
 """
@@ -76,10 +76,7 @@ def _node_params(args, rig_file: str) -> dict[str, list]:
                            Parameter('initial_kvsa', value=float(args.kvsa))],
         'controller': common + [Parameter('kvsa_reference', value=float(args.kvsa))],
         'svf': common,
-        # the bridge publishes from its reader thread, outside the executor's order: give
-        # the svf message more time before a sample goes without it
-        'estimator': common + ([Parameter('svf_wait_samples', value=10)]
-                               if args.port is not None else []),
+        'estimator': common,
         'recorder': common + [Parameter('output', value=str(args.record))],
         'bridge': common + [Parameter('port', value=str(args.port or '')),
                             Parameter('baud', value=int(args.baud))],
@@ -230,8 +227,9 @@ def _summary(args, rig, monitor, bag, read_recording, replay, IKW) -> int:
           f'of the bag matches the live Kw within {diff.max():.3g} N/m (max over '
           f'{ok.sum()} samples; {diff[-1]:.3g} N/m at the end)')
     if diff.max() > 1e-6:
-        print('  (the live estimator skipped the SVF input of samples whose svf message came '
-              'late, see its WARN lines; the replay always has it)')
+        print(f'  (the estimator and the recording did not see the same inputs: {data.missing} '
+              'samples missing from the bag; a node process may also have missed the first '
+              'commands, sent before its subscription matched)')
     return 0
 
 

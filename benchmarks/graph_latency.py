@@ -81,7 +81,11 @@ def run(rate: float, duration: float, source: str = 'plant', mode: str = 'proces
         params.write_text(f'/vsa/{src}:\n  ros__parameters:\n' + ''.join(
             f'    {p.split(":=")[0]}: {p.split(":=")[1]}\n' for p in extra[src]))
         extra = {}
-    for name, module in nodes.items():
+    # the bridge last: it sends samples as soon as the device is homed, and a controller
+    # still loading its kernels then trips the device watchdog (a re-homing in the numbers)
+    for name, module in sorted(nodes.items(), key=lambda item: item[0] == 'bridge'):
+        if name == 'bridge':
+            time.sleep(4.0)
         args = [sys.executable, '-m', module]
         if mode == 'composed':
             args += ['--source', 'bridge' if source == 'emulator' else 'plant']
@@ -176,7 +180,9 @@ def run(rate: float, duration: float, source: str = 'plant', mode: str = 'proces
               f'{bridge_diag.get("lost")} lost on the link, {bridge_diag.get("device_skipped")} '
               f'periods the device skipped, {bridge_diag.get("published")} '
               f'published, {bridge_diag.get("bad_frames")} bad frames')
-    cpu = {n: 100 * (cpu1[n] - cpu0[n]) / wall for n in cpu1}
+    order = ('plant_sim', 'bridge', 'composed', 'controller', 'svf', 'estimator',
+             'device emulator')
+    cpu = {n: 100 * (cpu1[n] - cpu0[n]) / wall for n in sorted(cpu1, key=order.index)}
     print('        CPU per process: ' + ', '.join(f'{n} {c:.0f} %' for n, c in cpu.items()))
     row = {'rate': rate, 'mode': mode, 'produced': f'{100 * sim_rate / rate:.0f} %',
            'missing': f'{missing_est} of {len(ks)}', 'cpu': ' / '.join(f'{c:.0f}' for c in

@@ -16,8 +16,9 @@ from vss_ros.nodes.joint_state_cdr import (
     JointStateEncoder,
 )
 
-# ROS strings end at a NUL: none inside
-text = st.text(st.characters(blacklist_characters='\x00'), max_size=9)
+# ROS strings are UTF-8 and end at a NUL: no NUL inside, no lone surrogates
+text = st.text(st.characters(blacklist_characters='\x00', blacklist_categories=('Cs',)),
+               max_size=9)
 names_st = st.lists(text, min_size=0, max_size=6, unique=True)
 finite = st.floats(allow_nan=False, allow_infinity=False, width=64)
 

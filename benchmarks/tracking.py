@@ -57,6 +57,17 @@ def cases() -> list[Case]:
              effects=None),
         Case('unchanged wall, 10 bit (for reference)', R10, Wall(1000.0, 2.0), 0.0, 1000.0,
              2.0),
+        # a new wall against a fresh start on it, and the same changes on the 14-bit rig
+        Case('fresh start on Kw 200, 10 bit (reference)', R10, Wall(200.0, 2.0), 0.0, 200.0,
+             2.0),
+        Case('Kw 1000 -> 200 at 30 s, 14 bit', R14,
+             [(0.0, Wall(1000.0, 2.0)), (30.0, Wall(200.0, 2.0))], 30.0, 200.0, 2.0,
+             effects=None),
+        Case('contact lost 30-31 s, then Kw 200, 14 bit', R14,
+             [(0.0, Wall(1000.0, 2.0)), (30.0, Wall(1000.0, 2.0, 1.0)),
+              (31.0, Wall(200.0, 2.0))], 31.0, 200.0, 2.0, effects=None),
+        Case('fresh start on Kw 200, 14 bit (reference)', R14, Wall(200.0, 2.0), 0.0, 200.0,
+             2.0, effects=None),
     ]
     return out
 
@@ -86,7 +97,8 @@ def main() -> None:
         rs = ', '.join(f'{t:.2f}' for t in r['restarts'][:4])
         print(f'{c.name:44s} {r["t2"]:7.2f}s {r["kw"]:8.1f} {100 * r["kw_err"]:+7.2f}% '
               f'{r["dw"]:8.1f} {100 * r["dw_err"]:+7.1f}% {100 * r["cover"]:5.1f}%  {rs}')
-    print('to 2 %: from the change (first contact for the offsets and the clip) until Kw stays '
+    print('to 2 %: from the change (first contact for the offsets, the clip and the fresh '
+          'starts) until Kw stays '
           'within 2 %; cover: samples from 0.5 s after it whose 95 % interval holds the true '
           f'Kw. The accuracy table: benchmarks/accuracy.py. '
           f'Wall time {time.time() - t_start:.1f} s.')

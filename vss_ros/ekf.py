@@ -60,17 +60,19 @@ WALL_STATES = (IKW, IDW, IXW)
  C_QUANT_MAX, C_R_RDOT, C_USE_KVSA, C_TAU, C_ALPHA_BOOST, C_Q_BOOST, C_KVSA_FLOOR,
  C_IV, C_PLAY, C_FRICTION, C_RB, C_LIMIT, C_KSTOP, C_EXPONENT, C_XW_STD, C_DET_K, C_DET_MIN,
  C_RELEARN, C_KW0_STD, C_DW0_STD, C_XW_PRIOR, C_UNILATERAL, C_SVF_DELAY, C_CHG_Z,
- C_CHG_T, C_CHG_WARM, C_CHG_FLOOR) = range(36)
-N_CFG = 36
+ C_CHG_T, C_CHG_WARM, C_CHG_FLOOR, C_KW0, C_DW0) = range(38)
+N_CFG = 38
 # aux vector: time in contact [s], NIS sum, NIS count, contact flag of last predict, wall
 # found (contact detected in the data), free-motion mean square of the wall torque [Nm^2],
 # free samples seen, samples above the threshold in a row, time out of contact [s], ring
 # buffer head and fill, contacts detected so far; change detector: residual variance
 # [Nm^2], samples behind it, signed run length, changes detected; a contact found this step
-# (re-run the window), the sample record's head and fill
+# (> 0: re-run the window) or a change (< 0: samples to re-run), the sample record's head and
+# fill, time left [s] in which a re-learnt Dw is kept >= 0, the change was to a softer wall
 (A_TC, A_NIS, A_NNIS, A_CONTACT, A_FOUND, A_MS, A_NFREE, A_ABOVE, A_OUT, A_HEAD, A_NBUF,
- A_CONTACTS, A_EVAR, A_NE, A_RUN, A_CHANGES, A_REWIND, A_HHEAD, A_HFILL) = range(19)
-N_AUX = 19
+ A_CONTACTS, A_EVAR, A_NE, A_RUN, A_CHANGES, A_REWIND, A_HHEAD, A_HFILL, A_PASSIVE,
+ A_SOFTER) = range(21)
+N_AUX = 21
 DETECT_WINDOW = 0.5     # [s] of (r, T_w) history the contact detector fits its hinge to
 DETECT_SAMPLES = 4      # samples above the threshold in a row that make a contact
 
@@ -210,6 +212,8 @@ def kernel_config(rig: Rig, cfg: EstimatorConfig, svf_delay: float = 0.038) -> n
     c[C_CHG_T] = cfg.change_time
     c[C_CHG_WARM] = cfg.change_warmup
     c[C_CHG_FLOOR] = cfg.change_floor
+    c[C_KW0] = cfg.kw0
+    c[C_DW0] = cfg.dw0
     return c
 
 
@@ -364,6 +368,11 @@ def ekf_update(x, P, z, cfg, phys, aux, y_out, s_out):
     # the Jacobian says it matters and the prediction says it does not
     if x[IKW] < 0.0:
         x[IKW] = 0.0
+    # ... and, while a changed wall is re-learnt, of Dw onto Dw >= 0 (a passive wall): the
+    # samples of the change itself (the force drops or jumps at once) look like a wall that
+    # gives energy, and a fresh Dw took that as -50 N s/m with a tight interval at 14 bit
+    if aux[A_PASSIVE] > 0.0 and x[IDW] < 0.0:
+        x[IDW] = 0.0
     # ... and of the wall position onto its prior's 3-sigma range: with a damping-dominated
     # wall (Dw 500) Kw, Dw and xw0 trade against each other at first, and xw0 ran 10 sigma
     # away (to -100 mm) while Kw fell to 30 N/m
@@ -438,9 +447,13 @@ def _hinge_fit(buf, nbuf, L, rstep):
 
 
 @njit(cache=True)
-def _restart_wall(x, P, cfg, aux):
-    """Learn Kw and Dw afresh (a new or changed wall): prior widths from where they are,
-    cross-covariances cleared, the boost schedule restarted, as at a fresh start."""
+def _restart_wall(x, P, cfg, aux, fresh=True):
+    """Learn Kw and Dw afresh (a new or changed wall) as at a fresh start: prior widths,
+    cross-covariances cleared, the boost schedule restarted; from kw0, dw0 when ``fresh``
+    (else from where they are)."""
+    if fresh:
+        x[IKW] = cfg[C_KW0]
+        x[IDW] = cfg[C_DW0]
     for j in (IKW, IDW):
         for i in range(x.shape[0]):
             P[i, j] = 0.0
@@ -565,14 +578,27 @@ def _watch_change(x, P, ul, cfg, phys, aux):
     aux[A_RUN] += 1.0 if e > 0.0 else -1.0
     if abs(aux[A_RUN]) * cfg[C_TS] < cfg[C_CHG_T]:
         return
-    # Kw and Dw restart from where they are with their prior widths. Tried and dropped:
-    # starting from a least-squares fit of the run's residuals (over 0.1 s of SVF-delayed
-    # signals a stiffness step leaks into the damping term; Kw = 0 from the fit threw the
-    # output state off), and resetting only the parameter the fit named (a damping step
-    # was named a stiffness step)
+    # A changed wall is learnt afresh from the sample the change began: ekf_step goes back
+    # the run plus the SVF's delay (by which the torque residual lags the wall), restores the
+    # recorded state of that sample (r, r_dot not yet bent by the misfit) and re-runs the
+    # samples since with Kw, Dw at their prior widths and the boost schedule restarted. A
+    # softer wall (residual below the model) starts from kw0, dw0, i.e. from below as at a
+    # fresh start; a stiffer one from where it was, which is below already. Measured over
+    # four random motions (benchmarks/tracking.py cases, seeds 3 to 6) against restarting in
+    # place with the means kept: 1000 -> 200 N/m at 10 bit 17.2 -> 10.2 s to 2 % (mean),
+    # at 14 bit 8.3 -> 4.0 s with coverage 72 -> 87 %; a contact lost and a new wall at
+    # 14 bit no longer ends at Dw -38 or, once, at Kw 0.6 % covered. Tried and dropped:
+    # restarting in place from kw0 (a 14-bit step settled at Kw 80, Dw 220 with tight
+    # intervals: the misfit had bent r_dot), going back 2 samples further (the step's own
+    # samples taken as a wall that gives energy), Dw >= 0 always (a fresh 14-bit start
+    # took 34 s), a least-squares fit of the run's residuals (over 0.1 s of SVF-delayed
+    # signals a stiffness step leaks into the damping term), and resetting only the
+    # parameter the fit named (a damping step was named a stiffness step)
     aux[A_CHANGES] += 1.0
     aux[A_CONTACTS] += 1.0
-    _restart_wall(x, P, cfg, aux)
+    aux[A_REWIND] = -(abs(aux[A_RUN]) + math.ceil(cfg[C_SVF_DELAY] / cfg[C_TS]))
+    aux[A_SOFTER] = 1.0 if aux[A_RUN] < 0.0 else 0.0
+    aux[A_RUN] = 0.0
 
 
 @njit(cache=True)
@@ -760,6 +786,7 @@ def ekf_predict(x, P, u, ul, cfg, phys, qc, aux, buf):
     boost_decay = math.exp(-aux[A_TC] / tau)
     if contact > 0.0:
         aux[A_TC] += ts
+        aux[A_PASSIVE] = max(aux[A_PASSIVE] - ts, 0.0)
         if not math.isnan(ul[0]):
             ab = 1.0 + (cfg[C_ALPHA_BOOST] - 1.0) * boost_decay
             ak, ad = cfg[C_ALPHA_K] * ab, cfg[C_ALPHA_D] * ab
@@ -833,7 +860,9 @@ def ekf_step(x, P, z, u, ul, cfg, phys, qc, aux, buf, rec, y_out, s_out, x_post,
     the recorded samples again with the wall in the model: without it, the samples between
     the contact and its (SVF-delayed) detection were explained without a wall, and the
     filter started the wall from a state that had absorbed it (on the ideal rig Kw ran away).
-    The posteriors already given out stay as they were.
+    When it detected a changed wall, the filter goes back to the sample the change began
+    and re-runs the samples since with the wall learnt afresh (``_watch_change``). The
+    posteriors already given out stay as they were.
     """
     nr = rec.shape[0]
     n = x.shape[0]
@@ -853,24 +882,32 @@ def ekf_step(x, P, z, u, ul, cfg, phys, qc, aux, buf, rec, y_out, s_out, x_post,
     x_post[:] = x
     P_post[:, :] = P
     ekf_predict(x, P, u, ul, cfg, phys, qc, aux, buf)
-    if aux[A_REWIND] == 0.0:
+    rewind = aux[A_REWIND]
+    if rewind == 0.0:
         return
     aux[A_REWIND] = 0.0
     xw, pxw = x[IXW], P[IXW, IXW]
     L = phys[P_LEVER]
     fill = int(aux[A_HFILL])
     back = 0                      # samples back from this one (0: this one)
-    while back < fill - 1:
-        k = (h - back) % nr
-        if rec[k, R_X + IR] * L <= xw:
-            break
-        back += 1
+    if rewind < 0.0:              # a changed wall: back to where the change began
+        back = min(int(-rewind), fill - 1)
+    else:                         # a contact: back to the estimate's r first beyond it
+        while back < fill - 1:
+            k = (h - back) % nr
+            if rec[k, R_X + IR] * L <= xw:
+                break
+            back += 1
     k0 = (h - back) % nr
     for i in range(n):
         x[i] = rec[k0, R_X + i]
         for j in range(n):
             P[i, j] = rec[k0, R_P + i * n + j]
-    _place_wall(x, P, aux, xw, pxw, cfg)
+    if rewind < 0.0:
+        _restart_wall(x, P, cfg, aux, aux[A_SOFTER] > 0.0)
+        aux[A_PASSIVE] = cfg[C_TAU]
+    else:
+        _place_wall(x, P, aux, xw, pxw, cfg)
     nis, nnis = aux[A_NIS], aux[A_NNIS]
     zz, uu, ll = np.empty(4), np.empty(2), np.empty(N_UL)
     y, sv = np.empty(5), np.empty(5)

@@ -68,11 +68,10 @@ N_CFG = 38
 # buffer head and fill, contacts detected so far; change detector: residual variance
 # [Nm^2], samples behind it, signed run length, changes detected; a contact found this step
 # (> 0: re-run the window) or a change (< 0: samples to re-run), the sample record's head and
-# fill, time left [s] in which a re-learnt Dw is kept >= 0, the change was to a softer wall
+# fill, time left [s] in which a re-learnt Dw is kept >= 0
 (A_TC, A_NIS, A_NNIS, A_CONTACT, A_FOUND, A_MS, A_NFREE, A_ABOVE, A_OUT, A_HEAD, A_NBUF,
- A_CONTACTS, A_EVAR, A_NE, A_RUN, A_CHANGES, A_REWIND, A_HHEAD, A_HFILL, A_PASSIVE,
- A_SOFTER) = range(21)
-N_AUX = 21
+ A_CONTACTS, A_EVAR, A_NE, A_RUN, A_CHANGES, A_REWIND, A_HHEAD, A_HFILL, A_PASSIVE) = range(20)
+N_AUX = 20
 DETECT_WINDOW = 0.5     # [s] of (r, T_w) history the contact detector fits its hinge to
 DETECT_SAMPLES = 4      # samples above the threshold in a row that make a contact
 
@@ -578,16 +577,18 @@ def _watch_change(x, P, ul, cfg, phys, aux):
     aux[A_RUN] += 1.0 if e > 0.0 else -1.0
     if abs(aux[A_RUN]) * cfg[C_TS] < cfg[C_CHG_T]:
         return
-    # A changed wall is learnt afresh from the sample the change began: ekf_step goes back
-    # the run plus the SVF's delay (by which the torque residual lags the wall), restores the
-    # recorded state of that sample (r, r_dot not yet bent by the misfit) and re-runs the
-    # samples since with Kw, Dw at their prior widths and the boost schedule restarted. A
-    # softer wall (residual below the model) starts from kw0, dw0, i.e. from below as at a
-    # fresh start; a stiffer one from where it was, which is below already. Measured over
-    # four random motions (benchmarks/tracking.py cases, seeds 3 to 6) against restarting in
-    # place with the means kept: 1000 -> 200 N/m at 10 bit 17.2 -> 10.2 s to 2 % (mean),
-    # at 14 bit 8.3 -> 4.0 s with coverage 72 -> 87 %; a contact lost and a new wall at
-    # 14 bit no longer ends at Dw -38 or, once, at Kw 0.6 % covered. Tried and dropped:
+    # A softer wall (residual below the model: softer, or gone) is learnt afresh from the
+    # sample the change began: ekf_step goes back the run plus the SVF's delay (by which the
+    # torque residual lags the wall), restores the recorded state of that sample (r, r_dot
+    # not yet bent by the misfit) and re-runs the samples since with Kw, Dw from kw0, dw0
+    # (from below, as at a fresh start) at their prior widths and the boost schedule
+    # restarted. A stiffer wall restarts here, from where it was (below already), with the
+    # prior widths. Measured over four random motions (benchmarks/tracking.py cases, seeds
+    # 3 to 6) against restarting in place with the means kept: 1000 -> 200 N/m at 10 bit
+    # 17.2 -> 10.2 s to 2 % (mean), at 14 bit 8.3 -> 4.0 s with coverage 72 -> 87 %; a
+    # contact lost and a new wall at 14 bit no longer ends at Dw -38 or, once, with Kw
+    # covered 0.6 % of the time. Tried and dropped: the same for a stiffer wall (mixed on
+    # random motions; on the 0.5 Hz sine 200 -> 1000 at 10 bit ended 6 % low after 3 s),
     # restarting in place from kw0 (a 14-bit step settled at Kw 80, Dw 220 with tight
     # intervals: the misfit had bent r_dot), going back 2 samples further (the step's own
     # samples taken as a wall that gives energy), Dw >= 0 always (a fresh 14-bit start
@@ -596,9 +597,11 @@ def _watch_change(x, P, ul, cfg, phys, aux):
     # parameter the fit named (a damping step was named a stiffness step)
     aux[A_CHANGES] += 1.0
     aux[A_CONTACTS] += 1.0
-    aux[A_REWIND] = -(abs(aux[A_RUN]) + math.ceil(cfg[C_SVF_DELAY] / cfg[C_TS]))
-    aux[A_SOFTER] = 1.0 if aux[A_RUN] < 0.0 else 0.0
-    aux[A_RUN] = 0.0
+    if aux[A_RUN] < 0.0:
+        aux[A_REWIND] = -(abs(aux[A_RUN]) + math.ceil(cfg[C_SVF_DELAY] / cfg[C_TS]))
+        aux[A_RUN] = 0.0
+    else:
+        _restart_wall(x, P, cfg, aux, False)
 
 
 @njit(cache=True)
@@ -860,8 +863,9 @@ def ekf_step(x, P, z, u, ul, cfg, phys, qc, aux, buf, rec, y_out, s_out, x_post,
     the recorded samples again with the wall in the model: without it, the samples between
     the contact and its (SVF-delayed) detection were explained without a wall, and the
     filter started the wall from a state that had absorbed it (on the ideal rig Kw ran away).
-    When it detected a changed wall, the filter goes back to the sample the change began
-    and re-runs the samples since with the wall learnt afresh (``_watch_change``). The
+    When it detected a softer (or vanished) wall, the filter goes back to the sample the
+    change began and re-runs the samples since with the wall learnt afresh
+    (``_watch_change``). The
     posteriors already given out stay as they were.
     """
     nr = rec.shape[0]
@@ -904,7 +908,7 @@ def ekf_step(x, P, z, u, ul, cfg, phys, qc, aux, buf, rec, y_out, s_out, x_post,
         for j in range(n):
             P[i, j] = rec[k0, R_P + i * n + j]
     if rewind < 0.0:
-        _restart_wall(x, P, cfg, aux, aux[A_SOFTER] > 0.0)
+        _restart_wall(x, P, cfg, aux)
         aux[A_PASSIVE] = cfg[C_TAU]
     else:
         _place_wall(x, P, aux, xw, pxw, cfg)

@@ -65,3 +65,21 @@ def test_delay_falls_with_bandwidth_as_4a_over_wn():
 def test_bad_filter_settings_are_refused(wn, a):
     with pytest.raises(ValueError, match='must be a finite number > 0'):
         continuous_matrices(wn, a)
+
+
+def test_grid_svf_on_a_stream_with_gaps_equals_the_offline_filter():
+    """Live (slots with gaps, a NaN channel) = offline (``svf_run`` over ``hold_missing``)."""
+    from vss_ros.pipeline import hold_missing
+    from vss_ros.svf import GridSvf
+    rng = np.random.default_rng(1)
+    y = np.cumsum(rng.normal(size=(400, 3)), axis=0) * 1e-3
+    y[[50, 51, 52, 200]] = np.nan               # samples that never came
+    y[120, 1] = np.nan                          # one channel unusable
+    wn, a, ts = 2 * math.pi * 10, 0.8, 0.005
+    offline = svf_run(*discretise(wn, a, ts), np.ascontiguousarray(hold_missing(y)))
+    grid = GridSvf(StateVariableFilter(wn, a, ts, channels=3))
+    for k in range(y.shape[0]):
+        if np.isnan(y[k]).all():
+            continue
+        assert np.allclose(grid.step(k, y[k]), offline[k], rtol=0, atol=1e-15)
+    assert grid.step(10, y[10]) is None         # not after the last slot: refused

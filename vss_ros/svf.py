@@ -138,8 +138,8 @@ class GridSvf:
     """A streaming SVF fed on the rig's sample grid, as the offline replay feeds it.
 
     Samples are numbered by their slot on the grid (``round((t - t0) / Ts)``). A slot that
-    never came, or a sample with a non-finite value, holds the last input (the replay's
-    ``hold_missing``), so the filter's time stays on the grid and live equals offline.
+    never came holds the last input, and so does a non-finite value in a channel (the
+    replay's ``hold_missing``): the filter's time stays on the grid and live equals offline.
     """
 
     def __init__(self, filt: StateVariableFilter) -> None:
@@ -150,7 +150,6 @@ class GridSvf:
         self.filter.reset()
         self.last_k: int | None = None
         self.last_u = np.zeros(self.filter.channels)
-        self.filled = 0
 
     def step(self, k: int, u: np.ndarray) -> np.ndarray | None:
         """States (4, channels) after slot ``k``; None if ``k`` is not after the last slot."""
@@ -159,8 +158,7 @@ class GridSvf:
                 return None
             for _ in range(k - self.last_k - 1):
                 self.filter.step(self.last_u)
-                self.filled += 1
-        if np.isfinite(u).all():
-            self.last_u = np.asarray(u, dtype=np.float64)
+        u = np.asarray(u, dtype=np.float64)
+        self.last_u = np.where(np.isfinite(u), u, self.last_u)
         self.last_k = k
         return self.filter.step(self.last_u)

@@ -80,6 +80,7 @@ class SvfNode(Node):
             return
         self.pub.publish(self.write.encode(t, flatten(states)))
 
+
 def main(args=None) -> None:
     spin_node(SvfNode, args)
 

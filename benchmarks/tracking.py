@@ -69,6 +69,10 @@ def cases() -> list[Case]:
         Case('fresh start on Kw 200, 14 bit (reference)', R14, Wall(200.0, 2.0), 0.0, 200.0,
              2.0, effects=None),
     ]
+    for off in (-0.001, 0.001):
+        out.append(Case(f'wall {1e3 * off:+.0f} mm, 14 bit (width 10 mm)', R14,
+                        Wall(1000.0, 2.0, R14.wall_rest + off), 0.0, 1000.0, 2.0, UNKNOWN,
+                        effects=None))
     return out
 
 

@@ -218,7 +218,12 @@ def _summary(args, rig, monitor, bag, read_recording, replay, IKW) -> int:
     # replay from the sample the live estimator started at (in --processes mode a node may
     # come up after the first samples were recorded)
     k0 = int(np.searchsorted(data.t, t[0] - 0.5 * rig.ts))
-    data.t, data.y = data.t[k0:], data.y[k0:]
+    # on the live estimator's grid: with host-clock stamps (bridge) the bag's grid, anchored
+    # at its own first stamp, lies a fraction of a sample off, and the command acting over
+    # a sample can then be the neighbouring one
+    first = int(round((data.t[k0] - t[0]) * rig.sample_rate))   # > 0: the bag began later
+    data.t = t[0] + rig.ts * (first + np.arange(data.t.shape[0] - k0))
+    data.y = data.y[k0:]
     res = replay(data, rig)
     slots = np.rint((t - data.t[0]) * rig.sample_rate).astype(int)
     ok = (slots >= 0) & (slots < res.t.shape[0])
@@ -227,9 +232,9 @@ def _summary(args, rig, monitor, bag, read_recording, replay, IKW) -> int:
           f'of the bag matches the live Kw within {diff.max():.3g} N/m (max over '
           f'{ok.sum()} samples; {diff[-1]:.3g} N/m at the end)')
     if diff.max() > 1e-6:
-        print(f'  (the estimator and the recording did not see the same inputs: {data.missing} '
-              'samples missing from the bag; a node process may also have missed the first '
-              'commands, sent before its subscription matched)')
+        print(f'  (the estimator and the recording did not see the same inputs: the bag began '
+              f'{max(first, 0)} samples after the first estimate and misses {data.missing}; '
+              'the estimate then differs while it converges)')
     return 0
 
 

@@ -15,7 +15,9 @@ joint_states and its svf message (same stamp) are both in, or, if the svf messag
 come within ``svf_wait_samples`` later samples, without it (the update law and the SVF
 velocity are skipped for that sample; WARN). A joint_states sample missing
 from the grid is a prediction-only step (WARN). No joint_states for ``stale_timeout`` s is an
-ERROR on ``/diagnostics``. The command used from t(k) to t(k+1) is chosen with the same rule as
+ERROR on ``/diagnostics``. A sample also waits (at most ``command_wait_samples`` later samples)
+for the command that acts over its interval to be final. The command used from t(k) to
+t(k+1) is chosen with the same rule as
 the offline replay (``pipeline.command_index``), so a recorded run replays to the same numbers.
 
 Output ``estimate`` (sensor_msgs/JointState): name = ``ekf.STATE_NAMES`` (r, r_dot, q1, q2,
@@ -97,6 +99,9 @@ class EstimatorNode(Node):
                                       60.0))
         self.declare_parameter('svf_wait_samples', 2,
                                integer('samples to wait for an svf message', 0, 100))
+        self.declare_parameter('command_wait_samples', 2,
+                               integer('samples to wait for the command that acts over a '
+                                       'sample interval', 0, 100))
         self.add_on_set_parameters_callback(self._validate)
         self.add_post_set_parameters_callback(self._apply)
         config, svf = self._configs()
@@ -178,7 +183,8 @@ class EstimatorNode(Node):
         self.cmd_t: list[float] = []
         self.cmd_u: list[np.ndarray] = []
         self.stats = {'processed': 0, 'missing_joint_states': 0, 'missing_svf': 0,
-                      'late_svf': 0, 'bad_messages': 0}
+                      'late_svf': 0, 'late_command': 0, 'bad_messages': 0}
+        self.commands_come = True
         self.window = {'joint_states': 0, 'svf': 0, 'missing_joint_states': 0,
                        'missing_svf': 0}
         self.last_joint_wall = time.monotonic()
@@ -259,10 +265,35 @@ class EstimatorNode(Node):
         self.cmd_u.insert(i, u)
         if len(self.cmd_t) > 4096:  # keep a few seconds
             del self.cmd_t[:2048], self.cmd_u[:2048]
+        self.commands_come = True
+        if self.enabled:
+            self._drain()               # a sample may be waiting for this command
+
+    def _command_edge(self, t: float) -> float:
+        return t + 0.5 * self.rig.ts - command_lag(self.rig) + 1e-9
 
     def _command_for(self, t: float) -> np.ndarray:
-        i = bisect_right(self.cmd_t, t + 0.5 * self.rig.ts - command_lag(self.rig) + 1e-9) - 1
+        i = bisect_right(self.cmd_t, self._command_edge(t)) - 1
         return self.cmd_u[i] if i >= 0 else np.zeros(2)
+
+    def _command_final(self, k: int, t: float) -> bool:
+        """Whether the command acting over sample k's interval is known for good: a later
+        one has come (they come in stamp order), or it waited ``command_wait_samples``.
+
+        Without the wait a burst of samples (the bridge's reader thread, a process start)
+        is estimated before the controller's commands for them come in, with the command
+        before: the replay of the bag, which has them all, then differs.
+        """
+        if self.cmd_t and self.cmd_t[-1] > self._command_edge(t):
+            return True
+        if not self.commands_come:
+            return True
+        if self.max_slot - k >= self.get_parameter('command_wait_samples').value:
+            self.stats['late_command'] += 1
+            if not self.cmd_t:
+                self.commands_come = False      # none at all: do not wait for them
+            return True
+        return False
 
     # the estimator step -------------------------------------------------------------------
     def _drain(self) -> None:
@@ -272,6 +303,8 @@ class EstimatorNode(Node):
             z = self.samples.get(k)
             t = self.t0 + k * self.rig.ts
             if z is not None:
+                if not self._command_final(k, t):
+                    return              # its command may still come
                 if self.svf_source == 'internal':
                     s = self.grid.step(k, z)
                 else:

@@ -72,15 +72,16 @@ def run(rate: float, duration: float, source: str = 'plant', mode: str = 'proces
         device, link = start_emulator(rig_file, tmp)
         del nodes['plant_sim']
         nodes = {'bridge': 'vss_ros.nodes.bridge_node', **nodes}
-    extra = {'plant_sim': ['start_delay:=3.0'],
-             'bridge': [f'port:={link}', f'baud:={460800 if rate > 400 else 115200}']}
+    # the source node's own parameters, as a parameter file section (read by its process,
+    # or by the composed one)
+    src = 'bridge' if source == 'emulator' else 'plant_sim'
+    own = ({'port': link, 'baud': 460800 if rate > 400 else 115200} if device
+           else {'start_delay': 3.0})
+    params = tmp / 'source.yaml'
+    params.write_text(f'/vsa/{src}:\n  ros__parameters:\n'
+                      + ''.join(f'    {k}: {v}\n' for k, v in own.items()))
     if mode == 'composed':
-        src = 'bridge' if source == 'emulator' else 'plant_sim'
         nodes = {'composed': 'vss_ros.composed'}
-        params = tmp / 'source.yaml'     # the source node's parameters: its own section
-        params.write_text(f'/vsa/{src}:\n  ros__parameters:\n' + ''.join(
-            f'    {p.split(":=")[0]}: {p.split(":=")[1]}\n' for p in extra[src]))
-        extra = {}
     # the bridge last: it sends samples as soon as the device is homed, and a controller
     # still loading its kernels then trips the device watchdog (a re-homing in the numbers)
     for name, module in sorted(nodes.items(), key=lambda item: item[0] == 'bridge'):
@@ -90,9 +91,7 @@ def run(rate: float, duration: float, source: str = 'plant', mode: str = 'proces
         if mode == 'composed':
             args += ['--source', 'bridge' if source == 'emulator' else 'plant']
         args += ['--ros-args', '-r', '__ns:=/vsa', '-p', f'rig_file:={rig_file}']
-        for p in extra.get(name, ()):
-            args += ['-p', p]
-        if mode == 'composed':
+        if name in (src, 'composed'):
             args += ['--params-file', str(params)]
         procs[name] = subprocess.Popen(args, env=env, stdout=subprocess.DEVNULL,
                                        stderr=open(tmp / f'{name}.log', 'w'))

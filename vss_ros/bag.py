@@ -4,7 +4,8 @@ Topics (namespace ``/vsa``):
 - ``/vsa/joint_states`` sensor_msgs/JointState, name [q1, q2, r], position (contract).
 - ``/vsa/command`` sensor_msgs/JointState, name [q1, q2], velocity (contract).
 - ``/vsa/ground_truth`` sensor_msgs/JointState (simulated recordings only): name = the truth
-  quantities of ``vss_ros_sim.plant.TRUTH_NAMES`` plus kw, dw; position = their values.
+  quantities of ``vss_ros_sim.plant.GROUND_TRUTH_NAMES`` (the state's truth, the wall in effect);
+  position = their values.
 - ``/vsa/svf``, ``/vsa/estimate``: see the README.
 Bag metadata ``custom_data`` holds ``vss_ros.rig`` (the rig file as JSON) and
 ``vss_ros.scenario`` (how a simulated recording was made).
@@ -131,8 +132,7 @@ def write_recording(path: str | Path, rig: Rig, rec, progress=None,
     ``with_truth=False`` writes only what a rig recording holds: no ground truth topic and
     no scenario metadata (what the tests of the analysis use, so it cannot peek).
     """
-    from vss_ros_sim.plant import TRUTH_NAMES
-    truth_names = (*TRUTH_NAMES, 'kw', 'dw', 'wall_rest')
+    from vss_ros_sim.plant import GROUND_TRUTH_NAMES
     # the wall in effect at each sample: one wall, or a schedule [{t, stiffness, ...}, ...]
     steps = rec.meta.get('wall', {})
     steps = steps if isinstance(steps, list) else [{'t': 0.0, **steps}]
@@ -150,7 +150,7 @@ def write_recording(path: str | Path, rig: Rig, rec, progress=None,
                     joint_state(float(rec.u_t[k]), COMMAND_NAMES, velocity=rec.u[k]))
             if with_truth and rec.truth is not None:
                 w.write(TOPIC_TRUTH, tk,
-                        joint_state(tk, truth_names, (*rec.truth[k], *walls[k])))
+                        joint_state(tk, GROUND_TRUTH_NAMES, (*rec.truth[k], *walls[k])))
             if progress is not None:
                 progress(1)
     return Path(path)

@@ -545,9 +545,9 @@ def _watch_change(x, P, ul, cfg, phys, aux):
     with the torque the current estimate gives for the same SVF-filtered r, r_dot (so both
     carry the filter's delay). Its RMS is learnt in contact once the estimate has settled
     (``change_warmup`` s after a start); a residual beyond ``change_threshold`` RMS on one
-    side for ``change_time`` s is a changed wall: Kw and Dw go back to their prior widths
-    (means kept) and the boost schedule restarts, as for a new contact. A converged filter's
-    residual changes sign with the noise; a wrong wall's residual does not.
+    side for ``change_time`` s is a changed wall, learnt afresh (below: a softer one from
+    the sample the change began, a stiffer one in place). A converged filter's residual
+    changes sign with the noise; a wrong wall's residual does not.
     """
     if cfg[C_CHG_T] <= 0.0 or aux[A_CONTACT] == 0.0 or math.isnan(ul[5]):
         aux[A_RUN] = 0.0
@@ -599,7 +599,6 @@ def _watch_change(x, P, ul, cfg, phys, aux):
     aux[A_CONTACTS] += 1.0
     if aux[A_RUN] < 0.0:
         aux[A_REWIND] = -(abs(aux[A_RUN]) + math.ceil(cfg[C_SVF_DELAY] / cfg[C_TS]))
-        aux[A_RUN] = 0.0
     else:
         _restart_wall(x, P, cfg, aux, False)
 
@@ -865,8 +864,7 @@ def ekf_step(x, P, z, u, ul, cfg, phys, qc, aux, buf, rec, y_out, s_out, x_post,
     filter started the wall from a state that had absorbed it (on the ideal rig Kw ran away).
     When it detected a softer (or vanished) wall, the filter goes back to the sample the
     change began and re-runs the samples since with the wall learnt afresh
-    (``_watch_change``). The
-    posteriors already given out stay as they were.
+    (``_watch_change``). The posteriors already given out stay as they were.
     """
     nr = rec.shape[0]
     n = x.shape[0]

@@ -55,6 +55,8 @@ X_TAU_D, X_Q1MIN, X_Q1MAX = 7, 8, 9
 TRUTH_NAMES = ('r', 'r_dot', 'q1', 'q2', 'q2s', 'phi', 'kvsa', 'kvsa_eff', 'tau_s',
                'wall_force', 'contact')
 N_TRUTH = len(TRUTH_NAMES)
+# the ground_truth topic: the state's truth and the wall in effect (``Wall.array``)
+GROUND_TRUTH_NAMES = (*TRUTH_NAMES, 'kw', 'dw', 'wall_rest')
 
 
 @dataclass(frozen=True)

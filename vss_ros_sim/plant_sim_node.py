@@ -32,7 +32,7 @@ from vss_ros.nodes.common import (
 from vss_ros.nodes.conversions import to_stamp
 from vss_ros.nodes.joint_state_cdr import JointStateDecoder, JointStateEncoder
 from vss_ros_sim.effects import CATALOGUE, EffectError, Effects, EXTRA
-from vss_ros_sim.plant import Plant, TRUTH_NAMES, Wall
+from vss_ros_sim.plant import GROUND_TRUTH_NAMES, Plant, Wall
 
 EFFECT_PARAMS = {f'effects.{name}': fname for name, (fname, _k, _u) in
                  {**CATALOGUE, **EXTRA}.items()}
@@ -82,7 +82,7 @@ class PlantSimNode(Node):
         self.commands: list[tuple[float, np.ndarray]] = []
         self.read_cmd = JointStateDecoder(('q1', 'q2'), 'velocity')
         self.write_joints = JointStateEncoder(JOINTS)
-        self.write_truth = JointStateEncoder((*TRUTH_NAMES, 'kw', 'dw', 'wall_rest'))
+        self.write_truth = JointStateEncoder(GROUND_TRUTH_NAMES)
         self.pub_joints = self.create_publisher(JointState, 'joint_states',
                                                 PIPELINE_QOS)
         self.pub_truth = self.create_publisher(JointState, 'ground_truth', 10)

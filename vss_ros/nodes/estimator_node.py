@@ -109,6 +109,8 @@ class EstimatorNode(Node):
         self.grid = GridSvf(StateVariableFilter(svf.wn, svf.a, self.rig.ts,
                                                 channels=len(CHANNELS)))
         self.phys = self.rig.physics_array()
+        # the command acting over [t(k), t(k+1)) is the last one stamped <= t(k) + this
+        self.cmd_shift = 0.5 * self.rig.ts - command_lag(self.rig) + 1e-9
         self._warm_up()
         self.read_joints = JointStateDecoder(CHANNELS)
         self.read_cmd = JointStateDecoder(('q1', 'q2'), 'velocity')
@@ -269,11 +271,8 @@ class EstimatorNode(Node):
         if self.enabled:
             self._drain()               # a sample may be waiting for this command
 
-    def _command_edge(self, t: float) -> float:
-        return t + 0.5 * self.rig.ts - command_lag(self.rig) + 1e-9
-
     def _command_for(self, t: float) -> np.ndarray:
-        i = bisect_right(self.cmd_t, self._command_edge(t)) - 1
+        i = bisect_right(self.cmd_t, t + self.cmd_shift) - 1
         return self.cmd_u[i] if i >= 0 else np.zeros(2)
 
     def _command_final(self, k: int, t: float) -> bool:
@@ -284,7 +283,7 @@ class EstimatorNode(Node):
         is estimated before the controller's commands for them come in, with the command
         before: the replay of the bag, which has them all, then differs.
         """
-        if self.cmd_t and self.cmd_t[-1] > self._command_edge(t):
+        if self.cmd_t and self.cmd_t[-1] > t + self.cmd_shift:
             return True
         if not self.commands_come:
             return True

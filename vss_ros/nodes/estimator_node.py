@@ -299,11 +299,11 @@ class EstimatorNode(Node):
         wait = self.get_parameter('svf_wait_samples').value
         while self.next_slot <= self.max_slot:
             k = self.next_slot
-            z = self.samples.get(k)
+            z = self.samples.get(k)     # None: missing (a later sample, max_slot, is in)
             t = self.t0 + k * self.rig.ts
+            if not self._command_final(k, t):
+                return                  # its command may still come
             if z is not None:
-                if not self._command_final(k, t):
-                    return              # its command may still come
                 if self.svf_source == 'internal':
                     s = self.grid.step(k, z)
                 else:
@@ -311,15 +311,13 @@ class EstimatorNode(Node):
                     if s is None and self.max_slot - k < wait:
                         return          # its svf message may still come
                 self._step(t, z, s)
-            elif self.max_slot > k:
+            else:
                 self.stats['missing_joint_states'] += 1
                 self.window['missing_joint_states'] += 1
                 self.get_logger().warn(f'joint_states sample at t={t:.3f} s missing: '
                                        'predict only', throttle_duration_sec=2.0)
                 if self.est.initialised:
                     self.est.predict(self._command_for(t), NO_UL)
-            else:
-                return
             self.samples.pop(k, None)
             self.svf.pop(k, None)
             self.next_slot += 1

@@ -313,6 +313,18 @@ def _scalar_update(x, P, j, y, R, freeze_wall, K):
 
 
 @njit(cache=True)
+def _project_state(x, P, j, bound):
+    """Move the estimate onto ``x[j] = bound`` along its covariance (the constrained
+    least-squares estimate): the states correlated with ``x[j]`` move with it."""
+    d = x[j] - bound
+    pjj = P[j, j]
+    if pjj > 0.0:
+        for a in (IKW, IDW):
+            x[a] -= P[a, j] / pjj * d
+    x[j] = bound
+
+
+@njit(cache=True)
 def ekf_update(x, P, z, cfg, phys, aux, y_out, s_out):
     """Correct the prior at t(k) with ``z = [r, q1, q2, r_dot_svf]`` (NaN: missing).
 
@@ -366,12 +378,12 @@ def ekf_update(x, P, z, cfg, phys, aux, y_out, s_out):
     # Kw has no effect in the dynamics (clamped there), so left in the state it drifts where
     # the Jacobian says it matters and the prediction says it does not
     if x[IKW] < 0.0:
-        x[IKW] = 0.0
+        _project_state(x, P, IKW, 0.0)
     # ... and, while a changed wall is re-learnt, of Dw onto Dw >= 0 (a passive wall): the
     # samples of the change itself (the force drops or jumps at once) look like a wall that
     # gives energy, and a fresh Dw took that as -50 N s/m with a tight interval at 14 bit
     if aux[A_PASSIVE] > 0.0 and x[IDW] < 0.0:
-        x[IDW] = 0.0
+        _project_state(x, P, IDW, 0.0)
     # ... and of the wall position onto its prior's 3-sigma range: with a damping-dominated
     # wall (Dw 500) Kw, Dw and xw0 trade against each other at first, and xw0 ran 10 sigma
     # away (to -100 mm) while Kw fell to 30 N/m

@@ -1,13 +1,15 @@
 """The estimator in a world it does not know: walls elsewhere, walls that change, a wall
 that can only pull (issue 9). Prints, per scenario on the plant simulation: time until Kw
 stays within 2 % after the change, Kw and Dw errors at the end, and the share of samples
-from 0.5 s after the change on whose 95 % interval holds the true Kw.
+from 0.5 s after the change on whose 95 % interval holds the true Kw; for the scenario's
+own random motion and, beside it, over ``--seeds`` further motions (median and worst).
 
-Run: ``python benchmarks/tracking.py``. 60 s per recording, random motion (seed 3).
+Run: ``python benchmarks/tracking.py [--seeds 8]``. 60 s per recording.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
+import argparse
+from dataclasses import dataclass, replace
 import time
 
 import numpy as np
@@ -76,8 +78,10 @@ def cases() -> list[Case]:
     return out
 
 
-def run(c: Case) -> dict:
-    rec = simulate(c.rig, 60.0, kvsa_reference=400.0, wall=c.walls, profile=c.profile,
+def run(c: Case, seed_offset: int = 0) -> dict:
+    """One recording of the case, its motion's seed moved by ``seed_offset``."""
+    profile = replace(c.profile, seed=c.profile.seed + seed_offset)
+    rec = simulate(c.rig, 60.0, kvsa_reference=400.0, wall=c.walls, profile=profile,
                    effects=c.effects)
     res = estimate(c.rig, rec.t, rec.y, rec.t, rec.u, c.config)
     kw, sd = res.kw, np.sqrt(res.var[:, IKW])
@@ -93,19 +97,31 @@ def run(c: Case) -> dict:
 
 
 def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__)
+    ap.add_argument('--seeds', type=int, default=8,
+                    help="further random motions per scenario (0: the scenario's own only)")
+    args = ap.parse_args()
     t_start = time.time()
-    print(f'{"scenario":44s} {"to 2 %":>8s} {"Kw end":>8s} {"Kw err":>8s} {"Dw end":>8s} '
-          f'{"Dw err":>8s} {"cover":>6s}  restarts [s]')
+    print(f'{"scenario":44s} {"to 2 %":>7s} {"Kw err":>7s} {"Dw end":>7s} {"cover":>6s}  '
+          f'{"to 2 %: median, worst":>22s} {"|Kw err| worst":>14s} {"cover worst":>11s}  '
+          'restarts [s]')
     for c in cases():
         r = run(c)
-        rs = ', '.join(f'{t:.2f}' for t in r['restarts'][:4])
-        print(f'{c.name:44s} {r["t2"]:7.2f}s {r["kw"]:8.1f} {100 * r["kw_err"]:+7.2f}% '
-              f'{r["dw"]:8.1f} {100 * r["dw_err"]:+7.1f}% {100 * r["cover"]:5.1f}%  {rs}')
+        more = [run(c, k) for k in range(1, args.seeds + 1)]
+        rs = ', '.join(f'{t:.2f}' for t in r['restarts'][:3])
+        spread = ''
+        if more:
+            t2 = [m['t2'] for m in more]
+            spread = (f'{np.median(t2):10.2f}s {max(t2):9.2f}s '
+                      f'{100 * max(abs(m["kw_err"]) for m in more):13.2f}% '
+                      f'{100 * min(m["cover"] for m in more):10.1f}%')
+        print(f'{c.name:44s} {r["t2"]:6.2f}s {100 * r["kw_err"]:+6.2f}% {r["dw"]:7.1f} '
+              f'{100 * r["cover"]:5.1f}%  {spread}  {rs}')
     print('to 2 %: from the change (first contact for the offsets, the clip and the fresh '
-          'starts) until Kw stays '
-          'within 2 %; cover: samples from 0.5 s after it whose 95 % interval holds the true '
-          f'Kw. The accuracy table: benchmarks/accuracy.py. '
-          f'Wall time {time.time() - t_start:.1f} s.')
+          'starts) until Kw stays within 2 %; cover: samples from 0.5 s after it whose 95 % '
+          "interval holds the true Kw. Left: the scenario's own motion; right: over "
+          f'{args.seeds} further motions (seeds +1..+{args.seeds}). The accuracy table: '
+          f'benchmarks/accuracy.py. Wall time {time.time() - t_start:.1f} s.')
 
 
 if __name__ == '__main__':

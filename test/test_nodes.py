@@ -20,7 +20,7 @@ from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 
 from vss_ros.bag import read_recording
-from vss_ros.ekf import IKW
+from vss_ros.ekf import IKW, STATE_NAMES
 from vss_ros.nodes.common import PIPELINE_QOS
 from vss_ros.nodes.controller_node import ControllerNode
 from vss_ros.nodes.conversions import to_sec
@@ -279,18 +279,24 @@ def test_wall_changed_with_vss_param_set_is_tracked_live():
     env = dict(os.environ, PYTHONPATH=str(ROOT))
     try:
         g.wait_sim(8.0)
+        t_before = g.estimates[-1][0]           # the change comes between these two
         p = subprocess.run([sys.executable, '-m', 'vss_ros.cli', 'param', 'set',
                             '/vsa/plant_sim', 'wall_stiffness', '1000.0'],
                            capture_output=True, text=True, env=env, timeout=60)
         assert p.returncode == 0, p.stderr
         t_change = g.estimates[-1][0]
         t, kw = g.kw()
-        before = kw[(t > t_change - 1.5) & (t < t_change - 0.2)]
+        before = kw[(t > t_before - 1.5) & (t < t_before)]
         assert np.all(np.abs(before - 200.0) < 10.0)           # the soft wall, learnt
         g.wait_sim(t_change + 3.5)
-        t, kw = g.kw()
-        late = kw[(t > t_change + 2.5) & (t < t_change + 3.5)]
-        assert late.size > 100 and np.all(np.abs(late - 1000.0) < 30.0), late[::20]
+        e = np.array(g.estimates)
+        t, kw, sd = e[:, 0], e[:, 1 + IKW], np.sqrt(e[:, 1 + len(STATE_NAMES) + IKW])
+        win = (t > t_change + 2.5) & (t < t_change + 3.5)
+        late = kw[win]
+        # 10 bit: within 2 % in 2 s is not reached (README); within 4 % 2.5 s after, over
+        # 40 phases of the sine offline at most 3.2 %, and the interval says so
+        assert late.size > 100 and np.all(np.abs(late - 1000.0) < 40.0), late[::20]
+        assert np.mean(np.abs(late - 1000.0) <= 1.96 * sd[win]) > 0.9
         diag = [s for s in g.diagnostics if s.name.endswith('estimator: inputs')]
         changes = max(int(kv.value) for s in diag for kv in s.values if kv.key == 'wall_changes')
         assert changes >= 1

@@ -45,9 +45,16 @@ def test_wall_that_can_only_pull():
     res = estimate(R14, rec.t, rec.y, rec.t, rec.u, EstimatorConfig())
     assert res.final('dw')[0] == pytest.approx(500.0, rel=0.02)
     assert res.final('kw')[0] == pytest.approx(1000.0, rel=0.005)
+    # what the clip costs unmodelled: a biased wall (Dw 380, Kw 1168 at 40 s) or, with the
+    # fading on, a wall chased up and down by the innovations (Kw up to ~3e4 N/m at times)
+    late = rec.t > 5.0
+    assert np.abs(res.kw[late] - 1000.0).max() < 10.0
     two_sided = estimate(R14, rec.t, rec.y, rec.t, rec.u,
                          EstimatorConfig(unilateral_wall=False))
-    assert abs(two_sided.final('dw')[0] - 500.0) > 50.0     # what the clip costs unmodelled
+    assert np.abs(two_sided.kw[late] - 1000.0).max() > 500.0
+    two_sided = estimate(R14, rec.t, rec.y, rec.t, rec.u,
+                         EstimatorConfig(unilateral_wall=False, fading_time=0.0))
+    assert abs(two_sided.final('dw')[0] - 500.0) > 50.0
 
 
 def test_stiffness_step_in_contact_is_detected_and_relearnt():
@@ -94,3 +101,45 @@ def test_width_set_to_zero_live_puts_the_rig_file_wall_back_in_the_model():
     for _ in range(2):
         est.step(z, [0.0, 0.0], ul)
     assert est.contact
+
+
+def test_fresh_start_on_a_soft_wall_does_not_lock_at_kw_zero():
+    # this motion's first contact, taken by Dw alone, held Kw at its bound 0 with Dw 600 +- 1.5
+    # (the projection onto Kw >= 0 now moves Dw along the covariance as well)
+    rec = simulate(R14, 10.0, kvsa_reference=400.0, wall=Wall(200.0, 2.0),
+                   profile=Profile(kind='random', seed=4))
+    res = estimate(R14, rec.t, rec.y, rec.t, rec.u, EstimatorConfig())
+    t0 = res.first_contact()
+    assert np.all(np.abs(res.kw[rec.t > t0 + 1.0] - 200.0) < 4.0)
+    assert abs(res.final('dw')[0] - 2.0) < 2.0
+
+
+def test_softer_wall_at_14_bit_is_learnt_at_once_and_honestly():
+    # 1000 -> 200 N/m in contact: the output innovations fade Kw, Dw (the old path took 4.6 s,
+    # its interval holding the truth 84 % of the time, with Dw 480 +- 7 on the way)
+    walls = [(0.0, Wall(1000.0, 2.0)), (10.0, Wall(200.0, 2.0))]
+    rec = simulate(R14, 20.0, kvsa_reference=400.0, wall=walls,
+                   profile=Profile(kind='random', seed=4))
+    res = estimate(R14, rec.t, rec.y, rec.t, rec.u, EstimatorConfig())
+    assert np.all(np.abs(res.kw[rec.t > 11.0] - 200.0) < 4.0)
+    late = rec.t > 10.5
+    sd = np.sqrt(res.var[late, 5])
+    assert np.mean(np.abs(res.kw[late] - 200.0) <= 1.96 * sd) > 0.95
+    assert res.restarts()[res.restarts() > 9.0].size >= 1      # the change is reported
+
+
+def test_wall_gone_then_a_new_one_at_10_bit_is_learnt_as_a_new_wall():
+    # a second without a wall: the estimate becomes sure of Kw = 0; a 200 N/m wall that comes
+    # back is 2 RMS of torque residual at 10 bit, too little for the change test, and was
+    # learnt at the process noise's pace (Kw 79 after 29 s) until a wall not seen for
+    # relearn_after starts afresh
+    walls = [(0.0, Wall(1000.0, 2.0)), (30.0, Wall(1000.0, 2.0, 1.0)),
+             (31.0, Wall(200.0, 2.0))]
+    rec = simulate(R10, 60.0, kvsa_reference=400.0, wall=walls,
+                   profile=Profile(kind='random', seed=7), effects=PARASITIC)
+    res = estimate(R10, rec.t, rec.y, rec.t, rec.u, EstimatorConfig())
+    assert res.restarts()[res.restarts() > 29.0].size >= 2    # the wall gone, a new one
+    assert abs(res.final('kw')[0] - 200.0) < 10.0
+    late = rec.t > 31.5
+    sd = np.sqrt(res.var[late, 5])
+    assert np.mean(np.abs(res.kw[late] - 200.0) <= 1.96 * sd) > 0.9

@@ -24,8 +24,11 @@ Deviations from the report, each measured in ``benchmarks/accuracy.py``:
 - the wall is not the rig file's (SPEC 1.3): its rest position ``xw0`` is a state whose
   prior is the rig file's value with the width ``wall_rest_std`` (found in the data at each
   contact: ``_watch_contact``, ``ekf_step``); the wall force is clipped at zero (the string
-  cannot push) in the dynamics and the Jacobians; and Kw, Dw are learnt afresh when the
-  wall torque's residual says the wall changed (``_watch_change``).
+  cannot push) in the dynamics and the Jacobians; Kw, Dw are learnt afresh when the wall
+  torque's residual says the wall changed (``_watch_change``) or a wall gone has not been
+  seen for a while (``_watch_absence``), and forget (a fading factor on their covariance,
+  as in a strong tracking filter) while the output innovations say the wall model is
+  wrong.
 """
 from __future__ import annotations
 
@@ -60,19 +63,23 @@ WALL_STATES = (IKW, IDW, IXW)
  C_QUANT_MAX, C_R_RDOT, C_USE_KVSA, C_TAU, C_ALPHA_BOOST, C_Q_BOOST, C_KVSA_FLOOR,
  C_IV, C_PLAY, C_FRICTION, C_RB, C_LIMIT, C_KSTOP, C_EXPONENT, C_XW_STD, C_DET_K, C_DET_MIN,
  C_RELEARN, C_KW0_STD, C_DW0_STD, C_XW_PRIOR, C_UNILATERAL, C_SVF_DELAY, C_CHG_Z,
- C_CHG_T, C_CHG_WARM, C_CHG_FLOOR, C_KW0, C_DW0) = range(38)
-N_CFG = 38
+ C_CHG_T, C_CHG_WARM, C_CHG_FLOOR, C_KW0, C_DW0, C_FADE_NIS, C_FADE_T) = range(40)
+N_CFG = 40
 # aux vector: time in contact [s], NIS sum, NIS count, contact flag of last predict, wall
 # found (contact detected in the data), free-motion mean square of the wall torque [Nm^2],
 # free samples seen, samples above the threshold in a row, time out of contact [s], ring
 # buffer head and fill, contacts detected so far; change detector: residual variance
 # [Nm^2], samples behind it, signed run length, changes detected; a contact found this step
 # (> 0: re-run the window) or a change (< 0: samples to re-run), the sample record's head and
-# fill, time left [s] in which a re-learnt Dw is kept >= 0
+# fill; the output innovations' moving NIS (fading), the time [s] the wall has not been seen
+# in contact (< 0: restarted since), the log variance factor of this fading episode
 (A_TC, A_NIS, A_NNIS, A_CONTACT, A_FOUND, A_MS, A_NFREE, A_ABOVE, A_OUT, A_HEAD, A_NBUF,
- A_CONTACTS, A_EVAR, A_NE, A_RUN, A_CHANGES, A_REWIND, A_HHEAD, A_HFILL, A_PASSIVE) = range(20)
-N_AUX = 20
+ A_CONTACTS, A_EVAR, A_NE, A_RUN, A_CHANGES, A_REWIND, A_HHEAD, A_HFILL,
+ A_FNIS, A_ABSENT, A_FADED) = range(22)
+N_AUX = 22
 DETECT_WINDOW = 0.5     # [s] of (r, T_w) history the contact detector fits its hinge to
+FADE_CHANGE = math.log(100.0)  # a fading episode widening Kw's variance this much: a change
+FADE_MAX = 4.0          # largest fading factor (variance multiplier) of one step
 DETECT_SAMPLES = 4      # samples above the threshold in a row that make a contact
 
 
@@ -127,6 +134,8 @@ class EstimatorConfig:
     change_floor: float = 0.005     # ... (an RMS of at least this share of the wall torque)
     change_time: float = 0.15       # ... on one side for this long [s]; 0: never
     change_warmup: float = 2.0      # [s] in contact after a (re)start before it learns the RMS
+    fading_nis: float = 3.0         # fading: the output innovations' mean NIS above this ...
+    fading_time: float = 0.05       # ... over this time constant [s] widens Kw, Dw; 0: never
 
     def __post_init__(self) -> None:
         for f in fields(self):
@@ -213,6 +222,8 @@ def kernel_config(rig: Rig, cfg: EstimatorConfig, svf_delay: float = 0.038) -> n
     c[C_CHG_FLOOR] = cfg.change_floor
     c[C_KW0] = cfg.kw0
     c[C_DW0] = cfg.dw0
+    c[C_FADE_NIS] = cfg.fading_nis
+    c[C_FADE_T] = cfg.fading_time
     return c
 
 
@@ -348,6 +359,8 @@ def ekf_update(x, P, z, cfg, phys, aux, y_out, s_out):
         y = z[0] - x[IR]
         y_out[0] = y
         s_out[0] = _scalar_update(x, P, IR, y, R, freeze, K)
+        if cfg[C_FADE_T] > 0.0:
+            aux[A_FNIS] += (y * y / s_out[0] - aux[A_FNIS]) * min(ts / cfg[C_FADE_T], 1.0)
     if not math.isnan(z[1]):
         y = z[1] - x[IQ1]
         y_out[1] = y
@@ -376,13 +389,17 @@ def ekf_update(x, P, z, cfg, phys, aux, y_out, s_out):
         s_out[4] = _scalar_update(x, P, IK, y, R, freeze, K)
     # estimate projection onto Kw >= 0 (a wall does not push with its stiffness): a negative
     # Kw has no effect in the dynamics (clamped there), so left in the state it drifts where
-    # the Jacobian says it matters and the prediction says it does not
+    # the Jacobian says it matters and the prediction says it does not. Along the
+    # covariance (``_project_state``): the bound alone left Dw where a negative Kw had been
+    # compensating it, and a fresh 14-bit start on 200 N/m locked at Kw 0, Dw 600 +- 1.5 on
+    # two of four motions
     if x[IKW] < 0.0:
         _project_state(x, P, IKW, 0.0)
-    # ... and, while a changed wall is re-learnt, of Dw onto Dw >= 0 (a passive wall): the
-    # samples of the change itself (the force drops or jumps at once) look like a wall that
-    # gives energy, and a fresh Dw took that as -50 N s/m with a tight interval at 14 bit
-    if aux[A_PASSIVE] > 0.0 and x[IDW] < 0.0:
+    # ... and of Dw onto Dw >= 0 (a passive wall): the samples of a change itself (the force
+    # drops or jumps at once) look like a wall that gives energy (a fresh Dw took that as
+    # -50 N s/m with a tight interval at 14 bit), and a wall found with its position unknown
+    # started at Dw -36 N s/m (14 bit). Clamped instead, a fresh 14-bit start took 34 s
+    if x[IDW] < 0.0:
         _project_state(x, P, IDW, 0.0)
     # ... and of the wall position onto its prior's 3-sigma range: with a damping-dominated
     # wall (Dw 500) Kw, Dw and xw0 trade against each other at first, and xw0 ran 10 sigma
@@ -564,20 +581,29 @@ def _watch_change(x, P, ul, cfg, phys, aux):
     if cfg[C_CHG_T] <= 0.0 or aux[A_CONTACT] == 0.0 or math.isnan(ul[5]):
         aux[A_RUN] = 0.0
         return
-    if aux[A_TC] < cfg[C_CHG_WARM]:
+    n_learn = 1.0 / cfg[C_TS]
+    if aux[A_NE] < n_learn and aux[A_TC] < cfg[C_CHG_WARM]:
         aux[A_NE] = 0.0
         aux[A_EVAR] = 0.0
         aux[A_RUN] = 0.0
         return
     L = phys[P_LEVER]
-    t_hat = L * _wall_force_hat(x, ul[6], ul[1], L, cfg[C_UNILATERAL] > 0.0)
+    rs, rd = ul[6], ul[1]
+    t_hat = L * _wall_force_hat(x, rs, rd, L, cfg[C_UNILATERAL] > 0.0)
     e = ul[5] - t_hat
-    n_learn = 1.0 / cfg[C_TS]
     if aux[A_NE] < n_learn:                 # the first second: plain mean
         aux[A_NE] += 1.0
         aux[A_EVAR] += (e * e - aux[A_EVAR]) / aux[A_NE]
         return
-    sd = max(math.sqrt(aux[A_EVAR]), cfg[C_CHG_FLOOR] * abs(t_hat))
+    # the residual's spread: the noise learnt (kept over restarts: the rig's noise does
+    # not change with the wall) and the estimate's own uncertainty, g P g' with g the
+    # torque's slopes in Kw, Dw, xw0 (wide right after a restart: no warm-up needed there)
+    g1, g2, g3 = L * (rs * L - x[IXW]), L * L * rd, -L * max(x[IKW], 0.0)
+    if t_hat == 0.0:
+        g1, g2, g3 = 0.0, 0.0, 0.0
+    var_p = (g1 * g1 * P[IKW, IKW] + g2 * g2 * P[IDW, IDW] + g3 * g3 * P[IXW, IXW]
+             + 2.0 * (g1 * g2 * P[IKW, IDW] + g1 * g3 * P[IKW, IXW] + g2 * g3 * P[IDW, IXW]))
+    sd = max(math.sqrt(aux[A_EVAR] + max(var_p, 0.0)), cfg[C_CHG_FLOOR] * abs(t_hat))
     z = cfg[C_CHG_Z]
     if abs(e) <= z * sd:
         aux[A_RUN] = 0.0
@@ -603,16 +629,75 @@ def _watch_change(x, P, ul, cfg, phys, aux):
     # random motions; on the 0.5 Hz sine 200 -> 1000 at 10 bit ended 6 % low after 3 s),
     # restarting in place from kw0 (a 14-bit step settled at Kw 80, Dw 220 with tight
     # intervals: the misfit had bent r_dot), going back 2 samples further (the step's own
-    # samples taken as a wall that gives energy), Dw >= 0 always (a fresh 14-bit start
-    # took 34 s), a least-squares fit of the run's residuals (over 0.1 s of SVF-delayed
-    # signals a stiffness step leaks into the damping term), and resetting only the
-    # parameter the fit named (a damping step was named a stiffness step)
+    # samples taken as a wall that gives energy), a least-squares fit of the run's
+    # residuals (over 0.1 s of SVF-delayed signals a stiffness step leaks into the damping
+    # term), resetting only the parameter the fit named (a damping step was named a
+    # stiffness step), the re-run started from a Bayesian least-squares fit of the wall
+    # torque since the change (the output rings after a step: Dw 130 +- 0.7 for a true 2),
+    # keeping Dw's mean at the re-run (a lost contact at 10 bit ended at Kw -44 % twice in
+    # six motions), and a two-sided CUSUM of the residual (normalised by its learnt
+    # long-run spread) instead of the run test: sensitive to the 2-RMS shift of a soft wall
+    # at 10 bit, but 94 false restarts in 32 minutes of unchanging walls (h 20), 8 at h 40,
+    # against 2 for the run test
     aux[A_CHANGES] += 1.0
     aux[A_CONTACTS] += 1.0
     if aux[A_RUN] < 0.0:
         aux[A_REWIND] = -(abs(aux[A_RUN]) + math.ceil(cfg[C_SVF_DELAY] / cfg[C_TS]))
     else:
         _restart_wall(x, P, cfg, aux, False)
+
+
+@njit(cache=True)
+def _fade_wall(P, lam, cfg):
+    """Widen Kw and Dw by the fading factor ``lam`` (variance; at most FADE_MAX a step,
+    never wider than the prior): P <- D P D with D = sqrt(lam) on the wall rows. Returns
+    the factor Kw's variance got."""
+    lam = min(lam, FADE_MAX)
+    n = P.shape[0]
+    kw_factor = 1.0
+    for j, w0 in ((IKW, cfg[C_KW0_STD]), (IDW, cfg[C_DW0_STD])):
+        sf = min(math.sqrt(lam), w0 / math.sqrt(max(P[j, j], 1e-300)))
+        if sf > 1.0:
+            for i in range(n):
+                P[i, j] *= sf
+                P[j, i] *= sf
+            if j == IKW:
+                kw_factor = sf * sf
+    return kw_factor
+
+
+@njit(cache=True)
+def _watch_absence(x, P, cfg, phys, aux):
+    """A wall gone while in contact (the object taken away: SPEC 1.3) is a new wall when
+    one comes back. In contact, the wall is *not seen* while the largest wall torque its
+    95 % interval allows, ``L (delta (Kw + 2 sd) + L |r_dot| (Dw + 2 sd))``, stays below
+    the torque residual's noise RMS that the change detector learnt: no wall this estimate
+    could tell from noise. ``relearn_after`` s of that and Kw, Dw start afresh from their
+    prior, once, until the wall is seen again (Kw or Dw 2 sd above zero). Without it, the
+    estimate was sure of Kw = 0 +- 9 N/m after a second without a wall, and a 200 N/m wall
+    that came back at 10 bit (2 RMS of residual) was learnt at the process noise's pace
+    (Kw 79 after 29 s, three of eight motions)."""
+    if aux[A_CONTACT] == 0.0 or aux[A_NE] < 1.0 / cfg[C_TS]:
+        return
+    sk = math.sqrt(max(P[IKW, IKW], 0.0))
+    sd = math.sqrt(max(P[IDW, IDW], 0.0))
+    if x[IKW] > 2.0 * sk or x[IDW] > 2.0 * sd:
+        aux[A_ABSENT] = 0.0                 # seen: armed again
+        return
+    if aux[A_ABSENT] < 0.0:                 # restarted already, not seen since
+        return
+    L = phys[P_LEVER]
+    delta = x[IR] * L - x[IXW]
+    bound = L * (abs(delta) * (max(x[IKW], 0.0) + 2.0 * sk)
+                 + L * abs(x[IRD]) * (max(x[IDW], 0.0) + 2.0 * sd))
+    if bound >= math.sqrt(aux[A_EVAR]):
+        aux[A_ABSENT] = 0.0
+        return
+    aux[A_ABSENT] += cfg[C_TS]
+    if aux[A_ABSENT] > cfg[C_RELEARN]:
+        _restart_wall(x, P, cfg, aux)
+        aux[A_CONTACTS] += 1.0
+        aux[A_ABSENT] = -1.0
 
 
 @njit(cache=True)
@@ -654,6 +739,7 @@ def ekf_predict(x, P, u, ul, cfg, phys, qc, aux, buf):
     """
     _watch_contact(x, P, ul, cfg, phys, aux, buf)
     _watch_change(x, P, ul, cfg, phys, aux)
+    _watch_absence(x, P, cfg, phys, aux)
     n = N_STATES
     ts = cfg[C_TS]
     nsub = int(cfg[C_NSUB])
@@ -800,7 +886,6 @@ def ekf_predict(x, P, u, ul, cfg, phys, qc, aux, buf):
     boost_decay = math.exp(-aux[A_TC] / tau)
     if contact > 0.0:
         aux[A_TC] += ts
-        aux[A_PASSIVE] = max(aux[A_PASSIVE] - ts, 0.0)
         if not math.isnan(ul[0]):
             ab = 1.0 + (cfg[C_ALPHA_BOOST] - 1.0) * boost_decay
             ak, ad = cfg[C_ALPHA_K] * ab, cfg[C_ALPHA_D] * ab
@@ -837,6 +922,21 @@ def ekf_predict(x, P, u, ul, cfg, phys, qc, aux, buf):
             for m in range(n):
                 acc += tmp[i, m] * F[j, m]
             P[i, j] = acc
+    if contact > 0.0 and cfg[C_FADE_T] > 0.0 and aux[A_FNIS] > cfg[C_FADE_NIS]:
+        # fading memory for the wall (a strong tracking filter's fading factor, on the wall
+        # parameters only): output innovations this much larger than the filter's own
+        # variance say the wall model is wrong now, so Kw and Dw forget in proportion (per
+        # step at most by FADE_MAX, and never wider than the prior: the filter stays
+        # numerically sound at a violent step, where the NIS reaches 1e4)
+        # A fading episode that widens Kw's sd tenfold is a change the residual test may
+        # not have called (the wall re-learnt on the way): it counts as one
+        aux[A_FADED] += math.log(_fade_wall(P, aux[A_FNIS] / cfg[C_FADE_NIS], cfg))
+        if aux[A_FADED] > FADE_CHANGE:
+            aux[A_CHANGES] += 1.0
+            aux[A_CONTACTS] += 1.0
+            aux[A_FADED] = -math.inf
+    else:
+        aux[A_FADED] = 0.0
     qb = 1.0 + (cfg[C_Q_BOOST] - 1.0) * boost_decay
     for i in range(n):
         q = qc[i] * ts
@@ -919,7 +1019,6 @@ def ekf_step(x, P, z, u, ul, cfg, phys, qc, aux, buf, rec, y_out, s_out, x_post,
             P[i, j] = rec[k0, R_P + i * n + j]
     if rewind < 0.0:
         _restart_wall(x, P, cfg, aux)
-        aux[A_PASSIVE] = cfg[C_TAU]
     else:
         _place_wall(x, P, aux, xw, pxw, cfg)
     nis, nnis = aux[A_NIS], aux[A_NNIS]

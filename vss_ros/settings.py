@@ -77,6 +77,8 @@ PARAMETERS = (
     Param('change_floor', '-', 0.0, 1.0, '... an RMS of at least this share of the wall torque'),
     Param('change_time', 's', 0.0, 1e3, '... on one side this long (0: never)'),
     Param('change_warmup', 's', 0.0, 1e3, 'in contact after a (re)start before the RMS is learnt'),
+    Param('fading_nis', '-', 1.0, 1e6, 'fading: output innovations mean NIS above this ...'),
+    Param('fading_time', 's', 0.0, 10.0, '... over this time constant widens Kw, Dw; 0: never'),
     Param('wn', 'rad/s', 1.0, 1e4, 'SVF bandwidth Wn'),
     Param('svf_damping', '-', 0.05, 5.0, 'SVF damping ratio a'),
 )

@@ -72,7 +72,8 @@ N_CFG = 40
 # [Nm^2], samples behind it, signed run length, changes detected; a contact found this step
 # (> 0: re-run the window) or a change (< 0: samples to re-run), the sample record's head and
 # fill; the output innovations' moving NIS (fading), the time [s] the wall has not been seen
-# in contact (< 0: restarted since), the log variance factor of this fading episode
+# in contact (< 0: restarted since), the log variance factor of this fading episode (< 0:
+# counted as a change, minus the quiet time [s] before the next may count)
 (A_TC, A_NIS, A_NNIS, A_CONTACT, A_FOUND, A_MS, A_NFREE, A_ABOVE, A_OUT, A_HEAD, A_NBUF,
  A_CONTACTS, A_EVAR, A_NE, A_RUN, A_CHANGES, A_REWIND, A_HHEAD, A_HFILL,
  A_FNIS, A_ABSENT, A_FADED) = range(22)
@@ -639,12 +640,21 @@ def _watch_change(x, P, ul, cfg, phys, aux):
     # long-run spread) instead of the run test: sensitive to the 2-RMS shift of a soft wall
     # at 10 bit, but 94 false restarts in 32 minutes of unchanging walls (h 20), 8 at h 40,
     # against 2 for the run test
-    aux[A_CHANGES] += 1.0
-    aux[A_CONTACTS] += 1.0
+    _count_change(aux)
     if aux[A_RUN] < 0.0:
         aux[A_REWIND] = -(abs(aux[A_RUN]) + math.ceil(cfg[C_SVF_DELAY] / cfg[C_TS]))
     else:
         _restart_wall(x, P, cfg, aux, False)
+
+
+@njit(cache=True)
+def _count_change(aux):
+    """One wall change more (a new wall learnt), unless a fading episode counted this one
+    already in the last second."""
+    if aux[A_FADED] < 0.0:
+        return
+    aux[A_CHANGES] += 1.0
+    aux[A_CONTACTS] += 1.0
 
 
 @njit(cache=True)
@@ -930,13 +940,19 @@ def ekf_predict(x, P, u, ul, cfg, phys, qc, aux, buf):
         # numerically sound at a violent step, where the NIS reaches 1e4)
         # A fading episode that widens Kw's sd tenfold is a change the residual test may
         # not have called (the wall re-learnt on the way): it counts as one
-        aux[A_FADED] += math.log(_fade_wall(P, aux[A_FNIS] / cfg[C_FADE_NIS], cfg))
-        if aux[A_FADED] > FADE_CHANGE:
-            aux[A_CHANGES] += 1.0
-            aux[A_CONTACTS] += 1.0
-            aux[A_FADED] = -math.inf
-    else:
+        # (a wall learnt for change_warmup s; once, until a quiet second: < 0 counts it down)
+        lnf = math.log(_fade_wall(P, aux[A_FNIS] / cfg[C_FADE_NIS], cfg))
+        if aux[A_FADED] < 0.0:
+            aux[A_FADED] = -1.0
+        else:
+            aux[A_FADED] += lnf
+            if aux[A_FADED] > FADE_CHANGE and aux[A_TC] > cfg[C_CHG_WARM]:
+                _count_change(aux)
+                aux[A_FADED] = -1.0
+    elif aux[A_FADED] > 0.0:
         aux[A_FADED] = 0.0
+    else:
+        aux[A_FADED] = min(aux[A_FADED] + ts, 0.0)
     qb = 1.0 + (cfg[C_Q_BOOST] - 1.0) * boost_decay
     for i in range(n):
         q = qc[i] * ts

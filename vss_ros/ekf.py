@@ -16,6 +16,7 @@ Deviations from the report, each measured in ``benchmarks/accuracy.py``:
 - the output dynamics are integrated with ``n_substeps`` symplectic Euler sub-steps (the
   report's single forward-Euler step adds negative damping at the 33 Hz output resonance,
   which the filter then books as wall damping); ``n_substeps = 1`` is the report's form.
+  In contact with a stiff damper it takes more (``SUBSTEP_DAMPING``).
 - the measurement noise of the output encoder is inflated by the number of samples one
   quantisation error persists, ``step / (|r_dot| Ts)`` (quantisation is not white noise
   when the output moves less than a step per sample), so the covariance stays honest.
@@ -80,6 +81,8 @@ N_CFG = 40
 N_AUX = 22
 DETECT_WINDOW = 0.5     # [s] of (r, T_w) history the contact detector fits its hinge to
 FADE_CHANGE = math.log(100.0)  # a fading episode widening Kw's variance this much: a change
+SUBSTEP_DAMPING = 0.15  # largest h (Dvsa + Dw L^2) / J of a sub-step in contact
+MAX_SUBSTEPS = 64       # ... reached with at most this many sub-steps
 FADE_MAX = 4.0          # largest fading factor (variance multiplier) of one step
 DETECT_SAMPLES = 4      # samples above the threshold in a row that make a contact
 
@@ -752,8 +755,6 @@ def ekf_predict(x, P, u, ul, cfg, phys, qc, aux, buf):
     _watch_absence(x, P, cfg, phys, aux)
     n = N_STATES
     ts = cfg[C_TS]
-    nsub = int(cfg[C_NSUB])
-    h = ts / nsub
     k, lp, J, dvsa, kb = phys[P_K], phys[P_L], phys[P_J], phys[P_DVSA], phys[P_KB]
     L = phys[P_LEVER]
     belt = cfg[C_BELT] > 0.0
@@ -767,6 +768,15 @@ def ekf_predict(x, P, u, ul, cfg, phys, qc, aux, buf):
     else:
         contact = 1.0 if x[IR] * L - x[IXW] > 0.0 else 0.0
     aux[A_CONTACT] = contact
+    # sub-steps: the configured number, or more while a stiff damper is in contact, so that
+    # h (Dvsa + Dw L^2) / J <= SUBSTEP_DAMPING: at Dw 500 N s/m (14 bit, 400 Hz) 8 sub-steps
+    # gave 0.58, the implicit step's decay 13 % off, and Kw, Dw came out 0.2-0.4 % off with
+    # intervals of 0.1 % (coverage down to 19 %)
+    nsub = int(cfg[C_NSUB])
+    if contact > 0.0:
+        rate = (dvsa + max(x[IDW], 0.0) * L * L) / J
+        nsub = max(nsub, min(int(math.ceil(ts * rate / SUBSTEP_DAMPING)), MAX_SUBSTEPS))
+    h = ts / nsub
     F = np.eye(n)
     tmp = np.empty((n, n))
     g = np.zeros(n)  # d rd_new / d x of a sub-step

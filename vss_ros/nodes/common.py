@@ -127,6 +127,13 @@ def spin_nodes(node_classes, args=None, **kwargs) -> None:
     objects made at start-up are never scanned again, which shortens the collections that
     otherwise land in the sample-to-estimate latency's tail.
     """
+    try:
+        # the compiled kernels first, while SIGTERM still ends the process at once
+        for node_class in node_classes:
+            if hasattr(node_class, 'load_kernels'):
+                node_class.load_kernels()
+    except KeyboardInterrupt:
+        return
     rclpy.init(args=args)
     nodes = []
     try:

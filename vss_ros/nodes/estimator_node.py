@@ -60,6 +60,7 @@ from vss_ros.nodes.common import (
 from vss_ros.nodes.conversions import status
 from vss_ros.nodes.joint_state_cdr import JointStateDecoder, JointStateEncoder
 from vss_ros.pipeline import command_lag, SvfConfig
+from vss_ros.rig import load_rig, Rig
 from vss_ros.settings import check, defaults, PARAMETERS, to_configs
 from vss_ros.svf import CHANNELS, GridSvf, StateVariableFilter, SVF_NAMES, unflatten
 from vss_ros.update_law import N_UL, wall_torque_rate
@@ -136,16 +137,17 @@ class EstimatorNode(Node):
         numba loads (or compiles) a kernel on its first call; in the first live sample that
         took longer than the 200-deep queue lasts at 400 Hz (33 samples lost in one run).
         """
-        q1 = q1_reference(self.rig, 400.0)
-        z = np.array([0.0, q1, 0.0, 0.0])
-        svf = unflatten(np.zeros(len(SVF_NAMES)))
-        svf[0, 1] = q1                    # the SVF state at rest: q1 is held, all else 0
-        ul = wall_torque_rate(svf, self.phys, self.est.config.belt_anticipation)
-        self.est.step(z, np.zeros(2), ul)
-        self.est.predict(np.zeros(2), NO_UL)
-        self.est.reset()
-        self.grid.step(0, z[:3])
-        self.grid.reset()
+        _step_at_rest(self.est, self.grid, self.rig)
+
+    @staticmethod
+    def load_kernels() -> None:
+        """Load (or, on a first start, compile: about 15 s) the kernels before rclpy takes
+        the signals (``spin_nodes``): a SIGTERM then ends the process at once (it waited for
+        the compiler, 10.5 s after the signal)."""
+        rig = load_rig()
+        svf = SvfConfig()
+        _step_at_rest(Estimator(rig), GridSvf(StateVariableFilter(svf.wn, svf.a, rig.ts,
+                                                                  channels=len(CHANNELS))), rig)
 
     # parameters -----------------------------------------------------------------------
     def _configs(self) -> tuple[EstimatorConfig, SvfConfig]:
@@ -378,6 +380,20 @@ class EstimatorNode(Node):
         self.latest_status = arr.status[0]
         for key in w:
             w[key] = 0
+
+
+def _step_at_rest(est: Estimator, grid: GridSvf, rig: Rig) -> None:
+    """One sample at rest through the SVF grid and the estimator, then both afresh."""
+    q1 = q1_reference(rig, 400.0)
+    z = np.array([0.0, q1, 0.0, 0.0])
+    svf = unflatten(np.zeros(len(SVF_NAMES)))
+    svf[0, 1] = q1                    # the SVF state at rest: q1 is held, all else 0
+    ul = wall_torque_rate(svf, rig.physics_array(), est.config.belt_anticipation)
+    est.step(z, np.zeros(2), ul)
+    est.predict(np.zeros(2), NO_UL)
+    est.reset()
+    grid.step(0, z[:3])
+    grid.reset()
 
 
 def main(args=None) -> None:

@@ -329,8 +329,10 @@ def _scalar_update(x, P, j, y, R, freeze_wall, K):
 
 @njit(cache=True)
 def _project_state(x, P, j, bound):
-    """Move the estimate onto ``x[j] = bound`` along its covariance (the constrained
-    least-squares estimate): the states correlated with ``x[j]`` move with it."""
+    """Move the wall parameter ``x[j]`` onto ``bound`` along the covariance (the
+    constrained least-squares estimate): the other wall parameter (Kw or Dw), correlated
+    with it, moves with it; the output states are left as the update put them (moving
+    them too took a 14-bit -1 mm offset's coverage from 100 to 2 %)."""
     d = x[j] - bound
     pjj = P[j, j]
     if pjj > 0.0:
@@ -680,6 +682,34 @@ def _fade_wall(P, lam, cfg):
 
 
 @njit(cache=True)
+def _fade(P, cfg, aux, contact):
+    """Fading memory for the wall (a strong tracking filter's fading factor, on the wall
+    parameters only), on the predicted covariance: output innovations whose moving NIS
+    exceeds ``fading_nis`` say the wall model is wrong now, so Kw and Dw forget in
+    proportion (per step at most by FADE_MAX, and never wider than the prior: the filter
+    stays numerically sound at a violent step, where the NIS reaches 1e4).
+
+    A fading episode that widens Kw's variance by FADE_CHANGE (for a wall learnt for
+    ``change_warmup`` s) is a change the residual test may not have called (the wall
+    re-learnt on the way): it counts as one, once, until a quiet second (``A_FADED`` < 0
+    counts that second down).
+    """
+    if contact > 0.0 and cfg[C_FADE_T] > 0.0 and aux[A_FNIS] > cfg[C_FADE_NIS]:
+        lnf = math.log(_fade_wall(P, aux[A_FNIS] / cfg[C_FADE_NIS], cfg))
+        if aux[A_FADED] < 0.0:
+            aux[A_FADED] = -1.0
+        else:
+            aux[A_FADED] += lnf
+            if aux[A_FADED] > FADE_CHANGE and aux[A_TC] > cfg[C_CHG_WARM]:
+                _count_change(aux)
+                aux[A_FADED] = -1.0
+    elif aux[A_FADED] > 0.0:
+        aux[A_FADED] = 0.0
+    else:
+        aux[A_FADED] = min(aux[A_FADED] + cfg[C_TS], 0.0)
+
+
+@njit(cache=True)
 def _watch_absence(x, P, cfg, phys, aux):
     """A wall gone while in contact (the object taken away: SPEC 1.3) is a new wall when
     one comes back. In contact, the wall is *not seen* while the largest wall torque its
@@ -942,27 +972,7 @@ def ekf_predict(x, P, u, ul, cfg, phys, qc, aux, buf):
             for m in range(n):
                 acc += tmp[i, m] * F[j, m]
             P[i, j] = acc
-    if contact > 0.0 and cfg[C_FADE_T] > 0.0 and aux[A_FNIS] > cfg[C_FADE_NIS]:
-        # fading memory for the wall (a strong tracking filter's fading factor, on the wall
-        # parameters only): output innovations this much larger than the filter's own
-        # variance say the wall model is wrong now, so Kw and Dw forget in proportion (per
-        # step at most by FADE_MAX, and never wider than the prior: the filter stays
-        # numerically sound at a violent step, where the NIS reaches 1e4)
-        # A fading episode that widens Kw's sd tenfold is a change the residual test may
-        # not have called (the wall re-learnt on the way): it counts as one
-        # (a wall learnt for change_warmup s; once, until a quiet second: < 0 counts it down)
-        lnf = math.log(_fade_wall(P, aux[A_FNIS] / cfg[C_FADE_NIS], cfg))
-        if aux[A_FADED] < 0.0:
-            aux[A_FADED] = -1.0
-        else:
-            aux[A_FADED] += lnf
-            if aux[A_FADED] > FADE_CHANGE and aux[A_TC] > cfg[C_CHG_WARM]:
-                _count_change(aux)
-                aux[A_FADED] = -1.0
-    elif aux[A_FADED] > 0.0:
-        aux[A_FADED] = 0.0
-    else:
-        aux[A_FADED] = min(aux[A_FADED] + ts, 0.0)
+    _fade(P, cfg, aux, contact)
     qb = 1.0 + (cfg[C_Q_BOOST] - 1.0) * boost_decay
     for i in range(n):
         q = qc[i] * ts

@@ -112,7 +112,8 @@ class EstimatorNode(Node):
         self.phys = self.rig.physics_array()
         # the command acting over [t(k), t(k+1)) is the last one stamped <= t(k) + this
         self.cmd_shift = 0.5 * self.rig.ts - command_lag(self.rig) + 1e-9
-        self._warm_up()
+        self.load_kernels(self.rig)      # (again, cheaply, after spin_nodes: direct
+                                         # constructions, vss graph and tests, need it too)
         self.read_joints = JointStateDecoder(CHANNELS)
         self.read_cmd = JointStateDecoder(('q1', 'q2'), 'velocity')
         self.read_svf = JointStateDecoder(SVF_NAMES)
@@ -131,23 +132,26 @@ class EstimatorNode(Node):
         self.create_service(SetBool, '~/enable', self._srv_enable)
         self.create_timer(1.0, self._diagnostics)
 
-    def _warm_up(self) -> None:
-        """Run the compiled kernels once on a sample at rest, then start afresh.
-
-        numba loads (or compiles) a kernel on its first call; in the first live sample that
-        took longer than the 200-deep queue lasts at 400 Hz (33 samples lost in one run).
-        """
-        _step_at_rest(self.est, self.grid, self.rig)
-
     @staticmethod
-    def load_kernels() -> None:
-        """Load (or, on a first start, compile: about 15 s) the kernels before rclpy takes
-        the signals (``spin_nodes``): a SIGTERM then ends the process at once (it waited for
-        the compiler, 10.5 s after the signal)."""
-        rig = load_rig()
+    def load_kernels(rig: Rig | None = None) -> None:
+        """Load (or, on a first start, compile: about 15 s) the estimator's kernels by
+        running one sample at rest through an SVF grid and an estimator of ``rig`` (the
+        rig file's by default). Before the first live sample: that sample took longer than
+        the 200-deep queue lasts at 400 Hz (33 samples lost in one run). And before rclpy
+        takes the signals (``spin_nodes``): a SIGTERM then ends the process at once (it
+        waited for the compiler, 10.5 s after the signal)."""
+        rig = rig or load_rig()
         svf = SvfConfig()
-        _step_at_rest(Estimator(rig), GridSvf(StateVariableFilter(svf.wn, svf.a, rig.ts,
-                                                                  channels=len(CHANNELS))), rig)
+        grid = GridSvf(StateVariableFilter(svf.wn, svf.a, rig.ts, channels=len(CHANNELS)))
+        est = Estimator(rig)
+        q1 = q1_reference(rig, 400.0)
+        z = np.array([0.0, q1, 0.0, 0.0])
+        states = unflatten(np.zeros(len(SVF_NAMES)))
+        states[0, 1] = q1                 # the SVF state at rest: q1 is held, all else 0
+        ul = wall_torque_rate(states, rig.physics_array(), est.config.belt_anticipation)
+        est.step(z, np.zeros(2), ul)
+        est.predict(np.zeros(2), NO_UL)
+        grid.step(0, z[:3])
 
     # parameters -----------------------------------------------------------------------
     def _configs(self) -> tuple[EstimatorConfig, SvfConfig]:
@@ -380,20 +384,6 @@ class EstimatorNode(Node):
         self.latest_status = arr.status[0]
         for key in w:
             w[key] = 0
-
-
-def _step_at_rest(est: Estimator, grid: GridSvf, rig: Rig) -> None:
-    """One sample at rest through the SVF grid and the estimator, then both afresh."""
-    q1 = q1_reference(rig, 400.0)
-    z = np.array([0.0, q1, 0.0, 0.0])
-    svf = unflatten(np.zeros(len(SVF_NAMES)))
-    svf[0, 1] = q1                    # the SVF state at rest: q1 is held, all else 0
-    ul = wall_torque_rate(svf, rig.physics_array(), est.config.belt_anticipation)
-    est.step(z, np.zeros(2), ul)
-    est.predict(np.zeros(2), NO_UL)
-    est.reset()
-    grid.step(0, z[:3])
-    grid.reset()
 
 
 def main(args=None) -> None:

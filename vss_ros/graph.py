@@ -36,6 +36,7 @@ class Monitor:
     """Collects the live estimates and the ground truth for the summary (a helper node)."""
 
     def __init__(self, node) -> None:
+        from diagnostic_msgs.msg import DiagnosticArray
         from sensor_msgs.msg import JointState
 
         from vss_ros.nodes.common import PIPELINE_QOS
@@ -43,9 +44,11 @@ class Monitor:
         self.to_sec = to_sec
         self.est: list[tuple] = []
         self.truth: dict[float, tuple] = {}
+        self.late_commands = 0          # the estimator's, from its diagnostics
         node.create_subscription(JointState, '/vsa/estimate', self._on_est,
                                  PIPELINE_QOS)
         node.create_subscription(JointState, '/vsa/ground_truth', self._on_truth, 10)
+        node.create_subscription(DiagnosticArray, '/diagnostics', self._on_diag, 10)
 
     def _on_est(self, msg) -> None:
         self.est.append((self.to_sec(msg.header.stamp), *msg.position, *msg.effort))
@@ -55,6 +58,13 @@ class Monitor:
         self.truth[round(self.to_sec(msg.header.stamp), 6)] = (
             msg.position[names.index('kw')], msg.position[names.index('dw')],
             msg.position[names.index('contact')])
+
+    def _on_diag(self, msg) -> None:
+        for st in msg.status:
+            if st.name.endswith('estimator: inputs'):
+                for kv in st.values:
+                    if kv.key == 'late_command':
+                        self.late_commands = int(kv.value)
 
     def arrays(self):
         e = np.array(self.est) if self.est else np.zeros((0, 15))
@@ -234,7 +244,8 @@ def _summary(args, rig, monitor, bag, read_recording, replay, IKW) -> int:
     if diff.max() > 1e-6:
         print(f'  (the estimator and the recording did not see the same inputs: the bag began '
               f'{max(first, 0)} samples after the first estimate and misses {data.missing}; '
-              'the estimate then differs while it converges)')
+              f'{monitor.late_commands} samples were estimated before their command came '
+              '(command_wait_samples ran out); the estimate then differs while it converges)')
     return 0
 
 

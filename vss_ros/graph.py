@@ -44,7 +44,7 @@ class Monitor:
         self.to_sec = to_sec
         self.est: list[tuple] = []
         self.truth: dict[float, tuple] = {}
-        self.late_commands = 0          # the estimator's, from its diagnostics
+        self.inputs: dict[str, int] = {}   # the estimator's input counters (diagnostics)
         node.create_subscription(JointState, '/vsa/estimate', self._on_est,
                                  PIPELINE_QOS)
         node.create_subscription(JointState, '/vsa/ground_truth', self._on_truth, 10)
@@ -63,12 +63,22 @@ class Monitor:
         for st in msg.status:
             if st.name.endswith('estimator: inputs'):
                 for kv in st.values:
-                    if kv.key == 'late_command':
-                        self.late_commands = int(kv.value)
+                    if kv.key in INPUT_COUNTERS:
+                        self.inputs[kv.key] = int(kv.value)
 
     def arrays(self):
         e = np.array(self.est) if self.est else np.zeros((0, 15))
         return e
+
+
+# the estimator's counts of inputs it did not take as recorded (its diagnostics' keys)
+INPUT_COUNTERS = {
+    'missing_joint_states': 'joint_states samples missing (predicted only)',
+    'late_command': 'samples estimated before their command came (command_wait_samples ran '
+                    'out)',
+    'missing_svf': 'samples without their svf message',
+    'bad_messages': 'messages refused',
+}
 
 
 def _node_params(args, rig_file: str) -> dict[str, list]:
@@ -185,6 +195,9 @@ def run_graph(args) -> int:
         for n in nodes:
             if n is not recorder:
                 ex.remove_node(n)
+            if isinstance(n, EstimatorNode):    # composed: its final counts, not the last
+                monitor.inputs.update(          # diagnostics' (up to a second old)
+                    {k: v for k, v in n.stats.items() if k in INPUT_COUNTERS})
         bag = recorder.close()
     finally:
         for p in procs:
@@ -242,10 +255,11 @@ def _summary(args, rig, monitor, bag, read_recording, replay, IKW) -> int:
           f'of the bag matches the live Kw within {diff.max():.3g} N/m (max over '
           f'{ok.sum()} samples; {diff[-1]:.3g} N/m at the end)')
     if diff.max() > 1e-6:
+        seen = ', '.join(f'{monitor.inputs.get(k, 0)} {what}'
+                         for k, what in INPUT_COUNTERS.items())
         print(f'  (the estimator and the recording did not see the same inputs: the bag began '
               f'{max(first, 0)} samples after the first estimate and misses {data.missing}; '
-              f'{monitor.late_commands} samples were estimated before their command came '
-              '(command_wait_samples ran out); the estimate then differs while it converges)')
+              f'the estimator counted {seen}; the estimate then differs while it converges)')
     return 0
 
 

@@ -96,10 +96,24 @@ def run(c: Case, seed_offset: int = 0) -> dict:
             'dw_err': (res.dw[-1] - c.dw) / c.dw, 'cover': cover, 'restarts': restarts}
 
 
+def oracle(c: Case, seed_offset: int = 0) -> float:
+    """Time to 2 % [s] of a fresh start at the change on the same motion with the new wall
+    there throughout: what any change detector at best achieves."""
+    profile = replace(c.profile, seed=c.profile.seed + seed_offset)
+    rec = simulate(c.rig, 60.0, kvsa_reference=400.0, wall=c.walls[-1][1], profile=profile,
+                   effects=c.effects)
+    k = int(round(c.t_change * c.rig.sample_rate))
+    res = estimate(c.rig, rec.t[k:], rec.y[k:], rec.t[k:], rec.u[k:], c.config)
+    bad = np.flatnonzero(np.abs(res.kw - c.kw) > 0.02 * c.kw)
+    return (rec.t[k + bad[-1]] + c.rig.ts - c.t_change) if bad.size else 0.0
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument('--seeds', type=int, default=8,
                     help="further random motions per scenario (0: the scenario's own only)")
+    ap.add_argument('--oracle', action='store_true',
+                    help='also a fresh start at each change with the new wall there throughout')
     args = ap.parse_args()
     t_start = time.time()
     print(f'{"scenario":44s} {"to 2 %":>7s} {"Kw err":>7s} {"Dw end":>7s} {"cover":>6s}  '
@@ -117,6 +131,14 @@ def main() -> None:
                       f'{100 * min(m["cover"] for m in more):10.1f}%')
         print(f'{c.name:44s} {r["t2"]:6.2f}s {100 * r["kw_err"]:+6.2f}% {r["dw"]:7.1f} '
               f'{100 * r["cover"]:5.1f}%  {spread}  {rs}')
+    if args.oracle:
+        print('oracle: a fresh start at the change, the same motions with the new wall '
+              'throughout (own motion; median, worst over the further ones)')
+        for c in cases():
+            if isinstance(c.walls, list):
+                t2 = [oracle(c, k) for k in range(1, args.seeds + 1)]
+                print(f'{c.name:44s} {oracle(c):6.2f}s  '
+                      + (f'{np.median(t2):10.2f}s {max(t2):9.2f}s' if t2 else ''))
     print('to 2 %: from the change (first contact for the offsets, the clip and the fresh '
           'starts) until Kw stays within 2 %; cover: samples from 0.5 s after it whose 95 % '
           "interval holds the true Kw. Left: the scenario's own motion; right: over "

@@ -98,7 +98,9 @@ def run(c: Case, seed_offset: int = 0) -> dict:
 
 def oracle(c: Case, seed_offset: int = 0) -> float:
     """Time to 2 % [s] of a fresh start at the change on the same motion with the new wall
-    there throughout: what any change detector at best achieves."""
+    there throughout: how fast the new wall can be learnt once the change is known (a
+    fresh start mid-motion, from rest velocities: at 14 bit it is sometimes slower than
+    the detector's re-run from the recorded state)."""
     profile = replace(c.profile, seed=c.profile.seed + seed_offset)
     rec = simulate(c.rig, 60.0, kvsa_reference=400.0, wall=c.walls[-1][1], profile=profile,
                    effects=c.effects)

@@ -32,6 +32,16 @@ def localhost_env(env: dict | None = None) -> dict:
     return env
 
 
+# the estimator's counts of inputs it did not take as recorded (its diagnostics' keys)
+INPUT_COUNTERS = {
+    'missing_joint_states': 'joint_states samples missing (predicted only)',
+    'late_command': 'samples estimated before their command came (command_wait_samples ran '
+                    'out)',
+    'missing_svf': 'samples without their svf message',
+    'bad_messages': 'messages refused',
+}
+
+
 class Monitor:
     """Collects the live estimates and the ground truth for the summary (a helper node)."""
 
@@ -69,16 +79,6 @@ class Monitor:
     def arrays(self):
         e = np.array(self.est) if self.est else np.zeros((0, 15))
         return e
-
-
-# the estimator's counts of inputs it did not take as recorded (its diagnostics' keys)
-INPUT_COUNTERS = {
-    'missing_joint_states': 'joint_states samples missing (predicted only)',
-    'late_command': 'samples estimated before their command came (command_wait_samples ran '
-                    'out)',
-    'missing_svf': 'samples without their svf message',
-    'bad_messages': 'messages refused',
-}
 
 
 def _node_params(args, rig_file: str) -> dict[str, list]:

@@ -14,7 +14,7 @@ import time
 
 import numpy as np
 
-from vss_ros.ekf import EstimatorConfig, IKW
+from vss_ros.ekf import EstimatorConfig, IDW, IKW
 from vss_ros.pipeline import estimate, Z95
 from vss_ros.profiles import Profile
 from vss_ros.rig import Rig
@@ -91,9 +91,12 @@ def run(c: Case, seed_offset: int = 0) -> dict:
     t2 = (rec.t[bad[-1]] + c.rig.ts - t0) if bad.size else 0.0
     late = rec.t >= t0 + 0.5
     cover = float(np.mean(np.abs(kw[late] - c.kw) <= Z95 * sd[late]))
+    sd_d = np.sqrt(res.var[late, IDW])
+    cover_dw = float(np.mean(np.abs(res.dw[late] - c.dw) <= Z95 * sd_d))
     restarts = [float(t) for t in res.restarts() if t >= t0 - 1.0]
     return {'t2': t2, 'kw': kw[-1], 'kw_err': (kw[-1] - c.kw) / c.kw, 'dw': res.dw[-1],
-            'dw_err': (res.dw[-1] - c.dw) / c.dw, 'cover': cover, 'restarts': restarts}
+            'dw_err': (res.dw[-1] - c.dw) / c.dw, 'cover': cover, 'cover_dw': cover_dw,
+            'restarts': restarts}
 
 
 def oracle(c: Case, seed_offset: int = 0) -> float:
@@ -118,9 +121,9 @@ def main() -> None:
                     help='also a fresh start at each change with the new wall there throughout')
     args = ap.parse_args()
     t_start = time.time()
-    print(f'{"scenario":44s} {"to 2 %":>7s} {"Kw err":>7s} {"Dw end":>7s} {"cover":>6s}  '
-          f'{"to 2 %: median, worst":>22s} {"|Kw err| worst":>14s} {"cover worst":>11s}  '
-          'restarts [s]')
+    print(f'{"scenario":44s} {"to 2 %":>7s} {"Kw err":>7s} {"Dw end":>7s} {"cover":>6s} '
+          f'{"Dw cov":>6s}  {"to 2 %: median, worst":>22s} {"|Kw err| worst":>14s} '
+          f'{"cover worst":>11s} {"Dw cov worst":>12s}  restarts [s]')
     for c in cases():
         r = run(c)
         more = [run(c, k) for k in range(1, args.seeds + 1)]
@@ -130,9 +133,10 @@ def main() -> None:
             t2 = [m['t2'] for m in more]
             spread = (f'{np.median(t2):10.2f}s {max(t2):9.2f}s '
                       f'{100 * max(abs(m["kw_err"]) for m in more):13.2f}% '
-                      f'{100 * min(m["cover"] for m in more):10.1f}%')
+                      f'{100 * min(m["cover"] for m in more):10.1f}% '
+                      f'{100 * min(m["cover_dw"] for m in more):11.1f}%')
         print(f'{c.name:44s} {r["t2"]:6.2f}s {100 * r["kw_err"]:+6.2f}% {r["dw"]:7.1f} '
-              f'{100 * r["cover"]:5.1f}%  {spread}  {rs}')
+              f'{100 * r["cover"]:5.1f}% {100 * r["cover_dw"]:5.1f}%  {spread}  {rs}')
     if args.oracle:
         print('oracle: a fresh start at the change, the same motions with the new wall '
               'throughout (own motion; median, worst over the further ones)')
@@ -142,8 +146,9 @@ def main() -> None:
                 print(f'{c.name:44s} {oracle(c):6.2f}s  '
                       + (f'{np.median(t2):10.2f}s {max(t2):9.2f}s' if t2 else ''))
     print('to 2 %: from the change (first contact for the offsets, the clip and the fresh '
-          'starts) until Kw stays within 2 %; cover: samples from 0.5 s after it whose 95 % '
-          "interval holds the true Kw. Left: the scenario's own motion; right: over "
+          'starts) until Kw stays within 2 %; cover (Dw cov): samples from 0.5 s after it '
+          "whose 95 % interval holds the true Kw (Dw). Left: the scenario's own motion; "
+          'right: over '
           f'{args.seeds} further motions (seeds +1..+{args.seeds}). The accuracy table: '
           f'benchmarks/accuracy.py. Wall time {time.time() - t_start:.1f} s.')
 

@@ -73,16 +73,18 @@ N_CFG = 40
 # [Nm^2], samples behind it, signed run length, changes detected; a contact found this step
 # (> 0: re-run the window) or a change (< 0: samples to re-run), the sample record's head and
 # fill; the output innovations' moving NIS (fading), the time [s] the wall has not been seen
-# in contact (< 0: restarted since), the log variance factor of this fading episode (< 0:
-# counted as a change, minus the quiet time [s] before the next may count)
+# in contact (< 0: gone, out of the model until seen again), the log variance factor of this
+# fading episode (< 0: counted as a change, minus the quiet time [s] before the next may
+# count), samples in a row a gone wall's torque was seen
 (A_TC, A_NIS, A_NNIS, A_CONTACT, A_FOUND, A_MS, A_NFREE, A_ABOVE, A_OUT, A_HEAD, A_NBUF,
  A_CONTACTS, A_EVAR, A_NE, A_RUN, A_CHANGES, A_REWIND, A_HHEAD, A_HFILL,
- A_FNIS, A_ABSENT, A_FADED) = range(22)
-N_AUX = 22
+ A_FNIS, A_ABSENT, A_FADED, A_SEEN) = range(23)
+N_AUX = 23
 DETECT_WINDOW = 0.5     # [s] of (r, T_w) history the contact detector fits its hinge to
 FADE_CHANGE = math.log(100.0)  # a fading episode widening Kw's variance this much: a change
 SUBSTEP_DAMPING = 0.15  # largest h (Dvsa + Dw L^2) / J of a sub-step in contact
 MAX_SUBSTEPS = 64       # ... reached with at most this many sub-steps
+CHANGE_CANDIDATES = 32   # change points tried after a softer wall is detected
 FADE_MAX = 4.0          # largest fading factor (variance multiplier) of one step
 DETECT_SAMPLES = 4      # samples above the threshold in a row that make a contact
 
@@ -496,6 +498,8 @@ def _restart_wall(x, P, cfg, aux, fresh=True):
     P[IDW, IDW] = cfg[C_DW0_STD] ** 2
     aux[A_TC] = 0.0
     aux[A_RUN] = 0.0
+    aux[A_ABSENT] = 0.0
+    aux[A_SEEN] = 0.0
 
 
 @njit(cache=True)
@@ -515,8 +519,15 @@ def _watch_contact(x, P, ul, cfg, phys, aux, buf):
     nb = buf.shape[0]
     if cfg[C_XW_STD] == 0.0:
         # the rig file's wall is exact, in the model from the start (also after the width
-        # was set to 0 live); a new wall there shows in the change detector's residual
-        aux[A_FOUND] = 1.0
+        # was set to 0 live) unless it went (_watch_absence); a new wall there shows in the
+        # change detector's residual
+        if aux[A_ABSENT] >= 0.0:
+            aux[A_FOUND] = 1.0
+        tw, rs = ul[5], ul[6]
+        if aux[A_NFREE] < nb and not math.isnan(tw) and rs * L < x[IXW]:
+            # the wall torque's noise in free motion, for a gone wall's return
+            aux[A_NFREE] += 1.0
+            aux[A_MS] += (tw * tw - aux[A_MS]) / aux[A_NFREE]
         return
     if aux[A_FOUND] > 0.0:
         if x[IR] * L - x[IXW] > 0.0:
@@ -710,37 +721,67 @@ def _fade(P, cfg, aux, contact):
 
 
 @njit(cache=True)
-def _watch_absence(x, P, cfg, phys, aux):
+def _watch_absence(x, P, ul, cfg, phys, aux):
     """A wall gone while in contact (the object taken away: SPEC 1.3) is a new wall when
     one comes back. In contact, the wall is *not seen* while the largest wall torque its
     95 % interval allows, ``L (delta (Kw + 2 sd) + L |r_dot| (Dw + 2 sd))``, stays below
     the torque residual's noise RMS that the change detector learnt: no wall this estimate
-    could tell from noise. ``relearn_after`` s of that and Kw, Dw start afresh from their
-    prior, once, until the wall is seen again (Kw or Dw 2 sd above zero). Without it, the
-    estimate was sure of Kw = 0 +- 9 N/m after a second without a wall, and a 200 N/m wall
-    that came back at 10 bit (2 RMS of residual) was learnt at the process noise's pace
-    (Kw 79 after 29 s, three of eight motions)."""
+    could tell from noise, and neither Kw nor Dw is 3 sd above zero. ``relearn_after`` s of
+    that and the wall is *gone*: out of the model (as out of contact: Kw, Dw wait at their
+    prior, nothing is learnt from r moving freely beyond where the wall was) until one is
+    found again, by the contact detector when the position is unknown, else by
+    ``_watch_return``. Before, the wall stayed in the model, learnt afresh once: r, free,
+    deep beyond the wall's place told Kw = 0 within a second (+- 13 N/m), and a 200 N/m wall
+    that came back there at 10 bit (its torque 2 RMS of the residual) was learnt at the
+    process noise's pace (Kw 116 +- 12 after 29 s; with the change point found by
+    likelihood, four of nine motions ended with no interval holding the truth). At 2 sd a
+    fresh Kw decaying towards 0 after the wall went (Kw 13 +- 7 at 20 mm) flickered as
+    seen and the wall never went before the next came."""
+    if aux[A_ABSENT] < 0.0:
+        if cfg[C_XW_STD] == 0.0:
+            _watch_return(ul, cfg, phys, aux, x[IXW])
+        return
     if aux[A_CONTACT] == 0.0 or aux[A_NE] < 1.0 / cfg[C_TS]:
         return
     sk = math.sqrt(max(P[IKW, IKW], 0.0))
     sd = math.sqrt(max(P[IDW, IDW], 0.0))
-    if x[IKW] > 2.0 * sk or x[IDW] > 2.0 * sd:
-        aux[A_ABSENT] = 0.0                 # seen: armed again
-        return
-    if aux[A_ABSENT] < 0.0:                 # restarted already, not seen since
-        return
     L = phys[P_LEVER]
     delta = x[IR] * L - x[IXW]
     bound = L * (abs(delta) * (max(x[IKW], 0.0) + 2.0 * sk)
                  + L * abs(x[IRD]) * (max(x[IDW], 0.0) + 2.0 * sd))
-    if bound >= math.sqrt(aux[A_EVAR]):
+    if x[IKW] > 3.0 * sk or x[IDW] > 3.0 * sd or bound >= math.sqrt(aux[A_EVAR]):
         aux[A_ABSENT] = 0.0
         return
     aux[A_ABSENT] += cfg[C_TS]
     if aux[A_ABSENT] > cfg[C_RELEARN]:
         _restart_wall(x, P, cfg, aux)
-        aux[A_CONTACTS] += 1.0
         aux[A_ABSENT] = -1.0
+        aux[A_FOUND] = 0.0
+
+
+@njit(cache=True)
+def _watch_return(ul, cfg, phys, aux, xw):
+    """A gone wall at the rig file's (exact) place is back when the wall torque measured
+    through the SVF exceeds ``contact_threshold`` times its RMS while the wall was not seen
+    (and ``contact_torque_min``) with r beyond the wall, ``DETECT_SAMPLES`` in a row: it is
+    then learnt afresh from the sample it most likely came at (``_rerun_changed``)."""
+    tw, rs = ul[5], ul[6]
+    if math.isnan(tw):
+        return
+    if aux[A_NFREE] < 0.5 * DETECT_WINDOW / cfg[C_TS]:
+        aux[A_NFREE] += 1.0       # no free motion seen before: its noise learnt here first
+        aux[A_MS] += (tw * tw - aux[A_MS]) / aux[A_NFREE]
+        return
+    level = max(cfg[C_DET_K] * math.sqrt(aux[A_MS]), cfg[C_DET_MIN])
+    if rs * phys[P_LEVER] <= xw or tw <= level:
+        aux[A_SEEN] = 0.0
+        if abs(tw) <= level:                # slow, gated: a returning wall never enters
+            aux[A_MS] += (tw * tw - aux[A_MS]) * cfg[C_TS] / 5.0
+        return
+    aux[A_SEEN] += 1.0
+    if aux[A_SEEN] >= DETECT_SAMPLES:
+        aux[A_CONTACTS] += 1.0
+        aux[A_REWIND] = -(aux[A_SEEN] + math.ceil(cfg[C_SVF_DELAY] / cfg[C_TS]))
 
 
 @njit(cache=True)
@@ -782,7 +823,7 @@ def ekf_predict(x, P, u, ul, cfg, phys, qc, aux, buf):
     """
     _watch_contact(x, P, ul, cfg, phys, aux, buf)
     _watch_change(x, P, ul, cfg, phys, aux)
-    _watch_absence(x, P, cfg, phys, aux)
+    _watch_absence(x, P, ul, cfg, phys, aux)
     n = N_STATES
     ts = cfg[C_TS]
     k, lp, J, dvsa, kb = phys[P_K], phys[P_L], phys[P_J], phys[P_DVSA], phys[P_KB]
@@ -1001,6 +1042,81 @@ def _place_wall(x, P, aux, xw, pxw, cfg):
 
 
 @njit(cache=True)
+def _restore(x, P, rec, k):
+    """The prior recorded at ring slot ``k``."""
+    n = x.shape[0]
+    for i in range(n):
+        x[i] = rec[k, R_X + i]
+        for j in range(n):
+            P[i, j] = rec[k, R_P + i * n + j]
+
+
+@njit(cache=True)
+def _rerun(x, P, rec, h, back, restart_at, cfg, phys, qc, aux, buf):
+    """Run the recorded samples from ``back`` samples ago up to this one (ring slot ``h``)
+    again from ``x``, ``P``; the wall is learnt afresh (``_restart_wall``) at ``restart_at``
+    samples ago (-1: not). Returns the log-likelihood of the innovations (up to a constant)."""
+    nr = rec.shape[0]
+    zz, uu, ll = np.empty(4), np.empty(2), np.empty(N_UL)
+    y, sv = np.empty(5), np.empty(5)
+    loglik = 0.0
+    for b in range(back, -1, -1):
+        if b == restart_at:
+            _restart_wall(x, P, cfg, aux)
+            aux[A_FOUND] = 1.0    # (a gone wall's return: in the model again from here)
+        k = (h - b) % nr
+        for i in range(4):
+            zz[i] = rec[k, R_Z + i]
+        uu[0], uu[1] = rec[k, R_U], rec[k, R_U + 1]
+        for i in range(N_UL):
+            ll[i] = rec[k, R_UL + i]
+        ekf_update(x, P, zz, cfg, phys, aux, y, sv)
+        for i in range(5):
+            if not math.isnan(y[i]):
+                loglik -= 0.5 * (y[i] * y[i] / sv[i] + math.log(sv[i]))
+        ekf_predict(x, P, uu, ll, cfg, phys, qc, aux, buf)
+    return loglik
+
+
+@njit(cache=True)
+def _rerun_changed(x, P, rec, h, back_run, cfg, phys, qc, aux, buf):
+    """A softer (or vanished) wall, or a gone one back, detected ``back_run`` samples after
+    the change (a run of samples and the SVF's delay): re-run the samples since the change
+    with the wall learnt afresh from the sample it most likely changed at. That sample is
+    found by likelihood: the recorded samples are run again from the earliest candidate,
+    the old wall kept up to the candidate and learnt afresh from it, for candidates from the
+    run's start back to three SVF delays before it (at most ``CHANGE_CANDIDATES``); the one
+    whose innovations are likeliest wins (the change point's maximum-likelihood estimate).
+    Before, the restart was one SVF delay before the run, often a few samples before the
+    change: the old wall's samples, taken in by a fresh Kw, Dw, left Dw at 100 +- 13 for a
+    true 2 after a 1000 -> 200 N/m step at 10 bit (a fresh start ten samples before the step:
+    Dw 18-23 and 17-21 s to 2 %; on the step itself: Dw 2-3 and 3.7 s)."""
+    nr = rec.shape[0]
+    d = int(math.ceil(cfg[C_SVF_DELAY] / cfg[C_TS]))
+    fill = int(aux[A_HFILL])
+    hi = min(back_run + 2 * d, fill - 1)
+    lo = max(min(back_run - d, hi), 0)
+    stride = max(1, (hi - lo + CHANGE_CANDIDATES) // CHANGE_CANDIDATES)
+    aux[A_RUN] = 0.0
+    aux[A_SEEN] = 0.0
+    aux0, buf0 = aux.copy(), buf.copy()
+    k_hi = (h - hi) % nr
+    best, best_ll = hi, -math.inf
+    for c in range(hi, lo - 1, -stride):
+        aux[:] = aux0
+        buf[:, :] = buf0
+        _restore(x, P, rec, k_hi)
+        ll = _rerun(x, P, rec, h, hi, c, cfg, phys, qc, aux, buf)
+        if ll > best_ll:
+            best, best_ll = c, ll
+    aux[:] = aux0
+    buf[:, :] = buf0
+    _restore(x, P, rec, k_hi)
+    _rerun(x, P, rec, h, hi, best, cfg, phys, qc, aux, buf)
+    aux[A_REWIND] = 0.0           # (a detection within the re-run: of samples done now)
+
+
+@njit(cache=True)
 def ekf_step(x, P, z, u, ul, cfg, phys, qc, aux, buf, rec, y_out, s_out, x_post, P_post):
     """One sample: record it, correct with ``z`` (NaN: missing), write the posterior to
     ``x_post``/``P_post``, predict to the next sample.
@@ -1010,9 +1126,10 @@ def ekf_step(x, P, z, u, ul, cfg, phys, qc, aux, buf, rec, y_out, s_out, x_post,
     the recorded samples again with the wall in the model: without it, the samples between
     the contact and its (SVF-delayed) detection were explained without a wall, and the
     filter started the wall from a state that had absorbed it (on the ideal rig Kw ran away).
-    When it detected a softer (or vanished) wall, the filter goes back to the sample the
-    change began and re-runs the samples since with the wall learnt afresh
-    (``_watch_change``). The posteriors already given out stay as they were.
+    When it detected a softer (or vanished) wall (``_watch_change``) or a gone wall's
+    return (``_watch_return``), the filter goes back to the sample the change most likely
+    came at and re-runs the samples since with the wall learnt afresh
+    (``_rerun_changed``). The posteriors already given out stay as they were.
     """
     nr = rec.shape[0]
     n = x.shape[0]
@@ -1036,39 +1153,21 @@ def ekf_step(x, P, z, u, ul, cfg, phys, qc, aux, buf, rec, y_out, s_out, x_post,
     if rewind == 0.0:
         return
     aux[A_REWIND] = 0.0
-    xw, pxw = x[IXW], P[IXW, IXW]
-    L = phys[P_LEVER]
     fill = int(aux[A_HFILL])
-    back = 0                      # samples back from this one (0: this one)
-    if rewind < 0.0:              # a changed wall: back to where the change began
-        back = min(int(-rewind), fill - 1)
+    nis, nnis = aux[A_NIS], aux[A_NNIS]
+    if rewind < 0.0:              # a changed wall: back to where it most likely changed
+        _rerun_changed(x, P, rec, h, min(int(-rewind), fill - 1), cfg, phys, qc, aux, buf)
     else:                         # a contact: back to the estimate's r first beyond it
+        xw, pxw = x[IXW], P[IXW, IXW]
+        L = phys[P_LEVER]
+        back = 0                  # samples back from this one (0: this one)
         while back < fill - 1:
-            k = (h - back) % nr
-            if rec[k, R_X + IR] * L <= xw:
+            if rec[(h - back) % nr, R_X + IR] * L <= xw:
                 break
             back += 1
-    k0 = (h - back) % nr
-    for i in range(n):
-        x[i] = rec[k0, R_X + i]
-        for j in range(n):
-            P[i, j] = rec[k0, R_P + i * n + j]
-    if rewind < 0.0:
-        _restart_wall(x, P, cfg, aux)
-    else:
+        _restore(x, P, rec, (h - back) % nr)
         _place_wall(x, P, aux, xw, pxw, cfg)
-    nis, nnis = aux[A_NIS], aux[A_NNIS]
-    zz, uu, ll = np.empty(4), np.empty(2), np.empty(N_UL)
-    y, sv = np.empty(5), np.empty(5)
-    for b in range(back, -1, -1):
-        k = (h - b) % nr
-        for i in range(4):
-            zz[i] = rec[k, R_Z + i]
-        uu[0], uu[1] = rec[k, R_U], rec[k, R_U + 1]
-        for i in range(N_UL):
-            ll[i] = rec[k, R_UL + i]
-        ekf_update(x, P, zz, cfg, phys, aux, y, sv)
-        ekf_predict(x, P, uu, ll, cfg, phys, qc, aux, buf)
+        _rerun(x, P, rec, h, back, -1, cfg, phys, qc, aux, buf)
     aux[A_NIS], aux[A_NNIS] = nis, nnis      # the window's innovations count once
 
 

@@ -483,13 +483,11 @@ def _hinge_fit(buf, nbuf, L, rstep):
 
 
 @njit(cache=True)
-def _restart_wall(x, P, cfg, aux, fresh=True):
-    """Learn Kw and Dw afresh (a new or changed wall) as at a fresh start: prior widths,
-    cross-covariances cleared, the boost schedule restarted; from kw0, dw0 when ``fresh``
-    (else from where they are)."""
-    if fresh:
-        x[IKW] = cfg[C_KW0]
-        x[IDW] = cfg[C_DW0]
+def _restart_wall(x, P, cfg, aux):
+    """Learn Kw and Dw afresh (a new or changed wall) as at a fresh start: from kw0, dw0 at
+    their prior widths, cross-covariances cleared, the boost schedule restarted."""
+    x[IKW] = cfg[C_KW0]
+    x[IDW] = cfg[C_DW0]
     for j in (IKW, IDW):
         for i in range(x.shape[0]):
             P[i, j] = 0.0
@@ -591,9 +589,9 @@ def _watch_change(x, P, ul, cfg, phys, aux):
     with the torque the current estimate gives for the same SVF-filtered r, r_dot (so both
     carry the filter's delay). Its RMS is learnt in contact once the estimate has settled
     (``change_warmup`` s after a start); a residual beyond ``change_threshold`` RMS on one
-    side for ``change_time`` s is a changed wall, learnt afresh (below: a softer one from
-    the sample the change began, a stiffer one in place). A converged filter's residual
-    changes sign with the noise; a wrong wall's residual does not.
+    side for ``change_time`` s is a changed wall, learnt afresh from the sample it most
+    likely changed at (``_rerun_changed``). A converged filter's residual changes sign with
+    the noise; a wrong wall's residual does not.
     """
     if cfg[C_CHG_T] <= 0.0 or aux[A_CONTACT] == 0.0 or math.isnan(ul[5]):
         aux[A_RUN] = 0.0
@@ -632,35 +630,31 @@ def _watch_change(x, P, ul, cfg, phys, aux):
     aux[A_RUN] += 1.0 if e > 0.0 else -1.0
     if abs(aux[A_RUN]) * cfg[C_TS] < cfg[C_CHG_T]:
         return
-    # A softer wall (residual below the model: softer, or gone) is learnt afresh from the
-    # sample the change began: ekf_step goes back the run plus the SVF's delay (by which the
-    # torque residual lags the wall), restores the recorded state of that sample (r, r_dot
-    # not yet bent by the misfit) and re-runs the samples since with Kw, Dw from kw0, dw0
-    # (from below, as at a fresh start) at their prior widths and the boost schedule
-    # restarted. A stiffer wall restarts here, from where it was (below already), with the
-    # prior widths. Measured over four random motions (benchmarks/tracking.py cases, seeds
-    # 3 to 6) against restarting in place with the means kept: 1000 -> 200 N/m at 10 bit
-    # 17.2 -> 10.2 s to 2 % (mean), at 14 bit 8.3 -> 4.0 s with coverage 72 -> 87 %; a
-    # contact lost and a new wall at 14 bit no longer ends at Dw -38 or, once, with Kw
-    # covered 0.6 % of the time. Tried and dropped: the same for a stiffer wall (mixed on
-    # random motions; on the 0.5 Hz sine 200 -> 1000 at 10 bit ended 6 % low after 3 s),
+    # The wall is learnt afresh from the sample the change most likely came at, among those
+    # from the run's start back three SVF delays (by which the torque residual lags the
+    # wall): ekf_step restores the recorded state there (r, r_dot not yet bent by the
+    # misfit) and re-runs the samples since with Kw, Dw from kw0, dw0 at their prior widths
+    # and the boost schedule restarted (_rerun_changed). Measured over nine random motions
+    # (benchmarks/tracking.py) against the last versions: a stiffer wall restarted in place
+    # with the means kept: 200 -> 1000 N/m at 10 bit 1.43 -> 0.19 s median to 2 %, Dw 19.7
+    # -> 2.7 at the end (its interval held 2 on no sample before); on the 0.5 Hz sine over 40
+    # phases the same worst (3.2 % at 2.5-3.5 s), median 0.96 -> 0.60 %. A softer wall
+    # re-run from one SVF delay before the run: see _rerun_changed. Tried and dropped:
     # restarting in place from kw0 (a 14-bit step settled at Kw 80, Dw 220 with tight
-    # intervals: the misfit had bent r_dot), going back 2 samples further (the step's own
-    # samples taken as a wall that gives energy), a least-squares fit of the run's
-    # residuals (over 0.1 s of SVF-delayed signals a stiffness step leaks into the damping
-    # term), resetting only the parameter the fit named (a damping step was named a
-    # stiffness step), the re-run started from a Bayesian least-squares fit of the wall
-    # torque since the change (the output rings after a step: Dw 130 +- 0.7 for a true 2),
-    # keeping Dw's mean at the re-run (a lost contact at 10 bit ended at Kw -44 % twice in
-    # six motions), and a two-sided CUSUM of the residual (normalised by its learnt
-    # long-run spread) instead of the run test: sensitive to the 2-RMS shift of a soft wall
-    # at 10 bit, but 94 false restarts in 32 minutes of unchanging walls (h 20), 8 at h 40,
-    # against 2 for the run test
+    # intervals: the misfit had bent r_dot), a least-squares fit of the run's residuals
+    # (over 0.1 s of SVF-delayed signals a stiffness step leaks into the damping term),
+    # resetting only the parameter the fit named (a damping step was named a stiffness
+    # step), the re-run started from a Bayesian least-squares fit of the wall torque since
+    # the change (the output rings after a step: Dw 130 +- 0.7 for a true 2), keeping Dw's
+    # mean at the re-run (a lost contact at 10 bit ended at Kw -44 % twice in six motions),
+    # a two-sided CUSUM of the residual (normalised by its learnt long-run spread) instead of
+    # the run test: sensitive to the 2-RMS shift of a soft wall at 10 bit, but 94 false
+    # restarts in 32 minutes of unchanging walls (h 20), 8 at h 40, against 2 for the run
+    # test; and a likelihood check every 0.25 s of a wall learnt afresh over the record
+    # (restarts every 0.5-1 s on unchanging 10-bit walls at 10 nats, 1-4 a minute at 60: the
+    # quantised innovations do not make a calibrated likelihood)
     _count_change(aux)
-    if aux[A_RUN] < 0.0:
-        aux[A_REWIND] = -(abs(aux[A_RUN]) + math.ceil(cfg[C_SVF_DELAY] / cfg[C_TS]))
-    else:
-        _restart_wall(x, P, cfg, aux, False)
+    aux[A_REWIND] = -(abs(aux[A_RUN]) + math.ceil(cfg[C_SVF_DELAY] / cfg[C_TS]))
 
 
 @njit(cache=True)
@@ -1080,7 +1074,7 @@ def _rerun(x, P, rec, h, back, restart_at, cfg, phys, qc, aux, buf):
 
 @njit(cache=True)
 def _rerun_changed(x, P, rec, h, back_run, cfg, phys, qc, aux, buf):
-    """A softer (or vanished) wall, or a gone one back, detected ``back_run`` samples after
+    """A changed (or vanished) wall, or a gone one back, detected ``back_run`` samples after
     the change (a run of samples and the SVF's delay): re-run the samples since the change
     with the wall learnt afresh from the sample it most likely changed at. That sample is
     found by likelihood: the recorded samples are run again from the earliest candidate,

@@ -79,6 +79,39 @@ def main() -> None:
         t = best_of(lambda: simulate(rig, 60.0, wall=Wall(1000.0, 2.0), substeps=sub), 3)
         print(f'plant simulation, 60 s, mechanics step {label}: {t * 1e3:.1f} ms = '
               f'{60.0 / t:.0f}x real time (target >= 200x at <= 1 ms)')
+    for rate in (200.0, 1000.0):
+        step, changes = change_step(rate)
+        print(f'the step that finds a wall change at {rate:g} Hz (10 bit; the record re-run '
+              f'from each candidate change point): {1e3 * step:.1f} ms, once per change '
+              f'({changes} changes)')
+
+
+def change_step(rate: float) -> tuple[float, int]:
+    """Longest live step [s] (the node's Estimator.step) over a 10-bit recording whose wall
+    changes twice (1000 -> 200 -> 1000 N/m), after the first sample, and the changes found."""
+    from vss_ros.pipeline import command_index, SvfConfig
+    from vss_ros.profiles import Profile
+    from vss_ros.svf import discretise, svf_run
+    from vss_ros_sim.scenarios import encoder_rig
+    rig = encoder_rig(10, rate)
+    walls = [(0.0, Wall(1000.0, 2.0)), (20.0, Wall(200.0, 2.0)), (30.0, Wall(1000.0, 2.0))]
+    rec = simulate(rig, 40.0, kvsa_reference=400.0, wall=walls,
+                   profile=Profile(kind='random', seed=3))
+    svf = SvfConfig()
+    states = svf_run(*discretise(svf.wn, svf.a, rig.ts), np.ascontiguousarray(rec.y))
+    ci = command_index(rec.t, rec.t, rig)
+    u = np.where(ci[:, None] >= 0, rec.u[np.clip(ci, 0, None)], 0.0)
+    phys = rig.physics_array()
+    est = Estimator(rig)
+    worst = 0.0
+    for k in range(rec.t.shape[0]):
+        z = np.array([*rec.y[k], states[k, 1, 0]])
+        ul = wall_torque_rate(states[k], phys, True)
+        t0 = time.perf_counter()
+        est.step(z, u[k], ul)
+        if k > 0:
+            worst = max(worst, time.perf_counter() - t0)
+    return worst, est.wall_changes
 
 
 if __name__ == '__main__':

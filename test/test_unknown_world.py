@@ -64,6 +64,10 @@ def test_stiffness_step_in_contact_is_detected_and_relearnt():
     res = estimate(R10, rec.t, rec.y, rec.t, rec.u, EstimatorConfig())
     changes = res.restarts()
     assert changes.size == 1 and 20.0 < changes[0] < 20.4, changes
+    # learnt afresh from where the change came: the damping is not bent by it (restarted in
+    # place, Dw ended at 6-44 N s/m for a true 2 with an interval excluding it)
+    dw, low, high = res.final('dw')
+    assert low <= 2.0 <= high and abs(dw - 2.0) < 5.0, (dw, low, high)
     sd = np.sqrt(res.var[:, 5])
     # 2 s after the change within 6 % (the issue asks 2 %: not reached on this motion,
     # benchmarks/tracking.py), within 2 % at the end, and honest from 0.5 s after it
@@ -128,17 +132,36 @@ def test_softer_wall_at_14_bit_is_learnt_at_once_and_honestly():
     assert res.restarts()[res.restarts() > 9.0].size >= 1      # the change is reported
 
 
+def test_softer_wall_at_10_bit_is_learnt_from_where_it_changed():
+    # re-learnt from one SVF delay before the residual's run (a few samples before the step
+    # on this motion), the old wall's samples left Dw at 64.6 +- 20 N s/m for a true 2
+    walls = [(0.0, Wall(1000.0, 2.0)), (30.0, Wall(200.0, 2.0))]
+    rec = simulate(R10, 60.0, kvsa_reference=400.0, wall=walls,
+                   profile=Profile(kind='random', seed=10), effects=PARASITIC)
+    res = estimate(R10, rec.t, rec.y, rec.t, rec.u, EstimatorConfig())
+    assert np.all((res.restarts() > 30.0) & (res.restarts() < 30.4)), res.restarts()
+    dw, low, high = res.final('dw')
+    assert low <= 2.0 <= high and abs(dw - 2.0) < 3.0, (dw, low, high)
+    kw, low, high = res.final('kw')
+    assert low <= 200.0 <= high and abs(kw - 200.0) < 6.0, (kw, low, high)
+    late = rec.t > 30.5
+    sd = np.sqrt(res.var[late, 6])
+    assert np.mean(np.abs(res.dw[late] - 2.0) <= 1.96 * sd) > 0.9
+
+
 def test_wall_gone_then_a_new_one_at_10_bit_is_learnt_as_a_new_wall():
     # a second without a wall: the estimate becomes sure of Kw = 0; a 200 N/m wall that comes
     # back is 2 RMS of torque residual at 10 bit, too little for the change test, and was
     # learnt at the process noise's pace (Kw 79 after 29 s) until a wall not seen for
-    # relearn_after starts afresh
+    # relearn_after went out of the model: its return is found in the torque (6 free-motion
+    # RMS) and learnt afresh
     walls = [(0.0, Wall(1000.0, 2.0)), (30.0, Wall(1000.0, 2.0, 1.0)),
              (31.0, Wall(200.0, 2.0))]
     rec = simulate(R10, 60.0, kvsa_reference=400.0, wall=walls,
                    profile=Profile(kind='random', seed=7), effects=PARASITIC)
     res = estimate(R10, rec.t, rec.y, rec.t, rec.u, EstimatorConfig())
-    assert res.restarts()[res.restarts() > 29.0].size >= 2    # the wall gone, a new one
+    after = res.restarts()[res.restarts() > 29.0]
+    assert after.size == 2 and 31.0 < after[1] < 31.4, after   # gone at 30, back at 31
     assert abs(res.final('kw')[0] - 200.0) < 10.0
     late = rec.t > 31.5
     sd = np.sqrt(res.var[late, 5])

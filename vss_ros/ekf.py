@@ -134,7 +134,8 @@ class EstimatorConfig:
     wall_rest_noise: float = 1e-4   # xw0 random walk in contact [m/sqrt(s)]
     contact_threshold: float = 6.0  # contact: wall torque above this many free-motion RMS
     contact_torque_min: float = 0.05  # ... and above this [Nm]
-    relearn_after: float = 0.5      # [s] out of contact after which the next is a new wall
+    relearn_after: float = 0.5      # [s] out of contact (or no wall seen in contact) after
+                                    # which the next contact is a new wall
     unilateral_wall: bool = True    # the wall force is clipped at zero (a string can't push)
     change_threshold: float = 4.0   # wall change: torque residual beyond this many RMS ...
     change_floor: float = 0.005     # ... (an RMS of at least this share of the wall torque)

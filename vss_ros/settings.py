@@ -66,10 +66,12 @@ PARAMETERS = (
           '(found in the data at each contact); 0 takes the rig file as exact'),
     Param('wall_rest_noise', 'm/sqrt(s)', 0.0, 0.1, 'random walk of the wall position'),
     Param('contact_threshold', '-', 1.0, 1e3,
-          'contact when the wall torque exceeds this many free-motion RMS'),
+          'contact (or a gone wall back) when the wall torque exceeds this many '
+          'free-motion RMS'),
     Param('contact_torque_min', 'Nm', 0.0, 100.0, '... and this torque'),
     Param('relearn_after', 's', 0.0, 1e4,
-          'out of contact this long, the next contact is a new wall (learnt afresh)'),
+          'out of contact this long, or in contact with no wall seen, the next contact is '
+          'a new wall (learnt afresh)'),
     Param('unilateral_wall', '-', None, None,
           'the wall force is clipped at zero (a spring on a string only pulls)'),
     Param('change_threshold', '-', 1.0, 1e3,

@@ -28,7 +28,9 @@ def node_classes(source: str) -> list:
         from vss_ros.nodes.bridge_node import BridgeNode as Source
     else:
         from vss_ros_sim.plant_sim_node import PlantSimNode as Source
-    return [Source, ControllerNode, SvfNode, EstimatorNode]
+    # the source last: the bridge homes the device as soon as it is made, and the others'
+    # construction must not hold the interpreter past the device's 80 ms watchdog
+    return [ControllerNode, SvfNode, EstimatorNode, Source]
 
 
 def main(args=None) -> None:

@@ -149,24 +149,30 @@ def run_graph(args) -> int:
         if args.processes:
             procs = _start_processes(params, source)
         else:
-            if source == 'bridge':
-                from vss_ros.nodes.bridge_node import BridgeNode
-                bridge = BridgeNode(context=ctx, parameter_overrides=params['bridge'])
-                nodes.append(bridge)
-            else:
-                nodes.append(PlantSimNode(context=ctx, parameter_overrides=params['plant']))
+            # the pipeline first: its nodes load their compiled kernels as they are made
+            # (the estimator's took 0.42 s), holding the interpreter; made after the bridge,
+            # that stalled the bridge's thread while it homed the device, whose 80 ms
+            # watchdog then tripped (1-2 trips and a re-homing at every start of the graph
+            # over the emulator, once the host's page cache no longer held the kernels)
             nodes += [ControllerNode(context=ctx, parameter_overrides=params['controller']),
                       SvfNode(context=ctx, parameter_overrides=params['svf']),
                       EstimatorNode(context=ctx, parameter_overrides=params['estimator'])]
-        ex = make_executor(ctx)
-        for n in nodes:
-            ex.add_node(n)
         # as spin_node does: the start-up heap (174k objects: numba, llvm, rclpy) out of the
         # collector's way; a full collection of it takes 36 ms on an idle host and stalls
         # the composed graph, bridge thread included (suspected in a 250 ms gap, 50 samples
         # missing, in a recording over the emulator during a full test run)
         gc.collect()
         gc.freeze()
+        if not args.processes:        # then the source: the bridge talks to the device at once
+            if source == 'bridge':
+                from vss_ros.nodes.bridge_node import BridgeNode
+                bridge = BridgeNode(context=ctx, parameter_overrides=params['bridge'])
+                nodes.append(bridge)
+            else:
+                nodes.append(PlantSimNode(context=ctx, parameter_overrides=params['plant']))
+        ex = make_executor(ctx)
+        for n in nodes:
+            ex.add_node(n)
         recorder.discover_until(ex, 3.0 if args.processes else 1.0)
         mode = 'separate processes' if args.processes else 'one composed process'
         src = 'plant_sim' if source == 'plant' else f'bridge ({args.port})'

@@ -113,10 +113,28 @@ def oracle(c: Case, seed_offset: int = 0) -> float:
     return (rec.t[k + bad[-1]] + c.rig.ts - c.t_change) if bad.size else 0.0
 
 
+def false_changes() -> tuple[int, float]:
+    """Changes detected on unchanging walls: 10 and 14 bit, Kw 200 and 1000 N/m, Dw 2 and
+    50 N s/m, two random motions each, 4 minutes per recording. Returns (count, minutes)."""
+    count, minutes = 0, 0.0
+    for rig, effects in ((R10, PARASITIC), (R14, None)):
+        for kw in (200.0, 1000.0):
+            for dw in (2.0, 50.0):
+                for seed in (21, 22):
+                    rec = simulate(rig, 240.0, kvsa_reference=400.0, wall=Wall(kw, dw),
+                                   profile=Profile(kind='random', seed=seed), effects=effects)
+                    res = estimate(rig, rec.t, rec.y, rec.t, rec.u)
+                    count += res.restarts().size
+                    minutes += 4.0
+    return count, minutes
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument('--seeds', type=int, default=8,
                     help="further random motions per scenario (0: the scenario's own only)")
+    ap.add_argument('--false-changes', action='store_true',
+                    help='also count the changes detected on 64 minutes of unchanging walls')
     ap.add_argument('--oracle', action='store_true',
                     help='also a fresh start at each change with the new wall there throughout')
     args = ap.parse_args()
@@ -145,6 +163,10 @@ def main() -> None:
                 t2 = [oracle(c, k) for k in range(1, args.seeds + 1)]
                 print(f'{c.name:44s} {oracle(c):6.2f}s  '
                       + (f'{np.median(t2):10.2f}s {max(t2):9.2f}s' if t2 else ''))
+    if args.false_changes:
+        count, minutes = false_changes()
+        print(f'false changes: {count} in {minutes:g} minutes of unchanging walls (10 and 14 '
+              'bit, Kw 200 and 1000 N/m, Dw 2 and 50 N s/m, two motions each)')
     print('to 2 %: from the change (first contact for the offsets, the clip and the fresh '
           'starts) until Kw stays within 2 %; cover (Dw cov): samples from 0.5 s after it '
           "whose 95 % interval holds the true Kw (Dw). Left: the scenario's own motion; "

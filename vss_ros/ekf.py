@@ -138,7 +138,7 @@ class EstimatorConfig:
                                     # which the next contact is a new wall
     unilateral_wall: bool = True    # the wall force is clipped at zero (a string can't push)
     change_threshold: float = 4.0   # wall change: torque residual beyond this many RMS ...
-    change_floor: float = 0.005     # ... (an RMS of at least this share of the wall torque)
+    change_floor: float = 0.003     # ... (an RMS of at least this share of the wall torque)
     change_time: float = 0.15       # ... on one side for this long [s]; 0: never
     change_warmup: float = 2.0      # [s] in contact after a (re)start before it learns the RMS
     fading_nis: float = 3.0         # fading: the output innovations' mean NIS above this ...

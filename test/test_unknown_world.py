@@ -82,29 +82,20 @@ def test_stiffness_step_in_contact_is_detected_and_relearnt():
     assert abs(res.kw[-1] - 1000.0) < 10.0
 
 
-def test_damping_step_at_14_bit_is_detected():
-    walls = [(0.0, Wall(1000.0, 2.0)), (20.0, Wall(1000.0, 50.0))]
-    rec = simulate(R14, 30.0, kvsa_reference=400.0, wall=walls,
-                   profile=Profile(kind='random', seed=3))
+@pytest.mark.parametrize('seed, t_change', [(3, 20.0), (11, 30.0)])
+def test_damping_step_at_14_bit_is_detected(seed, t_change):
+    # seed 11 at 30 s, a slow motion: the step's residual (about 2 % of the wall torque,
+    # changing sign with the velocity) stayed under a floor of 0.5 % of the wall torque
+    # times 4 and was learnt as noise: Dw crept to 39 by 60 s, Kw covered 46 % of the time
+    walls = [(0.0, Wall(1000.0, 2.0)), (t_change, Wall(1000.0, 50.0))]
+    rec = simulate(R14, t_change + 10.0, kvsa_reference=400.0, wall=walls,
+                   profile=Profile(kind='random', seed=seed))
     res = estimate(R14, rec.t, rec.y, rec.t, rec.u, EstimatorConfig())
     changes = res.restarts()
-    assert changes.size == 1 and 20.0 < changes[0] < 21.0, changes
-    assert res.final('dw')[0] == pytest.approx(50.0, rel=0.05)
-    assert res.final('kw')[0] == pytest.approx(1000.0, rel=0.005)
-
-
-def test_damping_step_on_a_slow_motion_is_detected():
-    # the step's residual (about 2 % of the wall torque, changing sign with the velocity)
-    # stayed under a floor of 0.5 % of the wall torque times 4 and was learnt as noise: Dw
-    # crept to 39 by 60 s, Kw's interval held the truth 46 % of the time
-    walls = [(0.0, Wall(1000.0, 2.0)), (30.0, Wall(1000.0, 50.0))]
-    rec = simulate(R14, 40.0, kvsa_reference=400.0, wall=walls,
-                   profile=Profile(kind='random', seed=11))
-    res = estimate(R14, rec.t, rec.y, rec.t, rec.u, EstimatorConfig())
-    changes = res.restarts()
-    assert changes.size == 1 and 30.0 < changes[0] < 30.6, changes
+    assert changes.size == 1 and t_change < changes[0] < t_change + 1.0, changes
     dw, low, high = res.final('dw')
     assert low <= 50.0 <= high and dw == pytest.approx(50.0, rel=0.05), (dw, low, high)
+    assert res.final('kw')[0] == pytest.approx(1000.0, rel=0.005)
 
 
 def test_width_set_to_zero_live_puts_the_rig_file_wall_back_in_the_model():

@@ -84,7 +84,7 @@ DETECT_WINDOW = 0.5     # [s] of (r, T_w) history the contact detector fits its 
 FADE_CHANGE = math.log(100.0)  # a fading episode widening Kw's variance this much: a change
 SUBSTEP_DAMPING = 0.15  # largest h (Dvsa + Dw L^2) / J of a sub-step in contact
 MAX_SUBSTEPS = 64       # ... reached with at most this many sub-steps
-CHANGE_CANDIDATES = 32   # change points tried after a softer wall is detected
+CHANGE_CANDIDATES = 32   # most change points tried when a change is detected
 FADE_MAX = 4.0          # largest fading factor (variance multiplier) of one step
 DETECT_SAMPLES = 4      # samples above the threshold in a row that make a contact
 

@@ -100,7 +100,10 @@ class EstimatorNode(Node):
                                       60.0))
         self.declare_parameter('svf_wait_samples', 2,
                                integer('samples to wait for an svf message', 0, 100))
-        self.declare_parameter('command_wait_samples', 2,
+        # 10: after a host stall the samples come in a burst and the controller's commands,
+        # one delivery behind, fell more than 2 samples back (4 samples estimated without
+        # theirs in one demo run from a fresh clone; the replay differed by 0.0025 N/m)
+        self.declare_parameter('command_wait_samples', 10,
                                integer('samples to wait for the command that acts over a '
                                        'sample interval', 0, 100))
         self.add_on_set_parameters_callback(self._validate)

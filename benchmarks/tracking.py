@@ -87,8 +87,7 @@ def run(c: Case, seed_offset: int = 0) -> dict:
     kw, sd = res.kw, np.sqrt(res.var[:, IKW])
     t0 = c.t_change if c.t_change > 0.0 else (res.first_contact() or 0.0)
     after = rec.t >= t0
-    bad = np.flatnonzero(after & (np.abs(kw - c.kw) > 0.02 * c.kw))
-    t2 = (rec.t[bad[-1]] + c.rig.ts - t0) if bad.size else 0.0
+    t2 = time_to_2pc(rec.t[after], kw[after], c.kw, t0, c.rig.ts)
     late = rec.t >= t0 + 0.5
     cover = float(np.mean(np.abs(kw[late] - c.kw) <= Z95 * sd[late]))
     sd_d = np.sqrt(res.var[late, IDW])
@@ -109,8 +108,13 @@ def oracle(c: Case, seed_offset: int = 0) -> float:
                    effects=c.effects)
     k = int(round(c.t_change * c.rig.sample_rate))
     res = estimate(c.rig, rec.t[k:], rec.y[k:], rec.t[k:], rec.u[k:], c.config)
-    bad = np.flatnonzero(np.abs(res.kw - c.kw) > 0.02 * c.kw)
-    return (rec.t[k + bad[-1]] + c.rig.ts - c.t_change) if bad.size else 0.0
+    return time_to_2pc(rec.t[k:], res.kw, c.kw, c.t_change, c.rig.ts)
+
+
+def time_to_2pc(t: np.ndarray, kw: np.ndarray, truth: float, t0: float, ts: float) -> float:
+    """Time [s] from ``t0`` until Kw stays within 2 % of ``truth`` (samples from t0 on)."""
+    bad = np.flatnonzero(np.abs(kw - truth) > 0.02 * truth)
+    return (t[bad[-1]] + ts - t0) if bad.size else 0.0
 
 
 def false_changes() -> tuple[int, float]:

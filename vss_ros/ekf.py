@@ -485,8 +485,10 @@ def _hinge_fit(buf, nbuf, L, rstep):
 
 @njit(cache=True)
 def _restart_wall(x, P, cfg, aux):
-    """Learn Kw and Dw afresh (a new or changed wall) as at a fresh start: from kw0, dw0 at
-    their prior widths, cross-covariances cleared, the boost schedule restarted."""
+    """Learn Kw and Dw afresh (a new or changed wall, or a gone one back: in the model from
+    here) as at a fresh start: from kw0, dw0 at their prior widths, cross-covariances
+    cleared, the boost schedule restarted."""
+    aux[A_FOUND] = 1.0
     x[IKW] = cfg[C_KW0]
     x[IDW] = cfg[C_DW0]
     for j in (IKW, IDW):
@@ -499,6 +501,14 @@ def _restart_wall(x, P, cfg, aux):
     aux[A_RUN] = 0.0
     aux[A_ABSENT] = 0.0
     aux[A_SEEN] = 0.0
+
+
+@njit(cache=True)
+def _learn_free_noise(aux, tw):
+    """One more sample ``tw`` [Nm] into the wall torque's free-motion mean square (a plain
+    mean over the samples so far)."""
+    aux[A_NFREE] += 1.0
+    aux[A_MS] += (tw * tw - aux[A_MS]) / aux[A_NFREE]
 
 
 @njit(cache=True)
@@ -524,9 +534,7 @@ def _watch_contact(x, P, ul, cfg, phys, aux, buf):
             aux[A_FOUND] = 1.0
         tw, rs = ul[5], ul[6]
         if aux[A_NFREE] < nb and not math.isnan(tw) and rs * L < x[IXW]:
-            # the wall torque's noise in free motion, for a gone wall's return
-            aux[A_NFREE] += 1.0
-            aux[A_MS] += (tw * tw - aux[A_MS]) / aux[A_NFREE]
+            _learn_free_noise(aux, tw)      # for a gone wall's return
         return
     if aux[A_FOUND] > 0.0:
         if x[IR] * L - x[IXW] > 0.0:
@@ -553,8 +561,7 @@ def _watch_contact(x, P, ul, cfg, phys, aux, buf):
         # learning would climb with a slowly rising contact torque and never be crossed
         aux[A_ABOVE] = 0.0
         if aux[A_NFREE] < nb:
-            aux[A_NFREE] += 1.0
-            aux[A_MS] += (tw * tw - aux[A_MS]) / aux[A_NFREE]
+            _learn_free_noise(aux, tw)
     # a contact needs some free motion to judge the noise by, or a whole window in touch
     # (a recording that starts in contact)
     if not ((aux[A_ABOVE] >= DETECT_SAMPLES and aux[A_NFREE] >= nb // 2)
@@ -655,7 +662,14 @@ def _watch_change(x, P, ul, cfg, phys, aux):
     # (restarts every 0.5-1 s on unchanging 10-bit walls at 10 nats, 1-4 a minute at 60: the
     # quantised innovations do not make a calibrated likelihood)
     _count_change(aux)
-    aux[A_REWIND] = -(abs(aux[A_RUN]) + math.ceil(cfg[C_SVF_DELAY] / cfg[C_TS]))
+    _request_change_rerun(aux, cfg, abs(aux[A_RUN]))
+
+
+@njit(cache=True)
+def _request_change_rerun(aux, cfg, run):
+    """Ask ekf_step to re-learn the wall from where it changed: ``run`` samples found it,
+    and the SVF's delay lies before them (``_rerun_changed``)."""
+    aux[A_REWIND] = -(run + math.ceil(cfg[C_SVF_DELAY] / cfg[C_TS]))
 
 
 @njit(cache=True)
@@ -749,7 +763,7 @@ def _watch_absence(x, P, ul, cfg, phys, aux):
         return
     aux[A_ABSENT] += cfg[C_TS]
     if aux[A_ABSENT] > cfg[C_RELEARN]:
-        _restart_wall(x, P, cfg, aux)
+        _restart_wall(x, P, cfg, aux)       # at the prior, out of the model till seen
         aux[A_ABSENT] = -1.0
         aux[A_FOUND] = 0.0
 
@@ -764,8 +778,7 @@ def _watch_return(ul, cfg, phys, aux, xw):
     if math.isnan(tw):
         return
     if aux[A_NFREE] < 0.5 * DETECT_WINDOW / cfg[C_TS]:
-        aux[A_NFREE] += 1.0       # no free motion seen before: its noise learnt here first
-        aux[A_MS] += (tw * tw - aux[A_MS]) / aux[A_NFREE]
+        _learn_free_noise(aux, tw)  # no free motion seen before: its noise learnt here first
         return
     level = max(cfg[C_DET_K] * math.sqrt(aux[A_MS]), cfg[C_DET_MIN])
     if rs * phys[P_LEVER] <= xw or tw <= level:
@@ -776,7 +789,7 @@ def _watch_return(ul, cfg, phys, aux, xw):
     aux[A_SEEN] += 1.0
     if aux[A_SEEN] >= DETECT_SAMPLES:
         aux[A_CONTACTS] += 1.0
-        aux[A_REWIND] = -(aux[A_SEEN] + math.ceil(cfg[C_SVF_DELAY] / cfg[C_TS]))
+        _request_change_rerun(aux, cfg, aux[A_SEEN])
 
 
 @njit(cache=True)
@@ -1058,7 +1071,6 @@ def _rerun(x, P, rec, h, back, restart_at, cfg, phys, qc, aux, buf):
     for b in range(back, -1, -1):
         if b == restart_at:
             _restart_wall(x, P, cfg, aux)
-            aux[A_FOUND] = 1.0    # (a gone wall's return: in the model again from here)
         k = (h - b) % nr
         for i in range(4):
             zz[i] = rec[k, R_Z + i]

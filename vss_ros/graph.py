@@ -32,16 +32,6 @@ def localhost_env(env: dict | None = None) -> dict:
     return env
 
 
-# the estimator's counts of inputs it did not take as recorded (its diagnostics' keys)
-INPUT_COUNTERS = {
-    'missing_joint_states': 'joint_states samples missing (predicted only)',
-    'late_command': 'samples estimated before their command came (command_wait_samples ran '
-                    'out)',
-    'missing_svf': 'samples without their svf message',
-    'bad_messages': 'messages refused',
-}
-
-
 class Monitor:
     """Collects the live estimates and the ground truth for the summary (a helper node)."""
 
@@ -51,7 +41,9 @@ class Monitor:
 
         from vss_ros.nodes.common import PIPELINE_QOS
         from vss_ros.nodes.conversions import to_sec
+        from vss_ros.nodes.estimator_node import INPUT_LOSSES
         self.to_sec = to_sec
+        self.losses = INPUT_LOSSES         # the estimator's counters, described
         self.est: list[tuple] = []
         self.truth: dict[float, tuple] = {}
         self.inputs: dict[str, int] = {}   # the estimator's input counters (diagnostics)
@@ -73,7 +65,7 @@ class Monitor:
         for st in msg.status:
             if st.name.endswith('estimator: inputs'):
                 for kv in st.values:
-                    if kv.key in INPUT_COUNTERS:
+                    if kv.key in self.losses:
                         self.inputs[kv.key] = int(kv.value)
 
     def arrays(self):
@@ -203,7 +195,7 @@ def run_graph(args) -> int:
                 ex.remove_node(n)
             if isinstance(n, EstimatorNode):    # composed: its final counts, not the last
                 monitor.inputs.update(          # diagnostics' (up to a second old)
-                    {k: v for k, v in n.stats.items() if k in INPUT_COUNTERS})
+                    {k: v for k, v in n.stats.items() if k in monitor.losses})
         bag = recorder.close()
     finally:
         for p in procs:
@@ -262,7 +254,7 @@ def _summary(args, rig, monitor, bag, read_recording, replay, IKW) -> int:
           f'{ok.sum()} samples; {diff[-1]:.3g} N/m at the end)')
     if diff.max() > 1e-6:
         seen = ', '.join(f'{monitor.inputs.get(k, 0)} {what}'
-                         for k, what in INPUT_COUNTERS.items())
+                         for k, what in monitor.losses.items())
         print(f'  (the estimator and the recording did not see the same inputs: the bag began '
               f'{max(first, 0)} samples after the first estimate and misses {data.missing}; '
               f'the estimator counted {seen}; the estimate then differs while it converges)')

@@ -69,6 +69,15 @@ TUNABLES = tuple(p for p in PARAMETERS if p.name not in ('wn', 'svf_damping', 's
 SVF_TUNABLES = tuple(p for p in PARAMETERS if p.name in ('wn', 'svf_damping'))
 SVF_SOURCES = ('internal', 'topic')
 NO_UL = np.full(N_UL, np.nan)
+# the counters (in ``stats``, on /diagnostics) of inputs not taken as a recording has them,
+# so that an offline replay differs: what each counts
+INPUT_LOSSES = {
+    'missing_joint_states': 'joint_states samples missing (predicted only)',
+    'late_command': 'samples estimated before their command came (command_wait_samples ran '
+                    'out)',
+    'missing_svf': 'samples without their svf message',
+    'bad_messages': 'messages refused',
+}
 
 
 class EstimatorNode(Node):

@@ -33,21 +33,28 @@ class Lockstep:
         self.dev = DeviceCore(device_rig or rig, options=options)
         self.k = 0
         self.readings = []
+        self.backlog = b''
         self.session.start(self.now)
 
     @property
     def now(self):
         return self.dev.now + 0.001
 
-    def run(self, seconds, command=None, link=True):
+    def run(self, seconds, command=None, link=True, host=True):
+        """``link`` False: the bytes are lost both ways; ``host`` False: the host is stalled
+        (the device's frames wait for it, it sends nothing)."""
         for _ in range(int(round(seconds * self.dev.rate))):
             if link:
                 self.dev.receive(bytes(self.tx.buf))
             self.tx.buf.clear()
             out = self.dev.tick()
             now = self.now
+            if not host:
+                self.backlog += out if link else b''
+                continue
             if link:
-                self.readings += self.session.receive(out, now)
+                self.readings += self.session.receive(self.backlog + out, now)
+                self.backlog = b''
             self.session.poll(now)
             if command is not None and self.session.state is State.READY:
                 self.session.command(*command, now)
@@ -126,7 +133,17 @@ def test_watchdog_trip_makes_the_host_unhomed_and_rehome():
     ls.run(3.0, command=(0.0, 0.0))
     assert ls.session.stats.watchdog_trips == 1
     assert ls.session.stats.homing_attempts == 2
-    assert any('watchdog tripped' in m for _l, m in ls.logs)
+    trip = [m for _l, m in ls.logs if 'watchdog tripped' in m]
+    assert len(trip) == 1 and 'lost on the way' in trip[0], trip    # the host kept sending
+    assert ls.session.state is State.READY
+
+
+def test_watchdog_trip_after_a_host_stall_names_the_host():
+    ls = Lockstep().run(2.0, command=(0.0, 0.3))
+    ls.run(0.12, host=False)                   # the bridge process stalled for 120 ms
+    ls.run(3.0, command=(0.0, 0.0))
+    trip = [m for _l, m in ls.logs if 'watchdog tripped' in m]
+    assert len(trip) == 1 and 'sent no command for 12' in trip[0], trip
     assert ls.session.state is State.READY
 
 

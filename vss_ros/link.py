@@ -181,6 +181,7 @@ class LinkStats:
     clamped: int = 0             # setpoints clamped on the host
     refused: int = 0             # NaN / inf setpoints refused (zero sent instead)
     watchdog_trips: int = 0
+    host_stalls: int = 0         # ... of them after this host sent nothing for the watchdog
     reconnects: int = 0
     homing_attempts: int = 0
     commands_sent: int = 0
@@ -215,6 +216,8 @@ class LinkSession:
         self._seq = 0
         self._user: tuple[float, int, int] | None = None   # (time, n1, n2)
         self._sent_at = -math.inf
+        self._gaps: deque = deque(maxlen=400)   # (time sent, gap before it [s]) of commands
+        self._enabled_at = math.inf             # while enabled: when ENABLE(1) was sent
         self._deadline = math.inf
         self._homing_seen = False
         self._home_sent_at = -math.inf
@@ -247,6 +250,8 @@ class LinkSession:
         self._seq = (self._seq + 1) & 0xFFFF
         self.tx.write(encode(body, seq))
         if isinstance(body, Command):
+            if self._enabled and self._sent_at >= self._enabled_at:
+                self._gaps.append((now, now - self._sent_at))
             self._sent_at = now
             self.stats.commands_sent += 1
             self._pending[seq] = now
@@ -301,6 +306,7 @@ class LinkSession:
     def _request_homing(self, now: float) -> None:
         self._send(Enable(1), now)
         self._enabled = True
+        self._enabled_at = now
         self._send(Command(0, 0), now)
         self._send(Home(), now)
         self._home_sent_at = now
@@ -482,8 +488,8 @@ class LinkSession:
             self.state = State.UNHOMED
             self._attempt = 0
             self.log('error', 'device watchdog tripped (no valid command for '
-                     f'{self.cfg.watchdog_ms} ms): motors stopped, UNHOMED'
-                     + ('; re-homing' if self.cfg.auto_home else ''))
+                     f'{self.cfg.watchdog_ms} ms): motors stopped, UNHOMED; '
+                     + self._trip_cause(now) + ('; re-homing' if self.cfg.auto_home else ''))
             if self.cfg.auto_home:
                 self._home(now)
             return None
@@ -557,6 +563,21 @@ class LinkSession:
                      and now - user[0] <= self.cfg.command_timeout)
             if now - self._sent_at >= self.cfg.keepalive:
                 self._send(Command(user[1], user[2]) if fresh else Command(0, 0), now)
+
+    def _trip_cause(self, now: float) -> str:
+        """Whose silence tripped the device's watchdog: this host's longest gap between the
+        commands it sent in the last second (or since the last one, when it has not sent
+        since a stall). Half the watchdog or more is this host's stall (it sends every
+        ``keepalive`` at most; the link's delivery jitter made up the rest: a 73 ms gap
+        here was 81 ms at the device); less, and the commands were lost on the way."""
+        gap = max(max((g for t, g in self._gaps if now - t <= 1.0), default=0.0),
+                  now - self._sent_at) * 1000.0
+        if gap >= 0.5 * self.cfg.watchdog_ms:
+            self.stats.host_stalls += 1
+            return (f'this host sent no command for {gap:.0f} ms (the bridge process stalled: '
+                    'give it a less loaded machine or a longer watchdog_ms)')
+        return (f'this host sent a command at least every {gap:.0f} ms: they were lost on '
+                'the way (cable, port, or the device stalled)')
 
     def silent_for(self, now: float) -> float:
         return now - self._last_rx

@@ -139,6 +139,7 @@ class BridgeNode(Node):
         self._stop = threading.Event()
         self._last_diag = {}
         self._trip_until = 0.0
+        self._trip_host = False       # ... after this host stalled (LinkStats.host_stalls)
         self.thread = threading.Thread(target=self._reader, name='vss-bridge-reader',
                                        daemon=True)
         self.thread.start()
@@ -295,13 +296,14 @@ class BridgeNode(Node):
                 'frames', 'samples', 'published', 'lost', 'device_skipped', 'duplicates',
                 'reordered',
                 'bad_frames', 'device_errors', 'saturated', 'clamped', 'refused',
-                'watchdog_trips', 'reconnects', 'homing_attempts', 'commands_sent')}
+                'watchdog_trips', 'host_stalls', 'reconnects', 'homing_attempts', 'commands_sent')}
             stale, cmd_stale = s.stale, s.command_stale(now)
             fault, hello = s.fault, s.hello
             last_error = stats.last_error
         new = {k: v - self._last_diag.get(k, 0) for k, v in counters.items()}
         if new['watchdog_trips']:
             self._trip_until = now + 1.0
+            self._trip_host = new['host_stalls'] > 0
         link = ('disconnected' if st is State.DISCONNECTED else 'stale' if stale
                 else 'connected')
         if st is State.DISCONNECTED or st is State.FAULT or stale:
@@ -311,7 +313,8 @@ class BridgeNode(Node):
         elif now < self._trip_until:
             level = DiagnosticStatus.ERROR
             message = (f'device watchdog tripped (no command for {self.session.cfg.watchdog_ms} '
-                       f'ms): motors stopped; {st.value}')
+                       'ms): motors stopped; '
+                       + ('this host stalled; ' if self._trip_host else '') + st.value)
         elif st is not State.READY:
             level, message = DiagnosticStatus.WARN, f'{st.value}: not ready for motion'
         elif new['lost'] or new['bad_frames'] or new['saturated'] or new['clamped'] \

@@ -1,9 +1,11 @@
 """The estimator in a world the rig file does not describe exactly (SPEC 1.3): a wall that is
 not where the rig file says, and a wall that can only pull (the clip active in contact)."""
+import math
+
 import numpy as np
 import pytest
 
-from vss_ros.ekf import DETECT_WINDOW, EstimatorConfig
+from vss_ros.ekf import DETECT_WINDOW, EstimatorConfig, IDW, IKW
 from vss_ros.pipeline import estimate
 from vss_ros.profiles import Profile
 from vss_ros_sim.plant import simulate, TRUTH_NAMES, Wall
@@ -45,6 +47,12 @@ def test_wall_that_can_only_pull():
     res = estimate(R14, rec.t, rec.y, rec.t, rec.u, EstimatorConfig())
     assert res.final('dw')[0] == pytest.approx(500.0, rel=0.02)
     assert res.final('kw')[0] == pytest.approx(1000.0, rel=0.005)
+    # and honest: with the linearised spring torque and Kvsa read at the total deflection
+    # the estimate ended 13 sd low in Dw (498.05 +- 0.15) and 1.6 sd in Kw
+    kw, sd_kw = res.kw[-1], math.sqrt(res.var[-1, IKW])
+    dw, sd_dw = res.dw[-1], math.sqrt(res.var[-1, IDW])
+    assert abs(kw - 1000.0) < 2.0 * sd_kw and abs(dw - 500.0) < 4.0 * sd_dw, (kw, sd_kw,
+                                                                            dw, sd_dw)
     # what the clip costs unmodelled: a biased wall (Dw 380, Kw 1168 at 40 s) or, with the
     # fading on, a wall chased up and down by the innovations (Kw up to ~3e4 N/m at times)
     late = rec.t > 5.0

@@ -49,6 +49,8 @@ from vss_ros.model import (
     P_KB,
     P_L,
     P_LEVER,
+    series_deflection,
+    spring_torque_exact,
     zero_deflection_stiffness,
 )
 from vss_ros.rig import Rig
@@ -386,8 +388,14 @@ def ekf_update(x, P, z, cfg, phys, aux, y_out, s_out):
                                       or math.isnan(z[2])):
         k, lp = phys[P_K], phys[P_L]
         phi = z[2] - z[0]
-        km = kvsa(z[1], phi, k, lp)
         k0 = zero_deflection_stiffness(z[1], k, lp)
+        if cfg[C_BELT] > 0.0:
+            # Kvsa at the spring's own deflection (SPEC 1.1: phi = q2s - r), the belt's
+            # stretch taken off: at the total q2 - r it read 2 phi^2 (1 - share^2) low
+            phi_s = series_deflection(phi, k0, phys[P_KB], 0.0, 0.0, 0.0, math.inf, 0.0)
+            km = k0 * math.cos(2.0 * phi_s)
+        else:
+            km = kvsa(z[1], phi, k, lp)
         # encoder noise propagated through Kvsa(q1, q2, r)
         dq1 = dk0_dq1(z[1], k, lp) * math.cos(2.0 * phi)
         dphi = 2.0 * k0 * math.sin(2.0 * phi)
@@ -883,9 +891,8 @@ def ekf_predict(x, P, u, ul, cfg, phys, qc, aux, buf):
             pe, dpe = phi + half, 1.0
         else:
             pe, dpe = 0.0, 0.0
-        tau_s = ke * pe
-        dtau_dpe = ke
-        dtau_dk = dke * pe
+        tau_s, dtau_dpe, dtau_dk = spring_torque_exact(kv, kb, pe, belt)
+        phi_s = pe - tau_s / kb if belt else pe     # the spring's own deflection
         if not math.isinf(cfg[C_LIMIT]):
             # the spring's share of the total deflection reaches the limit at lt
             lt = cfg[C_LIMIT] * (kvp + kb) / kb if belt else cfg[C_LIMIT]
@@ -942,12 +949,20 @@ def ekf_predict(x, P, u, ul, cfg, phys, qc, aux, buf):
         k0 = zero_deflection_stiffness(q1, k, lp)
         k0p = dk0_dq1(q1, k, lp)
         k0pp = d2k0_dq1(q1, k, lp)
-        cs, sn = math.cos(2.0 * phi), math.sin(2.0 * phi)
+        cs, sn = math.cos(2.0 * phi_s), math.sin(2.0 * phi_s)
         w = u2 - rd
-        kdot = k0p * cs * u1 - 2.0 * k0 * sn * w
-        dkd_drd = 2.0 * k0 * sn
-        dkd_dq1 = k0pp * cs * u1 - 2.0 * k0p * sn * w
-        dkd_dq2 = -2.0 * k0p * sn * u1 - 4.0 * k0 * cs * w
+        # Kvsa = K0 cos(2 phi_s): the spring's deflection moves by share of the total's rate
+        # (and with q1 through K0), the belt taking the rest
+        if belt:
+            dd = kb + k0 * cs
+            share = kb / dd
+            ws = (kb * w - 0.5 * k0p * sn * u1) / dd
+        else:
+            share, ws = 1.0, w
+        kdot = k0p * cs * u1 - 2.0 * k0 * sn * ws
+        dkd_drd = 2.0 * k0 * sn * share
+        dkd_dq1 = k0pp * cs * u1 - 2.0 * k0p * sn * ws
+        dkd_dq2 = (-2.0 * k0p * sn * u1 - 4.0 * k0 * cs * ws) * share
         # Jacobian of this sub-step: only the rows of r, r_dot and Kvsa differ from the
         # identity, so F <- Fh F updates just those three rows (the hot path of the step)
         for j in range(n):

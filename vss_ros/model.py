@@ -10,8 +10,15 @@ Which torque form is used where
 -------------------------------
 - The plant simulation uses the exact spring torque ``tau_s = K0/2 sin(2 phi)`` solved in
   series with the belt (``series_deflection``).
-- The estimator uses the linearised torque ``Kvsa_eff * (q2 - r)`` of the report, with
-  ``Kvsa = K0 cos(2 phi)``; at phi = 0.1 rad the two differ by 0.7 %.
+- The estimator's dynamics and the wall torque its detectors measure (``T_w``) use the
+  exact torque through its state Kvsa (``spring_torque_exact``: ``Kvsa tan(2 phi_s) / 2``
+  with ``phi_s`` the spring's own deflection, solved in series with the belt), and Kvsa is
+  measured and propagated at ``phi_s`` (``K0 cos(2 phi_s)``); the update law keeps the
+  report's linearised ``Kvsa_eff * (q2 - r)`` (SPEC 2.3). At phi = 0.1 rad the two torque
+  forms differ by 0.7 %. With the linearised torque and Kvsa read at the total ``q2 - r``
+  (the belt's stretch taken for the spring's: 0.35 % low at 0.058 rad), a
+  damping-dominated wall (Dw 500 N s/m) came out 0.4 % low, 13 sd (README, "The exact
+  spring torque").
 """
 from __future__ import annotations
 
@@ -73,6 +80,34 @@ def kvsa_partials(q1: float, q2: float, r: float, k: float, lp: float):
 def series_stiffness(kv: float, kb: float) -> float:
     """Kvsa_eff = Kvsa Kb / (Kvsa + Kb): actuator spring in series with the belt."""
     return kv * kb / (kv + kb)
+
+
+@njit(cache=True)
+def spring_torque_exact(kv: float, kb: float, phi: float, belt: bool):
+    """Spring torque [Nm] on the output for deflection ``phi = q2 - r`` [rad], given the
+    apparent stiffness ``kv = K0 cos(2 phi_s)`` [Nm/rad] at the spring's own deflection
+    ``phi_s``; and its partials in ``phi`` and ``kv``.
+
+    The exact ``K0/2 sin(2 phi_s) = kv tan(2 phi_s) / 2``. With the belt in series (a
+    massless node: ``Kb (phi - phi_s)`` is the same torque) ``phi_s`` solves
+    ``kv tan(2 phi_s) / 2 = Kb (phi - phi_s)`` (Newton from the linear split; the partials
+    by the implicit function theorem); without it ``phi_s = phi``. For small deflections
+    it is the linearised ``Kvsa_eff phi`` times 1 + (4/3) phi_s^2 + ...
+    """
+    if not belt:
+        t = math.tan(2.0 * phi)
+        return 0.5 * kv * t, kv * (1.0 + t * t), 0.5 * t
+    kvp = kv if kv > 1e-9 else 1e-9
+    ps = phi * kb / (kvp + kb)
+    for _ in range(4):
+        t = math.tan(2.0 * ps)
+        g = 0.5 * kvp * t - kb * (phi - ps)
+        ps -= g / (kvp * (1.0 + t * t) + kb)
+    t = math.tan(2.0 * ps)
+    dg = kvp * (1.0 + t * t) + kb
+    dps_dphi = kb / dg
+    dps_dkv = -0.5 * t / dg
+    return kb * (phi - ps), kb * (1.0 - dps_dphi), -kb * dps_dkv
 
 
 @njit(cache=True)

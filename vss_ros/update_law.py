@@ -20,7 +20,9 @@ from vss_ros.model import (
     P_K,
     P_KB,
     P_L,
+    series_deflection,
     series_stiffness,
+    spring_torque,
     zero_deflection_stiffness,
 )
 
@@ -63,6 +65,9 @@ def wall_torque_rate(svf: np.ndarray, phys: np.ndarray, belt: bool) -> np.ndarra
     out[2] = rdd
     out[3] = q2d
     out[4] = svf[2, 2]
-    out[5] = ke * phi - dvsa * rd - J * rdd
+    # the wall torque itself (for the detectors) in the exact form the estimator's dynamics
+    # use (model.spring_torque_exact), at the spring's own deflection
+    phi_s = series_deflection(phi, k0, kb, 0.0, 0.0, 0.0, math.inf, 0.0) if belt else phi
+    out[5] = spring_torque(k0, phi_s) - dvsa * rd - J * rdd
     out[6] = r
     return out

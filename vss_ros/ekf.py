@@ -892,7 +892,11 @@ def ekf_predict(x, P, u, ul, cfg, phys, qc, aux, buf):
         else:
             pe, dpe = 0.0, 0.0
         tau_s, dtau_dpe, dtau_dk = spring_torque_exact(kv, kb, pe, belt)
-        phi_s = pe - tau_s / kb if belt else pe     # the spring's own deflection
+        # the spring's own deflection and its slopes in pe and Kvsa
+        if belt:
+            phi_s, dps_dpe, dps_dkv = pe - tau_s / kb, 1.0 - dtau_dpe / kb, -dtau_dk / kb
+        else:
+            phi_s, dps_dpe, dps_dkv = pe, 1.0, 0.0
         if not math.isinf(cfg[C_LIMIT]):
             # the spring's share of the total deflection reaches the limit at lt
             lt = cfg[C_LIMIT] * (kvp + kb) / kb if belt else cfg[C_LIMIT]
@@ -902,7 +906,7 @@ def ekf_predict(x, P, u, ul, cfg, phys, qc, aux, buf):
                 sg = 1.0 if pe > 0.0 else -1.0
                 ex = pe - sg * lt
                 tau_s += (kss - ke) * ex
-                dtau_dpe = kss
+                dtau_dpe += kss - ke
                 dkss = kb * kb / ((kst + kb) ** 2) if belt else 1.0
                 dlt = cfg[C_LIMIT] / kb if belt else 0.0
                 dtau_dk += (dkss - dke) * ex - (kss - ke) * sg * dlt
@@ -951,18 +955,23 @@ def ekf_predict(x, P, u, ul, cfg, phys, qc, aux, buf):
         k0pp = d2k0_dq1(q1, k, lp)
         cs, sn = math.cos(2.0 * phi_s), math.sin(2.0 * phi_s)
         w = u2 - rd
-        # Kvsa = K0 cos(2 phi_s): the spring's deflection moves by share of the total's rate
-        # (and with q1 through K0), the belt taking the rest
+        # Kvsa = K0(q1) cos(2 phi_s): phi_s moves at ws, the share of the deflection's rate
+        # the belt leaves it (and with q1 through K0); partials exact (test_ekf's
+        # finite differences)
         if belt:
             dd = kb + k0 * cs
-            share = kb / dd
             ws = (kb * w - 0.5 * k0p * sn * u1) / dd
+            dws_dps = (-k0p * cs * u1 + 2.0 * k0 * sn * ws) / dd
+            dws_dq1 = (-0.5 * k0pp * sn * u1 - ws * k0p * cs) / dd
+            dws_dw = kb / dd
         else:
-            share, ws = 1.0, w
+            ws, dws_dps, dws_dq1, dws_dw = w, 0.0, 0.0, 1.0
         kdot = k0p * cs * u1 - 2.0 * k0 * sn * ws
-        dkd_drd = 2.0 * k0 * sn * share
-        dkd_dq1 = k0pp * cs * u1 - 2.0 * k0p * sn * ws
-        dkd_dq2 = (-2.0 * k0p * sn * u1 - 4.0 * k0 * cs * ws) * share
+        dkd_dps = -2.0 * k0p * sn * u1 - 4.0 * k0 * cs * ws - 2.0 * k0 * sn * dws_dps
+        dkd_drd = 2.0 * k0 * sn * dws_dw
+        dkd_dq1 = k0pp * cs * u1 - 2.0 * k0p * sn * ws - 2.0 * k0 * sn * dws_dq1
+        dkd_dq2 = dkd_dps * dps_dpe * dpe
+        dkd_dk = dkd_dps * dps_dkv
         # Jacobian of this sub-step: only the rows of r, r_dot and Kvsa differ from the
         # identity, so F <- Fh F updates just those three rows (the hot path of the step)
         for j in range(n):
@@ -976,13 +985,13 @@ def ekf_predict(x, P, u, ul, cfg, phys, qc, aux, buf):
             g[IKW] = -h * c * dn * L / J / den
             g[IDW] = -h * c * dmul * L * L / J * rd_new / den
             g[IXW] = h * c * (kwp * ddn * L + dwp * ddmul * L * L * rd_new) / J / den
-        # row IK of Fh: e_K + h (dkd_drd e_RD + dkd_dq1 e_Q1 + dkd_dq2 (e_Q2 - e_R))
+        # row IK of Fh: e_K + h (dkd_drd e_RD + dkd_dq1 e_Q1 + dkd_dq2 (e_Q2 - e_R) + dkd_dk e_K)
         for j in range(n):
             f_rd = 0.0
             for m in range(n):
                 f_rd += g[m] * F[m, j]
             f_k = F[IK, j] + h * (dkd_drd * F[IRD, j] + dkd_dq1 * F[IQ1, j]
-                                  + dkd_dq2 * (F[IQ2, j] - F[IR, j]))
+                                  + dkd_dq2 * (F[IQ2, j] - F[IR, j]) + dkd_dk * F[IK, j])
             rowr[j] = F[IR, j] + h * f_rd
             rowrd[j] = f_rd
             rowk[j] = f_k

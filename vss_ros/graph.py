@@ -209,7 +209,8 @@ def run_graph(args) -> int:
             st = bridge.session.stats
             print(f'bridge: {st.samples} samples, {st.lost} lost on the link, '
                   f'{st.device_skipped} skipped by the device, {st.bad_frames} bad '
-                  f'frames, {st.watchdog_trips} watchdog trips')
+                  f'frames, {st.watchdog_trips} watchdog trips ({st.host_stalls} after this '
+                  'host stalled)')
         for n in nodes:
             n.destroy_node()
         rclpy.try_shutdown(context=ctx)

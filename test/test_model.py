@@ -69,24 +69,18 @@ def test_series_deflection_balances_belt_and_spring(d, half_play):
 
 @pytest.mark.parametrize('d', [-0.2, -0.05, 0.0, 1e-5, 0.03, 0.1, 0.3])
 @pytest.mark.parametrize('k0', [50.0, 400.0, 800.0])
-def test_exact_torque_through_kvsa_is_the_spring_torque(d, k0):
+@pytest.mark.parametrize('belt', [True, False])
+def test_exact_torque_through_kvsa_is_the_spring_torque(d, k0, belt):
     # the estimator's form: from Kvsa at the spring's own deflection (the tangent there)
     # back to K0/2 sin(2 phi_s), with the belt in series and without it
     kb = RIG.belt_stiffness
-    ps = model.series_deflection(d, k0, kb, 0.0, 0.0, 0.0, math.inf, 0.0)
+    ps = model.series_deflection(d, k0, kb, 0.0, 0.0, 0.0, math.inf, 0.0) if belt else d
     kv = k0 * math.cos(2.0 * ps)
-    tau, dphi, dkv = model.spring_torque_exact(kv, kb, d, True)
+    tau, dphi, dkv = model.spring_torque_exact(kv, kb, d, belt)
     assert tau == pytest.approx(model.spring_torque(k0, ps), rel=1e-9, abs=1e-12)
-    assert dphi == pytest.approx(fd(lambda x: model.spring_torque_exact(kv, kb, x, True)[0],
+    assert dphi == pytest.approx(fd(lambda x: model.spring_torque_exact(kv, kb, x, belt)[0],
                                     d, 1e-7), rel=1e-6)
-    assert dkv == pytest.approx(fd(lambda k: model.spring_torque_exact(k, kb, d, True)[0],
-                                   kv, 1e-4), rel=1e-6, abs=1e-9)
-    kv = k0 * math.cos(2.0 * d)
-    tau, dphi, dkv = model.spring_torque_exact(kv, kb, d, False)
-    assert tau == pytest.approx(model.spring_torque(k0, d), rel=1e-9, abs=1e-12)
-    assert dphi == pytest.approx(fd(lambda x: model.spring_torque_exact(kv, kb, x, False)[0],
-                                    d, 1e-7), rel=1e-6)
-    assert dkv == pytest.approx(fd(lambda k: model.spring_torque_exact(k, kb, d, False)[0],
+    assert dkv == pytest.approx(fd(lambda k: model.spring_torque_exact(k, kb, d, belt)[0],
                                    kv, 1e-4), rel=1e-6, abs=1e-9)
 
 

@@ -181,7 +181,7 @@ class LinkStats:
     clamped: int = 0             # setpoints clamped on the host
     refused: int = 0             # NaN / inf setpoints refused (zero sent instead)
     watchdog_trips: int = 0
-    host_stalls: int = 0         # ... of them after this host sent nothing for the watchdog
+    host_stalls: int = 0         # ... of them after this host sent nothing for half of it
     reconnects: int = 0
     homing_attempts: int = 0
     commands_sent: int = 0
@@ -487,9 +487,17 @@ class LinkSession:
             self._enabled = False
             self.state = State.UNHOMED
             self._attempt = 0
+            gap = self._host_gap_ms(now)
+            if gap >= 0.5 * self.cfg.watchdog_ms:
+                self.stats.host_stalls += 1
+                cause = (f'this host sent no command for {gap:.0f} ms (the bridge process '
+                         'stalled: give it a less loaded machine or a longer watchdog_ms)')
+            else:
+                cause = (f'this host sent a command at least every {gap:.0f} ms: they were '
+                         'lost on the way (cable, port, or the device stalled)')
             self.log('error', 'device watchdog tripped (no valid command for '
-                     f'{self.cfg.watchdog_ms} ms): motors stopped, UNHOMED; '
-                     + self._trip_cause(now) + ('; re-homing' if self.cfg.auto_home else ''))
+                     f'{self.cfg.watchdog_ms} ms): motors stopped, UNHOMED; ' + cause
+                     + ('; re-homing' if self.cfg.auto_home else ''))
             if self.cfg.auto_home:
                 self._home(now)
             return None
@@ -564,20 +572,14 @@ class LinkSession:
             if now - self._sent_at >= self.cfg.keepalive:
                 self._send(Command(user[1], user[2]) if fresh else Command(0, 0), now)
 
-    def _trip_cause(self, now: float) -> str:
-        """Whose silence tripped the device's watchdog: this host's longest gap between the
-        commands it sent in the last second (or since the last one, when it has not sent
-        since a stall). Half the watchdog or more is this host's stall (it sends every
-        ``keepalive`` at most; the link's delivery jitter made up the rest: a 73 ms gap
-        here was 81 ms at the device); less, and the commands were lost on the way."""
-        gap = max(max((g for t, g in self._gaps if now - t <= 1.0), default=0.0),
-                  now - self._sent_at) * 1000.0
-        if gap >= 0.5 * self.cfg.watchdog_ms:
-            self.stats.host_stalls += 1
-            return (f'this host sent no command for {gap:.0f} ms (the bridge process stalled: '
-                    'give it a less loaded machine or a longer watchdog_ms)')
-        return (f'this host sent a command at least every {gap:.0f} ms: they were lost on '
-                'the way (cable, port, or the device stalled)')
+    def _host_gap_ms(self, now: float) -> float:
+        """This host's longest gap [ms] between the commands it sent in the last second, or
+        since the last one when it has not sent since (a stall). At a watchdog trip, half
+        the watchdog or more is this host's own stall (it sends every ``keepalive`` at
+        most; the link's delivery jitter made up the rest: a 73 ms gap here was 81 ms at
+        the device); less, and the commands were lost on the way."""
+        return max(max((g for t, g in self._gaps if now - t <= 1.0), default=0.0),
+                   now - self._sent_at) * 1000.0
 
     def silent_for(self, now: float) -> float:
         return now - self._last_rx

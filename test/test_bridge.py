@@ -237,15 +237,25 @@ def test_homes_then_streams_joint_states_in_si(link):
     assert float(d['latency_p50_ms']) < 20.0
 
 
-def _survived(bench, trips0, stalls0):
+def _window(bench, proxy):
+    """The counts a fault window starts from (and the proxy's stall watch restarted)."""
+    proxy.up.max_gap = 0.0
+    return bench.stats.watchdog_trips, bench.stats.host_stalls
+
+
+def _survived(bench, proxy, start):
     """READY after a fault window. A device watchdog trip in it counts against the faults
-    unless the bridge itself sent nothing for half the watchdog's 80 ms or more (this test
-    process stalled, the bridge and the proxy threads alike: 81 ms with no byte at the
-    device on a loaded CI machine, 73 ms without a command sent here; at 10 % loss the
-    faults alone would need 16 frames lost in a row, p = 1e-16); then the bridge must have
-    re-homed on its own."""
-    trips = bench.stats.watchdog_trips - trips0
-    assert trips == bench.stats.host_stalls - stalls0, 'a watchdog trip the faults caused'
+    unless this test process stalled: the bridge sent nothing for half the watchdog's 80 ms
+    or more (81 ms with no byte at the device on a loaded CI machine, 73 ms without a
+    command sent here), or the proxy's thread, the cable's stand-in, took nothing from the
+    bridge for as long (seen under load with the bridge sending every 10 ms). At 10 % loss
+    the faults alone would need 16 frames lost in a row, p = 1e-16. After a stall the bridge
+    must have re-homed on its own."""
+    trips = bench.stats.watchdog_trips - start[0]
+    host = bench.stats.host_stalls - start[1]
+    cable = proxy.up.max_gap >= 0.5 * 0.080
+    assert trips <= host or cable, ('a watchdog trip the faults caused', trips, host,
+                                    proxy.up.max_gap)
     if trips:
         bench.ready()
     assert bench.state is State.READY
@@ -256,7 +266,7 @@ def test_frame_loss_is_counted_and_survived(link, loss):
     _dev, proxy, bench = link()
     bench.ready()
     bench.command = (0.0, 0.2)
-    trips0, stalls0 = bench.stats.watchdog_trips, bench.stats.host_stalls
+    start = _window(bench, proxy)
     proxy.faults = Faults(loss=loss)
     n0, lost0 = bench.stats.samples, bench.stats.lost
     time.sleep(3.0)
@@ -265,7 +275,7 @@ def test_frame_loss_is_counted_and_survived(link, loss):
     n = got + lost                  # the device's frames in the window; binomial losses
     sigma = math.sqrt(n * loss * (1.0 - loss))
     assert lost > 0 and abs(lost - loss * n) <= 4.0 * sigma + 1.0, (lost, n)
-    _survived(bench, trips0, stalls0)
+    _survived(bench, proxy, start)
     assert _stamps_increase(bench)
     bench.wait(lambda: any(lvl == DiagnosticStatus.WARN and 'lost' in msg
                            for _t, lvl, msg, _v in bench.diag), 2.0, 'a WARN naming the losses')
@@ -275,13 +285,13 @@ def test_corrupt_duplicated_reordered_frames(link):
     _dev, proxy, bench = link()
     bench.ready()
     bench.command = (0.0, 0.2)
-    trips0, stalls0 = bench.stats.watchdog_trips, bench.stats.host_stalls
+    start = _window(bench, proxy)
     proxy.faults = Faults(corrupt=0.05, duplicate=0.05, reorder=0.05)
     time.sleep(3.0)
     proxy.faults = Faults()
     s = bench.stats
     assert s.bad_frames > 5 and s.duplicates > 5 and s.reordered > 5
-    _survived(bench, trips0, stalls0)
+    _survived(bench, proxy, start)
     assert _stamps_increase(bench)       # nothing published twice or out of order
 
 

@@ -36,8 +36,14 @@ class _Direction:
         self.held: bytes | None = None
         self.frames = 0
         self.dropped = 0
+        self.last_at: float | None = None   # [s, monotonic] bytes last taken in
+        self.max_gap = 0.0                  # [s] longest wait between two such (a stall)
 
     def process(self, data: bytes, faults: Faults) -> bytes:
+        now = time.monotonic()
+        if self.last_at is not None:
+            self.max_gap = max(self.max_gap, now - self.last_at)
+        self.last_at = now
         self.buf += data
         out = bytearray()
         while True:

@@ -22,7 +22,7 @@ from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
 import serial
 
-from vss_ros.link import State
+from vss_ros.link import LinkConfig, State
 from vss_ros.nodes.bridge_node import BridgeNode
 from vss_ros.nodes.common import PIPELINE_QOS
 from vss_ros.nodes.controller_node import ControllerNode
@@ -253,7 +253,7 @@ def _survived(bench, proxy, start):
     must have re-homed on its own."""
     trips = bench.stats.watchdog_trips - start[0]
     host = bench.stats.host_stalls - start[1]
-    cable = proxy.up.max_gap >= 0.5 * 0.080
+    cable = proxy.up.max_gap >= 0.5e-3 * LinkConfig().watchdog_ms
     assert trips <= host or cable, ('a watchdog trip the faults caused', trips, host,
                                     proxy.up.max_gap)
     if trips:

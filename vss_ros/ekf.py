@@ -49,7 +49,7 @@ from vss_ros.model import (
     P_KB,
     P_L,
     P_LEVER,
-    series_deflection,
+    spring_deflection,
     spring_torque_exact,
     zero_deflection_stiffness,
 )
@@ -389,13 +389,9 @@ def ekf_update(x, P, z, cfg, phys, aux, y_out, s_out):
         k, lp = phys[P_K], phys[P_L]
         phi = z[2] - z[0]
         k0 = zero_deflection_stiffness(z[1], k, lp)
-        if cfg[C_BELT] > 0.0:
-            # Kvsa at the spring's own deflection (SPEC 1.1: phi = q2s - r), the belt's
-            # stretch taken off: at the total q2 - r it read 2 phi^2 (1 - share^2) low
-            phi_s = series_deflection(phi, k0, phys[P_KB], 0.0, 0.0, 0.0, math.inf, 0.0)
-            km = k0 * math.cos(2.0 * phi_s)
-        else:
-            km = kvsa(z[1], phi, k, lp)
+        # Kvsa at the spring's own deflection (SPEC 1.1: phi = q2s - r), the belt's stretch
+        # taken off: at the total q2 - r it read 2 phi^2 (1 - share^2) low
+        km = k0 * math.cos(2.0 * spring_deflection(phi, k0, phys[P_KB], cfg[C_BELT] > 0.0))
         # encoder noise propagated through Kvsa(q1, q2, r)
         dq1 = dk0_dq1(z[1], k, lp) * math.cos(2.0 * phi)
         dphi = 2.0 * k0 * math.sin(2.0 * phi)
@@ -871,12 +867,6 @@ def ekf_predict(x, P, u, ul, cfg, phys, qc, aux, buf):
     for _ in range(nsub):
         r, rd, q1, q2, kv, kw, dw, xw0 = x[0], x[1], x[2], x[3], x[4], x[5], x[6], x[7]
         c = 1.0 if found and r * L - xw0 > 0.0 else 0.0
-        if belt:
-            kvp = kv if kv > 1e-9 else 1e-9
-            ke = kvp * kb / (kvp + kb)
-            dke = kb * kb / ((kvp + kb) ** 2)
-        else:
-            ke, dke = kv, 1.0
         phi = q2 - r
         # the dynamics see a passive wall (Kw, Dw >= 0): an estimate that strays negative stays
         # visible in the state, but cannot make the predicted output unstable; the Jacobian
@@ -898,9 +888,15 @@ def ekf_predict(x, P, u, ul, cfg, phys, qc, aux, buf):
         else:
             phi_s, dps_dpe, dps_dkv = pe, 1.0, 0.0
         if not math.isinf(cfg[C_LIMIT]):
-            # the spring's share of the total deflection reaches the limit at lt
+            # the spring's share of the total deflection reaches the limit at lt; beyond
+            # it the stop stiffens the (linearised) series stiffness ke to kss
+            kvp = kv if kv > 1e-9 else 1e-9
             lt = cfg[C_LIMIT] * (kvp + kb) / kb if belt else cfg[C_LIMIT]
             if abs(pe) > lt:
+                if belt:
+                    ke, dke = kvp * kb / (kvp + kb), kb * kb / ((kvp + kb) ** 2)
+                else:
+                    ke, dke = kv, 1.0
                 kst = kv + cfg[C_KSTOP]
                 kss = kst * kb / (kst + kb) if belt else kst
                 sg = 1.0 if pe > 0.0 else -1.0

@@ -83,6 +83,14 @@ def series_stiffness(kv: float, kb: float) -> float:
 
 
 @njit(cache=True)
+def spring_deflection(d: float, k0: float, kb: float, belt: bool) -> float:
+    """The spring's own deflection phi_s [rad] for the total ``d = q2 - r``: solved in
+    series with the belt (``series_deflection``, no play, no belt damping, no stop), or
+    ``d`` itself without it."""
+    return series_deflection(d, k0, kb, 0.0, 0.0, 0.0, math.inf, 0.0) if belt else d
+
+
+@njit(cache=True)
 def spring_torque_exact(kv: float, kb: float, phi: float, belt: bool):
     """Spring torque [Nm] on the output for deflection ``phi = q2 - r`` [rad], given the
     apparent stiffness ``kv = K0 cos(2 phi_s)`` [Nm/rad] at the spring's own deflection

@@ -20,8 +20,8 @@ from vss_ros.model import (
     P_K,
     P_KB,
     P_L,
-    series_deflection,
     series_stiffness,
+    spring_deflection,
     spring_torque,
     zero_deflection_stiffness,
 )
@@ -67,7 +67,6 @@ def wall_torque_rate(svf: np.ndarray, phys: np.ndarray, belt: bool) -> np.ndarra
     out[4] = svf[2, 2]
     # the wall torque itself (for the detectors) in the exact form the estimator's dynamics
     # use (model.spring_torque_exact), at the spring's own deflection
-    phi_s = series_deflection(phi, k0, kb, 0.0, 0.0, 0.0, math.inf, 0.0) if belt else phi
-    out[5] = spring_torque(k0, phi_s) - dvsa * rd - J * rdd
+    out[5] = spring_torque(k0, spring_deflection(phi, k0, kb, belt)) - dvsa * rd - J * rdd
     out[6] = r
     return out

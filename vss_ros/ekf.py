@@ -42,7 +42,6 @@ import numpy as np
 from vss_ros.model import (
     d2k0_dq1,
     dk0_dq1,
-    kvsa,
     P_DVSA,
     P_J,
     P_K,
@@ -280,7 +279,10 @@ def initial_state(z: np.ndarray, rig: Rig, cfg: EstimatorConfig) -> tuple[np.nda
     """(x0, P0) from the first measurement ``z = [r, q1, q2, ...]``."""
     x = np.zeros(N_STATES)
     x[IR], x[IQ1], x[IQ2] = z[0], z[1], z[2]
-    x[IK] = kvsa(z[1], z[2] - z[0], rig.spring_stiffness, rig.pivot_travel)
+    # as the measurement reads it (ekf_update): at the spring's own deflection
+    k0 = zero_deflection_stiffness(z[1], rig.spring_stiffness, rig.pivot_travel)
+    x[IK] = k0 * math.cos(2.0 * spring_deflection(z[2] - z[0], k0, rig.belt_stiffness,
+                                                  cfg.belt_anticipation))
     x[IKW], x[IDW] = cfg.kw0, cfg.dw0
     x[IXW] = rig.wall_rest
     p = np.array([rig.r_resolution ** 2, 0.5 ** 2, rig.q1_resolution ** 2,

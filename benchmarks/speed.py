@@ -89,9 +89,9 @@ def main() -> None:
 def change_step(rate: float) -> tuple[float, int]:
     """Longest live step [s] (the node's Estimator.step) over a 10-bit recording whose wall
     changes twice (1000 -> 200 -> 1000 N/m), after the first sample, and the changes found."""
-    from vss_ros.pipeline import command_index, SvfConfig
+    from vss_ros.pipeline import command_index
     from vss_ros.profiles import Profile
-    from vss_ros.svf import discretise, svf_run
+    from vss_ros.svf import discretise, svf_run, SvfConfig
     from vss_ros_sim.scenarios import encoder_rig
     rig = encoder_rig(10, rate)
     walls = [(0.0, Wall(1000.0, 2.0)), (20.0, Wall(200.0, 2.0)), (30.0, Wall(1000.0, 2.0))]

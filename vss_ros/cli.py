@@ -57,8 +57,8 @@ def _add_estimator(p: argparse.ArgumentParser) -> None:
 
 def _estimator_config(args):
     from vss_ros.ekf import EstimatorConfig
-    from vss_ros.pipeline import SvfConfig
     from vss_ros.settings import load_estimator_settings
+    from vss_ros.svf import SvfConfig
     cfg, svf = (load_estimator_settings(args.estimator_params) if args.estimator_params
                 else (EstimatorConfig(), SvfConfig()))
     cfg = cfg.replace(alpha_k=args.alpha_k, alpha_d=args.alpha_d,

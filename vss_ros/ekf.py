@@ -53,6 +53,7 @@ from vss_ros.model import (
     zero_deflection_stiffness,
 )
 from vss_ros.rig import Rig
+from vss_ros.svf import group_delay, SvfConfig
 from vss_ros.update_law import N_UL
 
 N_STATES = 8
@@ -188,9 +189,10 @@ class EstimatorConfig:
         return replace(self, **changes)
 
 
-def kernel_config(rig: Rig, cfg: EstimatorConfig, svf_delay: float = 0.038) -> np.ndarray:
-    """Pack rig and tuning into the kernels' configuration vector (``svf_delay`` [s]: the
-    SVF's group delay, ``svf.group_delay``)."""
+def kernel_config(rig: Rig, cfg: EstimatorConfig, svf: SvfConfig | None = None) -> np.ndarray:
+    """Pack rig and tuning into the kernels' configuration vector; ``svf``: the filter
+    behind the update-law inputs (its delay matters to the contact and change detectors)."""
+    svf = svf or SvfConfig()
     c = np.zeros(N_CFG)
     c[C_TS] = rig.ts
     c[C_NSUB] = cfg.n_substeps
@@ -223,7 +225,7 @@ def kernel_config(rig: Rig, cfg: EstimatorConfig, svf_delay: float = 0.038) -> n
     c[C_DW0_STD] = cfg.dw0_std
     c[C_XW_PRIOR] = rig.wall_rest
     c[C_UNILATERAL] = 1.0 if cfg.unilateral_wall else 0.0
-    c[C_SVF_DELAY] = svf_delay
+    c[C_SVF_DELAY] = group_delay(svf.wn, svf.a)
     c[C_CHG_Z] = cfg.change_threshold
     c[C_CHG_T] = cfg.change_time
     c[C_CHG_WARM] = cfg.change_warmup
@@ -1245,16 +1247,19 @@ class Estimator:
     predicts to t(k+1) with command ``u`` and update-law inputs ``ul``.
     """
 
-    def __init__(self, rig: Rig, config: EstimatorConfig | None = None) -> None:
+    def __init__(self, rig: Rig, config: EstimatorConfig | None = None,
+                 svf: SvfConfig | None = None) -> None:
         self.rig = rig
         self.phys = rig.physics_array()
-        self.configure(config or EstimatorConfig())
+        self.configure(config or EstimatorConfig(), svf or SvfConfig())
         self.reset()
 
-    def configure(self, config: EstimatorConfig) -> None:
-        """Apply new tuning; state and covariance carry over."""
+    def configure(self, config: EstimatorConfig, svf: SvfConfig | None = None) -> None:
+        """Apply new tuning (``svf``: the filter behind the update-law inputs; None: as
+        before); state and covariance carry over."""
         self.config = config
-        self.cfg = kernel_config(self.rig, config)
+        self.svf = svf or self.svf
+        self.cfg = kernel_config(self.rig, config, self.svf)
         self.qc = process_noise(config, self.rig)
 
     def reset(self) -> None:

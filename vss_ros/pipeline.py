@@ -26,18 +26,10 @@ from vss_ros.ekf import (
     STATE_NAMES,
 )
 from vss_ros.rig import Rig
-from vss_ros.svf import discretise, svf_run
+from vss_ros.svf import discretise, svf_run, SvfConfig
 from vss_ros.update_law import N_UL, wall_torque_rate
 
 Z95 = 1.959963984540054
-
-
-@dataclass(frozen=True)
-class SvfConfig:
-    """SVF tuning: bandwidth ``wn`` [rad/s] and damping ratio ``a``."""
-
-    wn: float = 2.0 * math.pi * 15.0
-    a: float = 0.9
 
 
 def command_lag(rig: Rig) -> float:
@@ -164,7 +156,7 @@ def estimate(rig: Rig, t: np.ndarray, y: np.ndarray, u_t: np.ndarray, u: np.ndar
     X, Pd, Y, S, Cw, contact, starts = run_batch(x0, P0, np.ascontiguousarray(Z[first:]),
                                          np.ascontiguousarray(U[first:]),
                                          np.ascontiguousarray(UL[first:]),
-                                         kernel_config(rig, config), phys,
+                                         kernel_config(rig, config, svf), phys,
                                          process_noise(config, rig),
                                          new_aux(found=config.wall_rest_std == 0.0),
                                          new_history(rig), new_record(rig))

@@ -13,7 +13,7 @@ from pathlib import Path
 import yaml
 
 from vss_ros.ekf import EstimatorConfig
-from vss_ros.pipeline import SvfConfig
+from vss_ros.svf import SvfConfig
 
 
 @dataclass(frozen=True)

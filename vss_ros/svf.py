@@ -7,6 +7,7 @@ zero-order hold (matrix exponential). Several channels share one filter (columns
 from __future__ import annotations
 
 from dataclasses import dataclass
+import math
 
 from numba import njit
 import numpy as np
@@ -25,6 +26,14 @@ def flatten(states: np.ndarray) -> np.ndarray:
 def unflatten(values) -> np.ndarray:
     """Inverse of ``flatten``."""
     return np.asarray(values, dtype=np.float64).reshape(len(CHANNELS), ORDER).T.copy()
+
+
+@dataclass(frozen=True)
+class SvfConfig:
+    """SVF tuning: bandwidth ``wn`` [rad/s] and damping ratio ``a``."""
+
+    wn: float = 2.0 * math.pi * 15.0
+    a: float = 0.9
 
 
 def continuous_matrices(wn: float, a: float) -> tuple[np.ndarray, np.ndarray]:

@@ -11,9 +11,10 @@ import math
 import numpy as np
 
 from vss_ros.ekf import EstimatorConfig, IDW, IKW
-from vss_ros.pipeline import estimate, SvfConfig
+from vss_ros.pipeline import estimate
 from vss_ros.profiles import Profile
 from vss_ros.rig import load_rig, Rig
+from vss_ros.svf import SvfConfig
 from vss_ros_sim.effects import Effects
 from vss_ros_sim.plant import simulate, Wall
 

@@ -59,10 +59,10 @@ from vss_ros.nodes.common import (
 )
 from vss_ros.nodes.conversions import status
 from vss_ros.nodes.joint_state_cdr import JointStateDecoder, JointStateEncoder
-from vss_ros.pipeline import command_lag, SvfConfig
+from vss_ros.pipeline import command_lag
 from vss_ros.rig import load_rig, Rig
 from vss_ros.settings import check, defaults, PARAMETERS, to_configs
-from vss_ros.svf import CHANNELS, GridSvf, StateVariableFilter, SVF_NAMES, unflatten
+from vss_ros.svf import CHANNELS, GridSvf, StateVariableFilter, SVF_NAMES, SvfConfig, unflatten
 from vss_ros.update_law import N_UL, wall_torque_rate
 
 TUNABLES = tuple(p for p in PARAMETERS if p.name not in ('wn', 'svf_damping', 'sensor_delay'))
@@ -118,7 +118,7 @@ class EstimatorNode(Node):
         self.add_on_set_parameters_callback(self._validate)
         self.add_post_set_parameters_callback(self._apply)
         config, svf = self._configs()
-        self.est = Estimator(self.rig, config)
+        self.est = Estimator(self.rig, config, svf)
         self.grid = GridSvf(StateVariableFilter(svf.wn, svf.a, self.rig.ts,
                                                 channels=len(CHANNELS)))
         self.phys = self.rig.physics_array()
@@ -186,7 +186,7 @@ class EstimatorNode(Node):
     def _apply(self, params) -> None:
         if any(p.name in {t.name for t in self.tunables} for p in params):
             config, svf = self._configs()
-            self.est.configure(config)
+            self.est.configure(config, svf)
             if self.svf_source == 'internal':
                 self.grid.filter.retune(svf.wn, svf.a)
             changed = ', '.join(f'{p.name}={p.value}' for p in params)

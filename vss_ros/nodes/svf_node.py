@@ -22,9 +22,8 @@ from vss_ros.nodes.common import (
     spin_node,
 )
 from vss_ros.nodes.joint_state_cdr import JointStateDecoder, JointStateEncoder
-from vss_ros.pipeline import SvfConfig
 from vss_ros.settings import BY_NAME, check
-from vss_ros.svf import CHANNELS, flatten, GridSvf, StateVariableFilter, SVF_NAMES
+from vss_ros.svf import CHANNELS, flatten, GridSvf, StateVariableFilter, SVF_NAMES, SvfConfig
 
 
 class SvfNode(Node):

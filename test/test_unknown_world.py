@@ -35,6 +35,27 @@ def test_wall_found_where_it_is_not_where_the_rig_file_says(offset):
     assert 0.0 <= res.first_contact() - t_true < DETECT_WINDOW + 0.05
 
 
+@pytest.mark.parametrize('offset, seed', [(0.001, 3), (-0.001, 5)])
+def test_wall_found_at_14_bit_gives_kw_dw_as_if_its_place_were_known(offset, seed):
+    """At 14 bit the position found in the data costs Kw, Dw next to nothing: Kw within
+    0.2 %, Dw's interval holding the truth from 10 s after the contact on. Before (stop 15)
+    the position kept a random walk in contact and Dw drifted (3.7 and 4.6 for 2 here,
+    the interval holding the truth 0 and 25 % of that time)."""
+    rest = R14.wall_rest + offset
+    rec = simulate(R14, 40.0, kvsa_reference=400.0, wall=Wall(1000.0, 2.0, rest),
+                   profile=Profile(kind='random', seed=seed), effects=None)
+    res = estimate(R14, rec.t, rec.y, rec.t, rec.u, EstimatorConfig(wall_rest_std=0.01))
+    kw, lo, hi = res.final('kw')
+    dw, dlo, dhi = res.final('dw')
+    xw, xlo, xhi = res.final('wall_rest')
+    assert abs(kw - 1000.0) < 2.0 and lo <= 1000.0 <= hi, (kw, lo, hi)
+    assert dlo <= 2.0 <= dhi and dhi - dlo < 2.0, (dw, dlo, dhi)
+    assert abs(xw - rest) < 5e-5 and xlo <= rest <= xhi, (xw, xlo, xhi)
+    late = rec.t > res.first_contact() + 10.0
+    sd = np.sqrt(res.var[late, IDW])
+    assert np.mean(np.abs(res.dw[late] - 2.0) <= 1.96 * sd) > 0.9
+
+
 def test_wall_that_can_only_pull():
     # Dw 500 and brisk motion: the wall's force Kw delta + Dw delta_dot would push in about
     # a tenth of the contact time; the string goes slack instead

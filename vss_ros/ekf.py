@@ -77,11 +77,12 @@ N_CFG = 40
 # fill; the output innovations' moving NIS (fading), the time [s] the wall has not been seen
 # in contact (< 0: gone, out of the model until seen again), the log variance factor of this
 # fading episode (< 0: counted as a change, minus the quiet time [s] before the next may
-# count), samples in a row a gone wall's torque was seen
+# count), samples in a row a gone wall's torque was seen; the Kw [N/m] and Dw [N s/m] of the
+# contact detector's hinge fit
 (A_TC, A_NIS, A_NNIS, A_CONTACT, A_FOUND, A_MS, A_NFREE, A_ABOVE, A_OUT, A_HEAD, A_NBUF,
  A_CONTACTS, A_EVAR, A_NE, A_RUN, A_CHANGES, A_REWIND, A_HHEAD, A_HFILL,
- A_FNIS, A_ABSENT, A_FADED, A_SEEN) = range(23)
-N_AUX = 23
+ A_FNIS, A_ABSENT, A_FADED, A_SEEN, A_HKW, A_HDW) = range(25)
+N_AUX = 25
 DETECT_WINDOW = 0.5     # [s] of (r, T_w) history the contact detector fits its hinge to
 FADE_CHANGE = math.log(100.0)  # a fading episode widening Kw's variance this much: a change
 SUBSTEP_DAMPING = 0.15  # largest h (Dvsa + Dw L^2) / J of a sub-step in contact
@@ -133,7 +134,9 @@ class EstimatorConfig:
     dw0_std: float = 50.0           # initial Dw standard deviation [N s/m]
     wall_rest_std: float = 0.0      # std [m] of the rig file's wall_rest (the prior of xw0);
                                     # 0: the rig file's wall is exact, as in the report
-    wall_rest_noise: float = 1e-4   # xw0 random walk in contact [m/sqrt(s)]
+    wall_rest_noise: float = 1e-3   # xw0 random walk [m/sqrt(s)] just after a contact was
+                                    # found, decaying as the boosts do (schedule_tau): the
+                                    # wall stays put, its first samples' errors do not
     contact_threshold: float = 6.0  # contact: wall torque above this many free-motion RMS
     contact_torque_min: float = 0.05  # ... and above this [Nm]
     relearn_after: float = 0.5      # [s] out of contact (or no wall seen in contact) after
@@ -436,9 +439,10 @@ def ekf_update(x, P, z, cfg, phys, aux, y_out, s_out):
 
 
 @njit(cache=True)
-def _hinge_sse(buf, nbuf, L, xc, st):
+def _hinge_sse(buf, nbuf, L, xc, st, ab):
     """Sum of squared residuals of the least-squares ``T_w = max(0, r L - xc) a +
-    [r L > xc] b r_dot`` (a > 0) for one ``xc`` [m]; ``st`` is the sum of T_w^2."""
+    [r L > xc] b r_dot`` (a > 0, b >= 0: a passive wall) for one ``xc`` [m]; ``st`` is the
+    sum of T_w^2."""
     s11, s12, s22, s1t, s2t = 0.0, 0.0, 0.0, 0.0, 0.0
     for i in range(nbuf):
         d = buf[i, 0] * L - xc
@@ -453,10 +457,14 @@ def _hinge_sse(buf, nbuf, L, xc, st):
     if s11 > 0.0 and det > 1e-12 * s11 * s22:
         a = (s22 * s1t - s12 * s2t) / det
         b = (s11 * s2t - s12 * s1t) / det
-        if a > 0.0:
+        if a > 0.0 and b >= 0.0:
+            ab[0], ab[1] = a, b
             return st - a * s1t - b * s2t
+    ab[1] = 0.0
     if s11 > 0.0 and s1t > 0.0:
+        ab[0] = s1t / s11
         return st - s1t * s1t / s11
+    ab[0] = 0.0
     return st
 
 
@@ -464,8 +472,8 @@ def _hinge_sse(buf, nbuf, L, xc, st):
 def _hinge_fit(buf, nbuf, L, rstep):
     """The wall from the detector's history: the least-squares hinge of ``_hinge_sse`` (the
     wall's spring and damper starting at ``xw0``), over a grid of ``xw0``. Returns (xw0 [m],
-    its std [m]); the std is a quarter of the width of the region within 2 sigma of the
-    best fit.
+    its std [m], the fit's Kw [N/m] and Dw [N s/m]); the std is a quarter of the width of
+    the region within 2 sigma of the best fit.
     """
     rmin, rmax, st = 1e300, -1e300, 0.0
     for i in range(nbuf):
@@ -475,9 +483,11 @@ def _hinge_fit(buf, nbuf, L, rstep):
     lo, hi = rmin * L - 0.02, rmax * L
     ng = 400
     sse = np.empty(ng)
+    ab = np.empty(2)
     for g in range(ng):
-        sse[g] = _hinge_sse(buf, nbuf, L, lo + (hi - lo) * g / (ng - 1), st)
+        sse[g] = _hinge_sse(buf, nbuf, L, lo + (hi - lo) * g / (ng - 1), st, ab)
     best = int(np.argmin(sse))
+    _hinge_sse(buf, nbuf, L, lo + (hi - lo) * best / (ng - 1), st, ab)
     sigma2 = max(sse[best], 1e-300) / max(nbuf - 3, 1)
     first, last = best, best
     for g in range(ng):
@@ -488,7 +498,7 @@ def _hinge_fit(buf, nbuf, L, rstep):
     std = 0.25 * (hi - lo) * (last - first + 1) / (ng - 1)
     if first == 0:          # no kink in the window (contact from the start): the prior rules
         std = 1.0
-    return xw, max(std, L * rstep / math.sqrt(12.0))
+    return xw, max(std, L * rstep / math.sqrt(12.0)), ab[0] / L, ab[1] / (L * L)
 
 
 @njit(cache=True)
@@ -586,7 +596,7 @@ def _watch_contact(x, P, ul, cfg, phys, aux, buf):
         P[IXW, i] = 0.0
     s0 = cfg[C_XW_STD]
     m0 = cfg[C_XW_PRIOR]
-    xh, sh = _hinge_fit(buf, int(aux[A_NBUF]), L, cfg[C_RSTEP])
+    xh, sh, aux[A_HKW], aux[A_HDW] = _hinge_fit(buf, int(aux[A_NBUF]), L, cfg[C_RSTEP])
     # the SVF rounds the hinge (the filtered torque of a hinge lies above the hinge of the
     # filtered angle), which moves the fitted wall nearer by up to the distance the lever
     # travels in the filter's delay: that is the fit's width at least
@@ -1049,8 +1059,16 @@ def ekf_predict(x, P, u, ul, cfg, phys, qc, aux, buf):
     qb = 1.0 + (cfg[C_Q_BOOST] - 1.0) * boost_decay
     for i in range(n):
         q = qc[i] * ts
-        if i == IKW or i == IDW or i == IXW:
+        if i == IKW or i == IDW:
             q = q * qb * contact
+        elif i == IXW:
+            # the wall's position is a constant: its random walk is only there to let the
+            # errors of the first contact's linearisation (Kw xw0 is a product, and both
+            # start uncertain) out again. A steady 1e-4 m/sqrt(s) walk (stop 15) let xw0
+            # follow the residuals with a lag, which looks like damping: Dw 3.8 for 2 at
+            # 14 bit, Dw's interval holding the truth 0-28 % of the time; decaying, Dw
+            # 2.1-2.6 as with the position known, xw0 within 0.016 mm
+            q = q * boost_decay * contact
         P[i, i] += q
     # keep P exactly symmetric
     for i in range(n):
@@ -1063,14 +1081,21 @@ def ekf_predict(x, P, u, ul, cfg, phys, qc, aux, buf):
 
 @njit(cache=True)
 def _place_wall(x, P, aux, xw, pxw, cfg):
-    """The wall as the detector found it, on a state from before the contact (its Kw, Dw
-    are the detection's: out of contact they are frozen)."""
+    """The wall as the detector found it, on a state from before the contact: learnt afresh
+    at the prior widths, but linearised about the hinge fit's Kw, Dw instead of kw0, dw0.
+    At Kw ~ 0 the wall position has no effect in the linearised model, so the first samples
+    moved xw0, Kw and Dw along the wrong lines: at 14 bit a +1 mm wall ran to xw0 14 mm with
+    Dw 74 in the first 0.1 s and Kw's interval lay beside the truth for 10 s. The means are
+    the data's, the widths the prior's (Kw 3000 N/m for an interval of 2 at the end): next
+    to nothing is counted twice."""
     _restart_wall(x, P, cfg, aux)
     for i in range(x.shape[0]):
         P[i, IXW] = 0.0
         P[IXW, i] = 0.0
     P[IXW, IXW] = pxw
     x[IXW] = xw
+    x[IKW] = aux[A_HKW]
+    x[IDW] = aux[A_HDW]
 
 
 @njit(cache=True)

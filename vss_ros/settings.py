@@ -64,7 +64,8 @@ PARAMETERS = (
     Param('wall_rest_std', 'm', 0.0, 0.1,
           "width of the rig file's wall_rest as a prior: > 0 estimates where the wall is "
           '(found in the data at each contact); 0 takes the rig file as exact'),
-    Param('wall_rest_noise', 'm/sqrt(s)', 0.0, 0.1, 'random walk of the wall position'),
+    Param('wall_rest_noise', 'm/sqrt(s)', 0.0, 0.1,
+          'random walk of the wall position just after a contact (decays: schedule_tau)'),
     Param('contact_threshold', '-', 1.0, 1e3,
           'contact (or a gone wall back) when the wall torque exceeds this many '
           'free-motion RMS'),

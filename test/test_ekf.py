@@ -6,6 +6,7 @@ from numpy.testing import assert_allclose
 import pytest
 
 from vss_ros.ekf import (
+    C_SVF_DELAY,
     ConfigError,
     ekf_predict,
     Estimator,
@@ -21,6 +22,7 @@ from vss_ros.ekf import (
     process_noise,
 )
 from vss_ros.rig import load_rig
+from vss_ros.svf import group_delay, SvfConfig
 
 RIG = load_rig()
 
@@ -101,3 +103,16 @@ def test_missing_sample_predicts_only():
 def test_bad_settings_are_refused_with_the_reason(bad, match):
     with pytest.raises(ConfigError, match=match):
         EstimatorConfig(**bad)
+
+
+def test_detectors_take_the_delay_of_the_svf_they_are_fed_by():
+    """The contact and change detectors look back over the SVF's delay: that of the filter
+    actually running (a literal 0.038 s before, whatever Wn the SVF had)."""
+    slow = SvfConfig(wn=2.0 * math.pi * 5.0, a=0.9)
+    est = Estimator(RIG, EstimatorConfig(), slow)
+    assert est.cfg[C_SVF_DELAY] == pytest.approx(group_delay(slow.wn, slow.a))
+    assert est.cfg[C_SVF_DELAY] == pytest.approx(0.1146, abs=1e-4)
+    est.configure(EstimatorConfig(change_time=0.2))         # retuned: the SVF stays
+    assert est.cfg[C_SVF_DELAY] == pytest.approx(group_delay(slow.wn, slow.a))
+    assert kernel_config(RIG, EstimatorConfig())[C_SVF_DELAY] == pytest.approx(
+        group_delay(SvfConfig().wn, SvfConfig().a))

@@ -48,11 +48,11 @@ def main() -> None:
         t = best_of(live_loop, 3) / 4000
         print(f'{label:18s}: one live sample (SVF + update-law inputs + EKF update/predict, '
               f'the Python calls the node makes) {1e6 * t:6.1f} us')
-    from vss_ros.ekf import ekf_predict, ekf_update, kernel_config, process_noise
+    from vss_ros.ekf import ekf_predict, ekf_update
     from vss_ros.update_law import N_UL
     est = Estimator(rig, EstimatorConfig(alpha_k=300.0, alpha_d=300.0))
     est.step(np.array([0.1, 0.019, 0.11, np.nan]), u, np.full(N_UL, np.nan))
-    cfgv, qc = kernel_config(rig, est.config), process_noise(est.config, rig)
+    cfgv, qc = est.cfg, est.qc
     x, P, aux, buf = est.x, est.P, est.aux, est.buf
     yv, sv = np.empty(5), np.empty(5)
     ul = np.array([0.01, 0.1, 0.2, 0.1, 0.2, 1.0, 0.1])

@@ -484,10 +484,11 @@ def _hinge_fit(buf, nbuf, L, rstep):
     ng = 400
     sse = np.empty(ng)
     ab = np.empty(2)
+    best, a, b = 0, 0.0, 0.0
     for g in range(ng):
         sse[g] = _hinge_sse(buf, nbuf, L, lo + (hi - lo) * g / (ng - 1), st, ab)
-    best = int(np.argmin(sse))
-    _hinge_sse(buf, nbuf, L, lo + (hi - lo) * best / (ng - 1), st, ab)
+        if g == 0 or sse[g] < sse[best]:
+            best, a, b = g, ab[0], ab[1]
     sigma2 = max(sse[best], 1e-300) / max(nbuf - 3, 1)
     first, last = best, best
     for g in range(ng):
@@ -498,7 +499,7 @@ def _hinge_fit(buf, nbuf, L, rstep):
     std = 0.25 * (hi - lo) * (last - first + 1) / (ng - 1)
     if first == 0:          # no kink in the window (contact from the start): the prior rules
         std = 1.0
-    return xw, max(std, L * rstep / math.sqrt(12.0)), ab[0] / L, ab[1] / (L * L)
+    return xw, max(std, L * rstep / math.sqrt(12.0)), a / L, b / (L * L)
 
 
 @njit(cache=True)

@@ -299,9 +299,9 @@ def test_wall_changed_with_vss_param_set_is_tracked_live():
         # re-run, then learnt slowly); within 6 %, and the interval says how far
         assert late.size > 100 and np.all(np.abs(late - 1000.0) < 60.0), late[::20]
         assert np.mean(np.abs(late - 1000.0) <= 1.96 * sd[win]) > 0.9
-        # the count comes with the 1 Hz diagnostics (a timer, late while the executor
-        # catches up on samples): in one CI run none had it 3.5 s after the change, the
-        # estimate had followed the wall; offline it is counted on all 40 phases of the sine
+        # the count comes with the 1 Hz diagnostics. Two CI runs had none 3.5 and 8.5 s
+        # after the change with the estimate right: the wall re-learnt by fading, whose
+        # episode went uncounted (test_unknown_world; offline at 2 of 287 change times)
         end = time.monotonic() + 5.0
         changes = 0
         while changes < 1 and time.monotonic() < end:
@@ -309,6 +309,7 @@ def test_wall_changed_with_vss_param_set_is_tracked_live():
             changes = max((int(kv.value) for s in diag for kv in s.values
                            if kv.key == 'wall_changes'), default=0)
             time.sleep(0.1)
-        assert changes >= 1
+        assert changes >= 1, (f'estimator counted {g.estimator.est.wall_changes} changes '
+                              f'({g.estimator.stats}); diagnostics said {changes}')
     finally:
         g.close()

@@ -1,6 +1,7 @@
 """The estimator in a world the rig file does not describe exactly (SPEC 1.3): a wall that is
 not where the rig file says, and a wall that can only pull (the clip active in contact)."""
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -8,9 +9,11 @@ import pytest
 from vss_ros.ekf import DETECT_WINDOW, EstimatorConfig, IDW, IKW
 from vss_ros.pipeline import estimate
 from vss_ros.profiles import Profile
+from vss_ros.rig import load_rig
 from vss_ros_sim.plant import simulate, TRUTH_NAMES, Wall
 from vss_ros_sim.scenarios import encoder_rig, PARASITIC
 
+ROOT = Path(__file__).resolve().parent.parent
 R10 = encoder_rig(10, 200.0)
 R14 = encoder_rig(14, 400.0)
 
@@ -84,6 +87,23 @@ def test_wall_that_can_only_pull():
     two_sided = estimate(R14, rec.t, rec.y, rec.t, rec.u,
                          EstimatorConfig(unilateral_wall=False, fading_time=0.0))
     assert abs(two_sided.final('dw')[0] - 500.0) > 50.0
+
+
+def test_stiffer_wall_is_counted_as_a_change_wherever_in_the_motion_it_comes():
+    """The live graph's case (the rig file's rig, its 0.5 Hz sine, 200 -> 1000 N/m): the
+    change is counted in ``wall_changes`` however it is re-learnt. At 16.93, 16.953 and
+    24.883 s the fading memory re-learnt the wall before the residual test called it, and
+    its episode, summed only while unbroken, never reached a change: counted on none of the
+    three (two live CI runs reported 0 changes the same way); the others spread the step
+    over one period of the sine."""
+    rig = load_rig(ROOT / 'config' / 'vsaut2.yaml')
+    for tc in (16.93, 16.953, 24.883, 20.0, 20.4, 20.8, 21.2, 21.6):
+        rec = simulate(rig, tc + 3.0, wall=[(0.0, Wall(200.0, 2.0)), (tc, Wall(1000.0, 2.0))])
+        res = estimate(rig, rec.t, rec.y, rec.t, rec.u)
+        starts = res.restarts()
+        assert starts.size == 1 and tc < starts[0] < tc + 0.5, (tc, starts)
+        late = rec.t > tc + 2.5
+        assert np.all(np.abs(res.kw[late] - 1000.0) < 60.0), tc
 
 
 def test_stiffness_step_in_contact_is_detected_and_relearnt():

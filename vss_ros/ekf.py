@@ -89,6 +89,7 @@ SUBSTEP_DAMPING = 0.15  # largest h (Dvsa + Dw L^2) / J of a sub-step in contact
 MAX_SUBSTEPS = 64       # ... reached with at most this many sub-steps
 CHANGE_CANDIDATES = 32   # most change points tried when a change is detected
 FADE_MAX = 4.0          # largest fading factor (variance multiplier) of one step
+FADE_GAP = 0.25         # [s] time constant a fading episode's widening is forgotten with
 DETECT_SAMPLES = 4      # samples above the threshold in a row that make a contact
 
 
@@ -639,9 +640,12 @@ def _watch_change(x, P, ul, cfg, phys, aux):
         return
     # the residual's spread: the noise learnt (kept over restarts: the rig's noise does
     # not change with the wall) and the estimate's own uncertainty, g P g' with g the
-    # torque's slopes in Kw, Dw, xw0 (wide right after a restart: no warm-up needed there)
+    # torque's slopes in Kw, Dw, xw0 (wide right after a restart: no warm-up needed there).
+    # Not while a fading episode widens Kw, Dw on a settled wall: that width is the
+    # change's symptom, not knowledge, and with it in the spread the residual fell inside
+    # the bounds and the run was lost (the wall then re-learnt by fading alone, slower)
     g1, g2, g3 = L * (rs * L - x[IXW]), L * L * rd, -L * max(x[IKW], 0.0)
-    if t_hat == 0.0:
+    if t_hat == 0.0 or (aux[A_FADED] > 0.0 and aux[A_TC] > cfg[C_CHG_WARM]):
         g1, g2, g3 = 0.0, 0.0, 0.0
     var_p = (g1 * g1 * P[IKW, IKW] + g2 * g2 * P[IDW, IDW] + g3 * g3 * P[IXW, IXW]
              + 2.0 * (g1 * g2 * P[IKW, IDW] + g1 * g3 * P[IKW, IXW] + g2 * g3 * P[IDW, IXW]))
@@ -731,7 +735,11 @@ def _fade(P, cfg, aux, contact):
     A fading episode that widens Kw's variance by FADE_CHANGE (for a wall learnt for
     ``change_warmup`` s) is a change the residual test may not have called (the wall
     re-learnt on the way): it counts as one, once, until a quiet second (``A_FADED`` < 0
-    counts that second down).
+    counts that second down). An episode's widening is forgotten over ``FADE_GAP`` s of
+    quiet steps, not at the first: the moving NIS of a changed wall dips below the bound
+    now and then, and with the sum reset at each dip a 200 -> 1000 N/m step on the sine,
+    re-learnt by fading, went uncounted (2 of 287 change times from 12.5 to 30 s; live:
+    ``wall_changes`` 0 in two CI runs of the wall-change test).
     """
     if contact > 0.0 and cfg[C_FADE_T] > 0.0 and aux[A_FNIS] > cfg[C_FADE_NIS]:
         lnf = math.log(_fade_wall(P, aux[A_FNIS] / cfg[C_FADE_NIS], cfg))
@@ -743,7 +751,9 @@ def _fade(P, cfg, aux, contact):
                 _count_change(aux)
                 aux[A_FADED] = -1.0
     elif aux[A_FADED] > 0.0:
-        aux[A_FADED] = 0.0
+        aux[A_FADED] *= math.exp(-cfg[C_TS] / FADE_GAP)
+        if aux[A_FADED] < 0.01:
+            aux[A_FADED] = 0.0
     else:
         aux[A_FADED] = min(aux[A_FADED] + cfg[C_TS], 0.0)
 

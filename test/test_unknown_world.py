@@ -106,6 +106,24 @@ def test_stiffer_wall_is_counted_as_a_change_wherever_in_the_motion_it_comes():
         assert np.all(np.abs(res.kw[late] - 1000.0) < 60.0), tc
 
 
+@pytest.mark.parametrize('seed, t_change', [(27, 12.42), (31, 6.06)])
+def test_softer_wall_held_deep_and_still_is_detected(seed, t_change):
+    """10 bit, 1000 -> 200 N/m while the motion holds the wall deep and nearly still: the
+    torque residual is about the change test's bound and dipped inside it every few
+    samples. Undetected, Kw drifted to 794 +- 22 and 597 +- 31 N/m with intervals beside
+    the truth (a confident wrong value); now the run holds beyond 3/4 of the bound."""
+    rec = simulate(R10, t_change + 4.0, kvsa_reference=400.0,
+                   wall=[(0.0, Wall(1000.0, 2.0)), (t_change, Wall(200.0, 2.0))],
+                   profile=Profile(kind='random', seed=seed), effects=PARASITIC)
+    res = estimate(R10, rec.t, rec.y, rec.t, rec.u)
+    starts = res.restarts()
+    assert starts.size == 1 and t_change < starts[0] < t_change + 0.5, starts
+    after = rec.t > t_change + 0.5
+    sd = np.sqrt(res.var[after, IKW])
+    assert np.mean(np.abs(res.kw[after] - 200.0) <= 1.96 * sd) > 0.9
+    assert abs(res.kw[-1] - 200.0) < 30.0
+
+
 def test_stiffness_step_in_contact_is_detected_and_relearnt():
     walls = [(0.0, Wall(200.0, 2.0)), (20.0, Wall(1000.0, 2.0))]
     rec = simulate(R10, 32.0, kvsa_reference=400.0, wall=walls,

@@ -89,6 +89,7 @@ SUBSTEP_DAMPING = 0.15  # largest h (Dvsa + Dw L^2) / J of a sub-step in contact
 MAX_SUBSTEPS = 64       # ... reached with at most this many sub-steps
 CHANGE_CANDIDATES = 32   # most change points tried when a change is detected
 FADE_MAX = 4.0          # largest fading factor (variance multiplier) of one step
+CHANGE_HOLD = 0.75      # a change test's run goes on while beyond this share of its bound
 FADE_GAP = 0.25         # [s] time constant a fading episode's widening is forgotten with
 DETECT_SAMPLES = 4      # samples above the threshold in a row that make a contact
 
@@ -619,7 +620,13 @@ def _watch_change(x, P, ul, cfg, phys, aux):
     (``change_warmup`` s after a start); a residual beyond ``change_threshold`` RMS on one
     side for ``change_time`` s is a changed wall, learnt afresh from the sample it most
     likely changed at (``_rerun_changed``). A converged filter's residual changes sign with
-    the noise; a wrong wall's residual does not.
+    the noise; a wrong wall's residual does not. A run, once begun, goes on while the
+    residual stays on its side beyond ``CHANGE_HOLD`` of the bound: a softer wall held
+    deep and still at 10 bit gives a residual of about the bound itself (4 RMS of the SVF
+    torque's noise there), which dipped inside it every few samples; undetected, Kw drifted
+    from 1000 to 800 +- 22 N/m in 2.5 s for a true 200 (2 of 40 random motions). With the
+    hold: 4 -> 1 of 80 softer-wall steps uncounted (that one re-learnt by fading), false
+    changes 4 -> 6 in 64 minutes of unchanging walls; at 0.5: 0 of 80, but 10.
     """
     if cfg[C_CHG_T] <= 0.0 or aux[A_CONTACT] == 0.0 or math.isnan(ul[5]):
         aux[A_RUN] = 0.0
@@ -651,7 +658,8 @@ def _watch_change(x, P, ul, cfg, phys, aux):
              + 2.0 * (g1 * g2 * P[IKW, IDW] + g1 * g3 * P[IKW, IXW] + g2 * g3 * P[IDW, IXW]))
     sd = max(math.sqrt(aux[A_EVAR] + max(var_p, 0.0)), cfg[C_CHG_FLOOR] * abs(t_hat))
     z = cfg[C_CHG_Z]
-    if abs(e) <= z * sd:
+    held = e * aux[A_RUN] > 0.0 and abs(e) > CHANGE_HOLD * z * sd
+    if abs(e) <= z * sd and not held:
         aux[A_RUN] = 0.0
         # slow, gated update: a change's own residual never enters
         aux[A_EVAR] += (e * e - aux[A_EVAR]) * cfg[C_TS] / 5.0

@@ -624,7 +624,7 @@ def _watch_change(x, P, ul, cfg, phys, aux):
     residual stays on its side beyond ``CHANGE_HOLD`` of the bound: a softer wall held
     deep and still at 10 bit gives a residual of about the bound itself (4 RMS of the SVF
     torque's noise there), which dipped inside it every few samples; undetected, Kw drifted
-    from 1000 to 800 +- 22 N/m in 2.5 s for a true 200 (2 of 40 random motions). With the
+    from 1000 to 794 +- 22 N/m in 4 s for a true 200 (2 of 40 random motions). With the
     hold: 4 -> 1 of 80 softer-wall steps uncounted (that one re-learnt by fading), false
     changes 4 -> 6 in 64 minutes of unchanging walls; at 0.5: 0 of 80, but 10.
     """
@@ -648,9 +648,10 @@ def _watch_change(x, P, ul, cfg, phys, aux):
     # the residual's spread: the noise learnt (kept over restarts: the rig's noise does
     # not change with the wall) and the estimate's own uncertainty, g P g' with g the
     # torque's slopes in Kw, Dw, xw0 (wide right after a restart: no warm-up needed there).
-    # Not while a fading episode widens Kw, Dw on a settled wall: that width is the
-    # change's symptom, not knowledge, and with it in the spread the residual fell inside
-    # the bounds and the run was lost (the wall then re-learnt by fading alone, slower)
+    # Not while a fading episode widens Kw, Dw on a settled wall (nor while its widening is
+    # being forgotten, FADE_GAP): that width is the change's symptom, not knowledge, and
+    # with it in the spread the residual fell inside the bound and the run was lost (the
+    # wall then re-learnt by fading alone, slower)
     g1, g2, g3 = L * (rs * L - x[IXW]), L * L * rd, -L * max(x[IKW], 0.0)
     if t_hat == 0.0 or (aux[A_FADED] > 0.0 and aux[A_TC] > cfg[C_CHG_WARM]):
         g1, g2, g3 = 0.0, 0.0, 0.0
@@ -760,7 +761,7 @@ def _fade(P, cfg, aux, contact):
                 aux[A_FADED] = -1.0
     elif aux[A_FADED] > 0.0:
         aux[A_FADED] *= math.exp(-cfg[C_TS] / FADE_GAP)
-        if aux[A_FADED] < 0.01:
+        if aux[A_FADED] < 0.01:     # a widening by 1 %: the episode is over
             aux[A_FADED] = 0.0
     else:
         aux[A_FADED] = min(aux[A_FADED] + cfg[C_TS], 0.0)

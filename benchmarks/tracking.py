@@ -4,12 +4,14 @@ stays within 2 % after the change, Kw and Dw errors at the end, and the share of
 from 0.5 s after the change on whose 95 % interval holds the true Kw; for the scenario's
 own random motion and, beside it, over ``--seeds`` further motions (median and worst).
 
-Run: ``python benchmarks/tracking.py [--seeds 8]``. 60 s per recording.
+Run: ``python benchmarks/tracking.py [--seeds 8] [--false-changes] [--missed-changes]
+[--oracle]``. 60 s per recording.
 """
 from __future__ import annotations
 
 import argparse
 from dataclasses import dataclass, replace
+from pathlib import Path
 import time
 
 import numpy as np
@@ -17,7 +19,7 @@ import numpy as np
 from vss_ros.ekf import EstimatorConfig, IDW, IKW
 from vss_ros.pipeline import estimate, Z95
 from vss_ros.profiles import Profile
-from vss_ros.rig import Rig
+from vss_ros.rig import load_rig, Rig
 from vss_ros_sim.plant import simulate, Wall
 from vss_ros_sim.scenarios import encoder_rig, PARASITIC
 
@@ -133,12 +135,40 @@ def false_changes() -> tuple[int, float]:
     return count, minutes
 
 
+def missed_changes() -> tuple[int, int, int]:
+    """Steps 200 -> 1000 and 1000 -> 200 N/m at random times (6-14 s) on 40 motions: the
+    rig file's rig on its 0.5 Hz sine and the 10-bit rig on random motions (seeds 1-40,
+    parasitic effects). Returns (steps, not detected within 0.6 s, of those the ones whose
+    Kw 2.5 s after the step is outside 10 % of the truth)."""
+    rig = load_rig(Path(__file__).resolve().parent.parent / 'config' / 'vsaut2.yaml')
+    rng = np.random.default_rng(1)
+    steps = missed = wrong = 0
+    for seed in range(1, 41):
+        for r, effects, profile in ((rig, None, Profile()),
+                                    (R10, PARASITIC, Profile(kind='random', seed=seed))):
+            tc = float(rng.uniform(6.0, 14.0))
+            for k0, k1 in ((200.0, 1000.0), (1000.0, 200.0)):
+                rec = simulate(r, tc + 4.0, kvsa_reference=400.0,
+                               wall=[(0.0, Wall(k0, 2.0)), (tc, Wall(k1, 2.0))],
+                               profile=profile, effects=effects)
+                res = estimate(r, rec.t, rec.y, rec.t, rec.u)
+                starts = res.restarts()
+                steps += 1
+                if not np.any((starts > tc) & (starts < tc + 0.6)):
+                    missed += 1
+                    late = res.kw[rec.t > tc + 2.5]
+                    wrong += int(np.any(np.abs(late - k1) > 0.1 * k1))
+    return steps, missed, wrong
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument('--seeds', type=int, default=8,
                     help="further random motions per scenario (0: the scenario's own only)")
     ap.add_argument('--false-changes', action='store_true',
                     help='also count the changes detected on 64 minutes of unchanging walls')
+    ap.add_argument('--missed-changes', action='store_true',
+                    help='also count the changes not detected among 160 steps of Kw')
     ap.add_argument('--oracle', action='store_true',
                     help='also a fresh start at each change with the new wall there throughout')
     args = ap.parse_args()
@@ -171,6 +201,11 @@ def main() -> None:
         count, minutes = false_changes()
         print(f'false changes: {count} in {minutes:g} minutes of unchanging walls (10 and 14 '
               'bit, Kw 200 and 1000 N/m, Dw 2 and 50 N s/m, two motions each)')
+    if args.missed_changes:
+        steps, missed, wrong = missed_changes()
+        print(f'missed changes: {missed} of {steps} steps 200 <-> 1000 N/m not detected within '
+              f'0.6 s ({wrong} of them with Kw off by more than 10 % 2.5 s after; the rig '
+              "file's sine and 10-bit random motions, random change times)")
     print('to 2 %: from the change (first contact for the offsets, the clip and the fresh '
           'starts) until Kw stays within 2 %; cover (Dw cov): samples from 0.5 s after it '
           "whose 95 % interval holds the true Kw (Dw). Left: the scenario's own motion; "

@@ -300,8 +300,8 @@ def test_wall_changed_with_vss_param_set_is_tracked_live():
         assert late.size > 100 and np.all(np.abs(late - 1000.0) < 60.0), late[::20]
         assert np.mean(np.abs(late - 1000.0) <= 1.96 * sd[win]) > 0.9
         # the count comes with the 1 Hz diagnostics. Two CI runs had none 3.5 and 8.5 s
-        # after the change with the estimate right: the wall re-learnt by fading, whose
-        # episode went uncounted (test_unknown_world; offline at 2 of 287 change times)
+        # after the change, the estimate right; offline the same at 2 of 287 change times:
+        # the wall re-learnt by fading, whose episode went uncounted (test_unknown_world)
         end = time.monotonic() + 5.0
         changes = 0
         while changes < 1 and time.monotonic() < end:

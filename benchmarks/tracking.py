@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import argparse
 from dataclasses import dataclass, replace
-from pathlib import Path
 import time
 
 import numpy as np
@@ -140,7 +139,7 @@ def missed_changes() -> tuple[int, int, int]:
     rig file's rig on its 0.5 Hz sine and the 10-bit rig on random motions (seeds 1-40,
     parasitic effects). Returns (steps, not detected within 0.6 s, of those the ones whose
     Kw 2.5 s after the step is outside 10 % of the truth)."""
-    rig = load_rig(Path(__file__).resolve().parent.parent / 'config' / 'vsaut2.yaml')
+    rig = load_rig()                # the bundled rig file
     rng = np.random.default_rng(1)
     steps = missed = wrong = 0
     for seed in range(1, 41):

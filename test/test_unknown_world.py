@@ -1,7 +1,6 @@
 """The estimator in a world the rig file does not describe exactly (SPEC 1.3): a wall that is
 not where the rig file says, and a wall that can only pull (the clip active in contact)."""
 import math
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -13,7 +12,6 @@ from vss_ros.rig import load_rig
 from vss_ros_sim.plant import simulate, TRUTH_NAMES, Wall
 from vss_ros_sim.scenarios import encoder_rig, PARASITIC
 
-ROOT = Path(__file__).resolve().parent.parent
 R10 = encoder_rig(10, 200.0)
 R14 = encoder_rig(14, 400.0)
 
@@ -96,7 +94,7 @@ def test_stiffer_wall_is_counted_as_a_change_wherever_in_the_motion_it_comes():
     its episode, summed only while unbroken, never reached a change: counted on none of the
     three (two live CI runs reported 0 changes the same way); the others spread the step
     over one period of the sine."""
-    rig = load_rig(ROOT / 'config' / 'vsaut2.yaml')
+    rig = load_rig()                # the bundled rig file, as plant_sim runs it
     for tc in (16.93, 16.953, 24.883, 20.0, 20.4, 20.8, 21.2, 21.6):
         rec = simulate(rig, tc + 3.0, wall=[(0.0, Wall(200.0, 2.0)), (tc, Wall(1000.0, 2.0))])
         res = estimate(rig, rec.t, rec.y, rec.t, rec.u)

@@ -20,7 +20,7 @@ from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 
 from vss_ros.bag import read_recording
-from vss_ros.ekf import IKW, STATE_NAMES
+from vss_ros.ekf import C_SVF_DELAY, IKW, STATE_NAMES
 from vss_ros.nodes.common import PIPELINE_QOS
 from vss_ros.nodes.controller_node import ControllerNode
 from vss_ros.nodes.conversions import to_sec
@@ -29,6 +29,7 @@ from vss_ros.nodes.recorder_node import RecorderNode
 from vss_ros.nodes.svf_node import SvfNode
 from vss_ros.replay import replay
 from vss_ros.rig import load_rig
+from vss_ros.svf import group_delay
 from vss_ros_sim.plant_sim_node import PlantSimNode
 
 pytestmark = pytest.mark.ros
@@ -40,14 +41,16 @@ RATE = 1.0  # simulated seconds per wall second (real time: robust on a loaded m
 class Graph:
     """Nodes in a private context on a background executor, plus a watching helper node."""
 
-    def __init__(self, *, svf=True, plant_params=(), estimator_params=(), recorder=None):
+    def __init__(self, *, svf=True, plant_params=(), estimator_params=(), svf_params=(),
+                 recorder=None):
         self.ctx = rclpy.Context()
         rclpy.init(context=self.ctx)
         plant = [Parameter('rate_factor', value=RATE), Parameter('start_delay', value=0.5),
                  *plant_params]
         self.plant = PlantSimNode(context=self.ctx, parameter_overrides=plant)
         self.controller = ControllerNode(context=self.ctx)
-        self.svf = SvfNode(context=self.ctx) if svf else None
+        self.svf = (SvfNode(context=self.ctx, parameter_overrides=list(svf_params)) if svf
+                    else None)
         self.estimator = EstimatorNode(context=self.ctx,
                                        parameter_overrides=list(estimator_params))
         self.recorder = (RecorderNode(context=self.ctx, parameter_overrides=[
@@ -206,6 +209,34 @@ def test_without_an_svf_node_the_internal_svf_estimates_in_full():
     st = g.estimator.stats
     assert st['missing_svf'] == 0 and st['processed'] > 500
     assert abs(g.kw()[1][-1] - 1000.0) < 20.0
+
+
+def test_with_the_svf_topic_the_estimator_takes_the_svf_nodes_filter_and_follows_it():
+    # the svf node started at Wn 150 rad/s, retuned live to 250: the estimator's detectors
+    # allow for that filter's delay, not for the default one's
+    g = Graph(svf_params=[Parameter('wn', value=150.0)],
+              estimator_params=[Parameter('svf_source', value='topic')])
+
+    def followed(wn, timeout=10.0):
+        end = time.monotonic() + timeout
+        while time.monotonic() < end and g.estimator.svf_config.wn != wn:
+            time.sleep(0.05)
+        return g.estimator.svf_config.wn
+    try:
+        assert followed(150.0) == 150.0
+        assert g.estimator.est.cfg[C_SVF_DELAY] == pytest.approx(group_delay(150.0, 0.9))
+        assert g.set(g.svf, 'wn', 250.0).successful
+        assert followed(250.0) == 250.0
+        assert g.estimator.est.cfg[C_SVF_DELAY] == pytest.approx(group_delay(250.0, 0.9))
+        assert not g.set(g.svf, 'wn', -1.0).successful      # refused there: nothing to follow
+        g.wait_sim(5.0)
+        time.sleep(1.2)
+        assert g.estimator.svf_config.wn == 250.0
+        assert abs(g.kw()[1][-1] - 1000.0) < 30.0
+        values = {v.key: v.value for v in g.diagnostics[-1].values}
+        assert values['svf_wn'] == '250' and values['svf_parameters'] == 'from /vsa/svf'
+    finally:
+        g.close()
 
 
 def test_missing_svf_warns_and_stale_inputs_are_an_error():

@@ -9,7 +9,10 @@ The svf node and its topic stay for everyone else (plots, recordings, other cons
 At 1 kHz the extra subscription and the wait for the svf message were a third of the
 estimator's CPU and most of its latency (README, the live graph).
 
-With ``svf_source: topic`` it takes the ``svf`` topic instead. Inputs are synchronised by
+With ``svf_source: topic`` it takes the ``svf`` topic instead, and the filter's ``wn`` and
+``svf_damping`` (the contact and change detectors allow for its delay) are the svf node's
+(``svf_node``): asked for at start through its parameter services and followed through
+``/parameter_events`` when they are retuned there. Inputs are synchronised by
 stamp on the rig's sample grid, never by arrival order: sample k is processed when its
 joint_states and its svf message (same stamp) are both in, or, if the svf message has not
 come within ``svf_wait_samples`` later samples, without it (the update law and the SVF
@@ -32,8 +35,11 @@ import time
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 import numpy as np
-from rcl_interfaces.msg import ParameterDescriptor
+from rcl_interfaces.msg import ParameterDescriptor, ParameterEvent
 from rclpy.node import Node
+from rclpy.parameter import parameter_value_to_python
+from rclpy.parameter_client import AsyncParameterClient
+from rclpy.qos import qos_profile_parameter_events
 from sensor_msgs.msg import JointState
 from std_srvs.srv import SetBool, Trigger
 
@@ -68,6 +74,7 @@ from vss_ros.update_law import N_UL, wall_torque_rate
 TUNABLES = tuple(p for p in PARAMETERS if p.name not in ('wn', 'svf_damping', 'sensor_delay'))
 SVF_TUNABLES = tuple(p for p in PARAMETERS if p.name in ('wn', 'svf_damping'))
 SVF_SOURCES = ('internal', 'topic')
+SVF_PARAMETERS = ('wn', 'svf_damping')
 NO_UL = np.full(N_UL, np.nan)
 # the counters (in ``stats``, on /diagnostics) of inputs not taken as a recording has them,
 # so that an offline replay differs: what each counts
@@ -94,6 +101,9 @@ class EstimatorNode(Node):
             raise SystemExit(f'estimator: svf_source must be one of {SVF_SOURCES}, '
                              f'got {self.svf_source!r}')
         self.tunables = TUNABLES + (SVF_TUNABLES if self.svf_source == 'internal' else ())
+        # with svf_source topic: the svf node's filter, once known (else the defaults)
+        self.svf_config = SvfConfig()
+        self.svf_known: set[str] = set()
         for p in self.tunables:
             value = init[p.name]
             if p.low is None:
@@ -140,6 +150,7 @@ class EstimatorNode(Node):
                                  raw=True)
         if self.svf_source == 'topic':
             self.create_subscription(JointState, 'svf', self._on_svf, PIPELINE_QOS, raw=True)
+            self._follow_svf_node()
         self.create_service(Trigger, '~/reset', self._srv_reset)
         self.create_service(SetBool, '~/enable', self._srv_enable)
         self.create_timer(1.0, self._diagnostics)
@@ -167,7 +178,61 @@ class EstimatorNode(Node):
 
     # parameters -----------------------------------------------------------------------
     def _configs(self) -> tuple[EstimatorConfig, SvfConfig]:
-        return to_configs({p.name: self.get_parameter(p.name).value for p in self.tunables})
+        config, svf = to_configs({p.name: self.get_parameter(p.name).value
+                                  for p in self.tunables})
+        return config, (svf if self.svf_source == 'internal' else self.svf_config)
+
+    def _follow_svf_node(self) -> None:
+        """Take the svf node's ``wn``, ``svf_damping``: asked for once its parameter
+        services are up, then from its parameter events."""
+        name = self.declare_parameter(
+            'svf_node', 'svf',
+            ParameterDescriptor(description='with svf_source topic: the node behind the svf '
+                                'topic, whose wn and svf_damping are followed (relative '
+                                'names are in its namespace)', read_only=True)).value
+        ns = self.get_namespace().rstrip('/')
+        self.svf_node = name if name.startswith('/') else f'{ns}/{name}'
+        self.svf_client = AsyncParameterClient(self, self.svf_node)
+        self.svf_request = None
+        self.create_subscription(ParameterEvent, '/parameter_events', self._on_parameter_event,
+                                 qos_profile_parameter_events)
+        self.svf_timer = self.create_timer(0.2, self._ask_svf_node)
+
+    def _ask_svf_node(self) -> None:
+        if self.svf_request is None and self.svf_client.services_are_ready():
+            self.svf_request = self.svf_client.get_parameters(list(SVF_PARAMETERS))
+            self.svf_request.add_done_callback(self._on_svf_parameters)
+
+    def _on_svf_parameters(self, future) -> None:
+        self.svf_timer.cancel()
+        values = [parameter_value_to_python(v) for v in future.result().values]
+        # a value already seen in an event is newer than this answer
+        self._take_svf({n: v for n, v in zip(SVF_PARAMETERS, values)
+                        if n not in self.svf_known})
+
+    def _on_parameter_event(self, event: ParameterEvent) -> None:
+        if event.node != self.svf_node:
+            return
+        self._take_svf({p.name: parameter_value_to_python(p.value)
+                        for p in (*event.new_parameters, *event.changed_parameters)
+                        if p.name in SVF_PARAMETERS})
+
+    def _take_svf(self, values: dict) -> None:
+        if not values:
+            return
+        current = {'wn': self.svf_config.wn, 'svf_damping': self.svf_config.a}
+        current.update(values)
+        try:
+            _, svf = to_configs(current)
+        except ValueError as exc:
+            self.get_logger().warn(f'{self.svf_node}: {exc}; keeping Wn = '
+                                   f'{self.svf_config.wn:g} rad/s, a = {self.svf_config.a:g}')
+            return
+        self.svf_known.update(values)
+        self.svf_config = svf
+        self.est.configure(self.est.config, svf)
+        self.get_logger().info(f'following {self.svf_node}: Wn = {svf.wn:g} rad/s, '
+                               f'a = {svf.a:g}')
 
     def _validate(self, params):
         values = {p.name: self.get_parameter(p.name).value for p in self.tunables}
@@ -380,6 +445,11 @@ class EstimatorNode(Node):
         values = {'joint_states_rate': w['joint_states'], 'svf_rate': w['svf'],
                   'contact': self.est.contact if self.est.initialised else False,
                   'nis_mean': f'{self.est.nis_mean:.3f}', **self.stats}
+        if self.svf_source == 'topic':
+            values['svf_wn'] = f'{self.svf_config.wn:g}'
+            values['svf_damping'] = f'{self.svf_config.a:g}'
+            values['svf_parameters'] = (f'from {self.svf_node}' if self.svf_known else
+                                        f'defaults ({self.svf_node} not reached)')
         if self.est.initialised and hasattr(self, 'last_x'):
             values['kw'] = f'{self.last_x[IKW]:.2f}'
             values['kw_std'] = f'{math.sqrt(max(self.last_var[IKW], 0.0)):.2f}'

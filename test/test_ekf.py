@@ -6,9 +6,11 @@ from numpy.testing import assert_allclose
 import pytest
 
 from vss_ros.ekf import (
+    C_KVSA_FLOOR,
     C_SVF_DELAY,
     ConfigError,
     ekf_predict,
+    ekf_update,
     Estimator,
     EstimatorConfig,
     IDW,
@@ -21,6 +23,7 @@ from vss_ros.ekf import (
     new_history,
     process_noise,
 )
+from vss_ros.model import spring_deflection, zero_deflection_stiffness
 from vss_ros.rig import load_rig
 from vss_ros.svf import group_delay, SvfConfig
 
@@ -116,3 +119,30 @@ def test_detectors_take_the_delay_of_the_svf_they_are_fed_by():
     assert est.cfg[C_SVF_DELAY] == pytest.approx(group_delay(slow.wn, slow.a))
     assert kernel_config(RIG, EstimatorConfig())[C_SVF_DELAY] == pytest.approx(
         group_delay(SvfConfig().wn, SvfConfig().a))
+
+
+@pytest.mark.parametrize('belt', [True, False])
+def test_kvsa_reading_noise_is_propagated_at_the_springs_own_deflection(belt):
+    """The Kvsa reading's variance is the encoders' quantisation propagated through the
+    reading as it is taken (at the spring's own deflection, the belt's stretch off)."""
+    cfg = EstimatorConfig(belt_anticipation=belt)
+    kc = kernel_config(RIG, cfg)
+    phys = RIG.physics_array()
+    z = np.array([0.137, 0.019, 0.137 + 0.06, np.nan])
+
+    def reading(q1, phi):
+        k0 = zero_deflection_stiffness(q1, RIG.spring_stiffness, RIG.pivot_travel)
+        return k0 * math.cos(2.0 * spring_deflection(phi, k0, RIG.belt_stiffness, belt))
+
+    x = np.array([z[0], 0.0, z[1], z[2], reading(z[1], z[2] - z[0]), 0.0, 0.0, 0.01])
+    P = np.eye(N_STATES) * 1e-12
+    y, s = np.empty(5), np.empty(5)
+    ekf_update(x, P, z, kc, phys, new_aux(), y, s)
+    h = 1e-7
+    dq1 = (reading(z[1] + h, 0.06) - reading(z[1] - h, 0.06)) / (2 * h)
+    dphi = (reading(z[1], 0.06 + h) - reading(z[1], 0.06 - h)) / (2 * h)
+    km = reading(z[1], 0.06)
+    R = ((dq1 * RIG.q1_resolution) ** 2
+         + dphi ** 2 * (RIG.q2_resolution ** 2 + RIG.r_resolution ** 2)) / 12.0
+    R += (kc[C_KVSA_FLOOR] * (1.0 + km)) ** 2
+    assert s[4] - 1e-12 == pytest.approx(R, rel=1e-4)

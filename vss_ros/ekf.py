@@ -400,10 +400,19 @@ def ekf_update(x, P, z, cfg, phys, aux, y_out, s_out):
         k0 = zero_deflection_stiffness(z[1], k, lp)
         # Kvsa at the spring's own deflection (SPEC 1.1: phi = q2s - r), the belt's stretch
         # taken off: at the total q2 - r it read 2 phi^2 (1 - share^2) low
-        km = k0 * math.cos(2.0 * spring_deflection(phi, k0, phys[P_KB], cfg[C_BELT] > 0.0))
-        # encoder noise propagated through Kvsa(q1, q2, r)
-        dq1 = dk0_dq1(z[1], k, lp) * math.cos(2.0 * phi)
-        dphi = 2.0 * k0 * math.sin(2.0 * phi)
+        phis = spring_deflection(phi, k0, phys[P_KB], cfg[C_BELT] > 0.0)
+        c2, s2 = math.cos(2.0 * phis), math.sin(2.0 * phis)
+        km = k0 * c2
+        # encoder noise propagated through Kvsa(q1, q2, r) at that deflection: with the belt
+        # in series (Kb (phi - phis) = K0/2 sin(2 phis)) phis moves Kb / (Kb + Kvsa) as fast
+        # as phi, and with K0 by -sin(2 phis) / (2 (Kb + Kvsa))
+        if cfg[C_BELT] > 0.0:
+            den = phys[P_KB] + km
+            dphis, dphis_dk0 = phys[P_KB] / den, -0.5 * s2 / den
+        else:
+            dphis, dphis_dk0 = 1.0, 0.0
+        dq1 = dk0_dq1(z[1], k, lp) * (c2 - 2.0 * k0 * s2 * dphis_dk0)
+        dphi = 2.0 * k0 * s2 * dphis
         R = (dq1 ** 2 * cfg[C_Q1STEP] ** 2 + dphi ** 2 * (cfg[C_Q2STEP] ** 2 + rstep ** 2)) / 12.0
         R += (cfg[C_KVSA_FLOOR] * (1.0 + abs(km))) ** 2
         y = km - x[IK]

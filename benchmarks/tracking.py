@@ -99,13 +99,16 @@ def run(c: Case, seed_offset: int = 0) -> dict:
             'restarts': restarts}
 
 
-def oracle(c: Case, seed_offset: int = 0) -> float:
+def oracle(c: Case, seed_offset: int = 0, same: bool = False) -> float:
     """Time to 2 % [s] of a fresh start at the change on the same motion with the new wall
     there throughout: how fast the new wall can be learnt once the change is known (a
     fresh start mid-motion, from rest velocities: at 14 bit it is sometimes slower than
-    the detector's re-run from the recorded state)."""
+    the detector's re-run from the recorded state). ``same``: a fresh start on the
+    scenario's own recording from the change on (with what the change itself brings: a
+    returning wall met at speed sets the lever ringing)."""
     profile = replace(c.profile, seed=c.profile.seed + seed_offset)
-    rec = simulate(c.rig, 60.0, kvsa_reference=400.0, wall=c.walls[-1][1], profile=profile,
+    rec = simulate(c.rig, 60.0, kvsa_reference=400.0,
+                   wall=c.walls if same else c.walls[-1][1], profile=profile,
                    effects=c.effects)
     k = int(round(c.t_change * c.rig.sample_rate))
     res = estimate(c.rig, rec.t[k:], rec.y[k:], rec.t[k:], rec.u[k:], c.config)
@@ -169,7 +172,8 @@ def main() -> None:
     ap.add_argument('--missed-changes', action='store_true',
                     help='also count the changes not detected among 160 steps of Kw')
     ap.add_argument('--oracle', action='store_true',
-                    help='also a fresh start at each change with the new wall there throughout')
+                    help='also a fresh start at each change (the new wall there throughout, '
+                         'and on the recording itself)')
     args = ap.parse_args()
     t_start = time.time()
     print(f'{"scenario":44s} {"to 2 %":>7s} {"Kw err":>7s} {"Dw end":>7s} {"cover":>6s} '
@@ -189,13 +193,17 @@ def main() -> None:
         print(f'{c.name:44s} {r["t2"]:6.2f}s {100 * r["kw_err"]:+6.2f}% {r["dw"]:7.1f} '
               f'{100 * r["cover"]:5.1f}% {100 * r["cover_dw"]:5.1f}%  {spread}  {rs}')
     if args.oracle:
-        print('oracle: a fresh start at the change, the same motions with the new wall '
-              'throughout (own motion; median, worst over the further ones)')
+        print('oracle: a fresh start at the change on the same motions, with the new wall '
+              'there throughout | on the recording itself (own motion; median, worst over '
+              'the further ones)')
         for c in cases():
             if isinstance(c.walls, list):
-                t2 = [oracle(c, k) for k in range(1, args.seeds + 1)]
-                print(f'{c.name:44s} {oracle(c):6.2f}s  '
-                      + (f'{np.median(t2):10.2f}s {max(t2):9.2f}s' if t2 else ''))
+                cols = []
+                for same in (False, True):
+                    t2 = [oracle(c, k, same) for k in range(1, args.seeds + 1)]
+                    cols.append(f'{oracle(c, 0, same):6.2f}s  '
+                                + (f'{np.median(t2):10.2f}s {max(t2):9.2f}s' if t2 else ''))
+                print(f'{c.name:44s} ' + ' | '.join(cols))
     if args.false_changes:
         count, minutes = false_changes()
         print(f'false changes: {count} in {minutes:g} minutes of unchanging walls (10 and 14 '

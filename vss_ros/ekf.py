@@ -92,6 +92,7 @@ FADE_MAX = 4.0          # largest fading factor (variance multiplier) of one ste
 CHANGE_HOLD = 0.75      # a change test's run goes on while beyond this share of its bound
 FADE_GAP = 0.25         # [s] time constant a fading episode's widening is forgotten with
 DETECT_SAMPLES = 4      # samples above the threshold in a row that make a contact
+FRESH_RATE_STD = 0.5    # [rad/s] the lever's rate at a fresh start (and a wall's restart)
 
 
 class ConfigError(ValueError):
@@ -292,7 +293,7 @@ def initial_state(z: np.ndarray, rig: Rig, cfg: EstimatorConfig) -> tuple[np.nda
                                                   cfg.belt_anticipation))
     x[IKW], x[IDW] = cfg.kw0, cfg.dw0
     x[IXW] = rig.wall_rest
-    p = np.array([rig.r_resolution ** 2, 0.5 ** 2, rig.q1_resolution ** 2,
+    p = np.array([rig.r_resolution ** 2, FRESH_RATE_STD ** 2, rig.q1_resolution ** 2,
                   rig.q2_resolution ** 2, (0.1 * x[IK] + 1.0) ** 2,
                   cfg.kw0_std ** 2, cfg.dw0_std ** 2, cfg.wall_rest_std ** 2])
     return x, np.diag(p)
@@ -531,6 +532,24 @@ def _restart_wall(x, P, cfg, aux):
     aux[A_RUN] = 0.0
     aux[A_ABSENT] = 0.0
     aux[A_SEEN] = 0.0
+
+
+@njit(cache=True)
+def _restart_output(x, P, cfg):
+    """The lever's angle and rate at their fresh-start widths (``initial_state``), their
+    cross-covariances cleared, where a changed or returning wall is learnt afresh. The
+    change point is the likeliest sample, not a known one, and the state there may hold
+    the change's first samples taken with the old wall; and a new wall met at speed sets
+    the lever ringing (25-40 Hz after a returning wall at 10 bit), which a filter sure of
+    the rate the old wall gave did not follow: its rate stayed near 0 for +-1 rad/s, the
+    new Dw came out 16 +- 10 N s/m for 2, and Kw took 15 s to 2 % where a fresh start on
+    the same samples took 7 s."""
+    for j in (IR, IRD):
+        for i in range(x.shape[0]):
+            P[i, j] = 0.0
+            P[j, i] = 0.0
+    P[IR, IR] = cfg[C_RSTEP] ** 2
+    P[IRD, IRD] = FRESH_RATE_STD ** 2
 
 
 @njit(cache=True)
@@ -1149,6 +1168,7 @@ def _rerun(x, P, rec, h, back, restart_at, cfg, phys, qc, aux, buf):
     for b in range(back, -1, -1):
         if b == restart_at:
             _restart_wall(x, P, cfg, aux)
+            _restart_output(x, P, cfg)
         k = (h - b) % nr
         for i in range(4):
             zz[i] = rec[k, R_Z + i]

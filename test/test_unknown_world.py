@@ -236,3 +236,26 @@ def test_wall_gone_then_a_new_one_at_10_bit_is_learnt_as_a_new_wall():
     late = rec.t > 31.5
     sd = np.sqrt(res.var[late, 5])
     assert np.mean(np.abs(res.kw[late] - 200.0) <= 1.96 * sd) > 0.9
+
+
+def _to_2pc(t, kw, truth, t0):
+    bad = np.flatnonzero((t >= t0) & (np.abs(kw - truth) > 0.02 * truth))
+    return t[bad[-1]] - t0 if bad.size else 0.0
+
+
+def test_returning_wall_is_learnt_as_fast_as_a_fresh_start_on_the_same_samples():
+    # the wall back at 31 s under a lever that kept moving sets it ringing; the filter,
+    # sure of the rate the old wall gave, did not follow (rate near 0 for +-1 rad/s), took
+    # Dw as 16 +- 10 N s/m for 2 and Kw 15.2 s to stay within 2 % (a fresh start at 31 s on
+    # the same samples: 6.9 s)
+    walls = [(0.0, Wall(1000.0, 2.0)), (30.0, Wall(1000.0, 2.0, 1.0)),
+             (31.0, Wall(200.0, 2.0))]
+    rec = simulate(R10, 60.0, kvsa_reference=400.0, wall=walls,
+                   profile=Profile(kind='random', seed=3), effects=PARASITIC)
+    res = estimate(R10, rec.t, rec.y, rec.t, rec.u, EstimatorConfig())
+    k = int(round(31.0 * R10.sample_rate))
+    fresh = estimate(R10, rec.t[k:], rec.y[k:], rec.t[k:], rec.u[k:], EstimatorConfig())
+    relearnt = _to_2pc(rec.t, res.kw, 200.0, 31.0)
+    assert relearnt <= _to_2pc(rec.t[k:], fresh.kw, 200.0, 31.0) + 1.0, relearnt
+    i = np.searchsorted(rec.t, 31.5)
+    assert abs(res.dw[i] - 2.0) < 1.96 * math.sqrt(res.var[i, IDW]) < 10.0

@@ -71,10 +71,10 @@ from vss_ros.settings import check, defaults, PARAMETERS, to_configs
 from vss_ros.svf import CHANNELS, GridSvf, StateVariableFilter, SVF_NAMES, SvfConfig, unflatten
 from vss_ros.update_law import N_UL, wall_torque_rate
 
-TUNABLES = tuple(p for p in PARAMETERS if p.name not in ('wn', 'svf_damping', 'sensor_delay'))
-SVF_TUNABLES = tuple(p for p in PARAMETERS if p.name in ('wn', 'svf_damping'))
-SVF_SOURCES = ('internal', 'topic')
 SVF_PARAMETERS = ('wn', 'svf_damping')
+TUNABLES = tuple(p for p in PARAMETERS if p.name not in (*SVF_PARAMETERS, 'sensor_delay'))
+SVF_TUNABLES = tuple(p for p in PARAMETERS if p.name in SVF_PARAMETERS)
+SVF_SOURCES = ('internal', 'topic')
 NO_UL = np.full(N_UL, np.nan)
 # the counters (in ``stats``, on /diagnostics) of inputs not taken as a recording has them,
 # so that an offline replay differs: what each counts
@@ -204,6 +204,11 @@ class EstimatorNode(Node):
             self.svf_request.add_done_callback(self._on_svf_parameters)
 
     def _on_svf_parameters(self, future) -> None:
+        if future.exception() is not None:      # asked again at the next tick
+            self.get_logger().warn(f'{self.svf_node}: no answer for wn, svf_damping '
+                                   f'({future.exception()})', throttle_duration_sec=5.0)
+            self.svf_request = None
+            return
         self.svf_timer.cancel()
         values = [parameter_value_to_python(v) for v in future.result().values]
         # a value already seen in an event is newer than this answer

@@ -219,17 +219,22 @@ def test_softer_wall_at_10_bit_is_learnt_from_where_it_changed():
     assert np.mean(np.abs(res.dw[late] - 2.0) <= 1.96 * sd) > 0.9
 
 
+def _wall_gone_and_back(seed):
+    """10 bit: a 1000 N/m wall gone from 30 to 31 s, then a 200 N/m one (recording, estimate)."""
+    walls = [(0.0, Wall(1000.0, 2.0)), (30.0, Wall(1000.0, 2.0, 1.0)),
+             (31.0, Wall(200.0, 2.0))]
+    rec = simulate(R10, 60.0, kvsa_reference=400.0, wall=walls,
+                   profile=Profile(kind='random', seed=seed), effects=PARASITIC)
+    return rec, estimate(R10, rec.t, rec.y, rec.t, rec.u, EstimatorConfig())
+
+
 def test_wall_gone_then_a_new_one_at_10_bit_is_learnt_as_a_new_wall():
     # a second without a wall: the estimate becomes sure of Kw = 0; a 200 N/m wall that comes
     # back is 2 RMS of torque residual at 10 bit, too little for the change test, and was
     # learnt at the process noise's pace (Kw 79 after 29 s) until a wall not seen for
     # relearn_after went out of the model: its return is found in the torque (6 free-motion
     # RMS) and learnt afresh
-    walls = [(0.0, Wall(1000.0, 2.0)), (30.0, Wall(1000.0, 2.0, 1.0)),
-             (31.0, Wall(200.0, 2.0))]
-    rec = simulate(R10, 60.0, kvsa_reference=400.0, wall=walls,
-                   profile=Profile(kind='random', seed=7), effects=PARASITIC)
-    res = estimate(R10, rec.t, rec.y, rec.t, rec.u, EstimatorConfig())
+    rec, res = _wall_gone_and_back(seed=7)
     after = res.restarts()[res.restarts() > 29.0]
     assert after.size == 2 and 31.0 < after[1] < 31.4, after   # gone at 30, back at 31
     assert abs(res.final('kw')[0] - 200.0) < 10.0
@@ -248,11 +253,7 @@ def test_returning_wall_is_learnt_as_fast_as_a_fresh_start_on_the_same_samples()
     # sure of the rate the old wall gave, did not follow (rate near 0 for +-1 rad/s), took
     # Dw as 16 +- 10 N s/m for 2 and Kw 15.2 s to stay within 2 % (a fresh start at 31 s on
     # the same samples: 6.9 s)
-    walls = [(0.0, Wall(1000.0, 2.0)), (30.0, Wall(1000.0, 2.0, 1.0)),
-             (31.0, Wall(200.0, 2.0))]
-    rec = simulate(R10, 60.0, kvsa_reference=400.0, wall=walls,
-                   profile=Profile(kind='random', seed=3), effects=PARASITIC)
-    res = estimate(R10, rec.t, rec.y, rec.t, rec.u, EstimatorConfig())
+    rec, res = _wall_gone_and_back(seed=3)
     k = int(round(31.0 * R10.sample_rate))
     fresh = estimate(R10, rec.t[k:], rec.y[k:], rec.t[k:], rec.u[k:], EstimatorConfig())
     relearnt = _to_2pc(rec.t, res.kw, 200.0, 31.0)

@@ -20,7 +20,7 @@ from vss_ros.pipeline import estimate, Z95
 from vss_ros.profiles import Profile
 from vss_ros.rig import load_rig, Rig
 from vss_ros_sim.plant import simulate, Wall
-from vss_ros_sim.scenarios import encoder_rig, PARASITIC
+from vss_ros_sim.scenarios import encoder_rig, PARASITIC, time_to_2pc
 
 R10, R14 = encoder_rig(10, 200.0), encoder_rig(14, 400.0)
 UNKNOWN = EstimatorConfig(wall_rest_std=0.01)
@@ -113,12 +113,6 @@ def oracle(c: Case, seed_offset: int = 0, same: bool = False) -> float:
     k = int(round(c.t_change * c.rig.sample_rate))
     res = estimate(c.rig, rec.t[k:], rec.y[k:], rec.t[k:], rec.u[k:], c.config)
     return time_to_2pc(rec.t[k:], res.kw, c.kw, c.t_change, c.rig.ts)
-
-
-def time_to_2pc(t: np.ndarray, kw: np.ndarray, truth: float, t0: float, ts: float) -> float:
-    """Time [s] from ``t0`` until Kw stays within 2 % of ``truth`` (samples from t0 on)."""
-    bad = np.flatnonzero(np.abs(kw - truth) > 0.02 * truth)
-    return (t[bad[-1]] + ts - t0) if bad.size else 0.0
 
 
 def false_changes() -> tuple[int, float]:

@@ -10,7 +10,7 @@ from vss_ros.pipeline import estimate
 from vss_ros.profiles import Profile
 from vss_ros.rig import load_rig
 from vss_ros_sim.plant import simulate, TRUTH_NAMES, Wall
-from vss_ros_sim.scenarios import encoder_rig, PARASITIC
+from vss_ros_sim.scenarios import encoder_rig, PARASITIC, time_to_2pc
 
 R10 = encoder_rig(10, 200.0)
 R14 = encoder_rig(14, 400.0)
@@ -243,11 +243,6 @@ def test_wall_gone_then_a_new_one_at_10_bit_is_learnt_as_a_new_wall():
     assert np.mean(np.abs(res.kw[late] - 200.0) <= 1.96 * sd) > 0.9
 
 
-def _to_2pc(t, kw, truth, t0):
-    bad = np.flatnonzero((t >= t0) & (np.abs(kw - truth) > 0.02 * truth))
-    return t[bad[-1]] - t0 if bad.size else 0.0
-
-
 def test_returning_wall_is_learnt_as_fast_as_a_fresh_start_on_the_same_samples():
     # the wall back at 31 s under a lever that kept moving sets it ringing; the filter,
     # sure of the rate the old wall gave, did not follow (rate near 0 for +-1 rad/s), took
@@ -256,7 +251,8 @@ def test_returning_wall_is_learnt_as_fast_as_a_fresh_start_on_the_same_samples()
     rec, res = _wall_gone_and_back(seed=3)
     k = int(round(31.0 * R10.sample_rate))
     fresh = estimate(R10, rec.t[k:], rec.y[k:], rec.t[k:], rec.u[k:], EstimatorConfig())
-    relearnt = _to_2pc(rec.t, res.kw, 200.0, 31.0)
-    assert relearnt <= _to_2pc(rec.t[k:], fresh.kw, 200.0, 31.0) + 1.0, relearnt
+    after = rec.t >= 31.0
+    relearnt = time_to_2pc(rec.t[after], res.kw[after], 200.0, 31.0, R10.ts)
+    assert relearnt <= time_to_2pc(rec.t[k:], fresh.kw, 200.0, 31.0, R10.ts) + 1.0, relearnt
     i = np.searchsorted(rec.t, 31.5)
     assert abs(res.dw[i] - 2.0) < 1.96 * math.sqrt(res.var[i, IDW]) < 10.0

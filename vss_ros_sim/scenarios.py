@@ -101,6 +101,13 @@ class Outcome:
     nees_dw: float
 
 
+def time_to_2pc(t: np.ndarray, kw: np.ndarray, truth: float, t0: float, ts: float) -> float:
+    """Time [s] from ``t0`` until Kw stays within 2 % of ``truth`` (the samples given, at
+    ``ts`` [s] apart)."""
+    bad = np.flatnonzero(np.abs(kw - truth) > 0.02 * truth)
+    return (t[bad[-1]] + ts - t0) if bad.size else 0.0
+
+
 def run(sc: Scenario, seed: int = 0) -> Outcome:
     """Simulate and estimate one scenario; ``seed`` varies the motion (0: the report's sine)."""
     if seed == 0:
@@ -117,9 +124,8 @@ def run(sc: Scenario, seed: int = 0) -> Outcome:
     err = (kw - sc.kw) / sc.kw
     contact = np.flatnonzero(res.contact)
     t0 = rec.t[contact[0]] if contact.size else math.nan
-    outside = np.flatnonzero(np.abs(err) > 0.02)
-    t2 = (rec.t[outside[-1]] + sc.rig.ts - t0) if outside.size else 0.0
-    if outside.size and outside[-1] == len(err) - 1:
+    t2 = time_to_2pc(rec.t, kw, sc.kw, t0, sc.rig.ts)
+    if abs(err[-1]) > 0.02:             # never settled
         t2 = math.inf
     kwv, kwlo, kwhi = res.final('kw')
     dwv, dwlo, dwhi = res.final('dw')

@@ -540,21 +540,25 @@ def _refit_all(model: OutputErrorModel, specs, fit: Fit) -> Fit:
 
 
 def _best_pair(model: OutputErrorModel, specs, fits: list[Fit]) -> Fit | None:
-    """The best two-cause model among pairs of the three best single causes."""
+    """The best two-cause model among pairs of the three best single causes, each pair
+    fitted from either cause's wall (a single cause's fit can sit in a local minimum with a
+    wall far off: backlash with a sensor delay from the backlash fit's Dw 137 N s/m stayed
+    at 2.3 x the floor, from the delay's wall it reached 1.03 x)."""
     top = fits[:3]
     best = None
     for i in range(len(top)):
         for j in range(i + 1, len(top)):
             a, b = top[i], top[j]
-            mix, kw, dw = model.fit_mix({a.cause: a.value, b.cause: b.value}, specs,
-                                        a.kw, a.dw, 'train')
-            mse_train = float(np.mean(model.residuals_mix(mix, kw, dw, 'train') ** 2))
-            mse_test = float(np.mean(model.residuals_mix(mix, kw, dw, 'test') ** 2))
             # the main cause is the one that explains more on its own
             main = a.cause if a.mse_test <= b.mse_test else b.cause
-            value = mix.pop(main)
-            fit = Fit(cause=main, value=value, kw=kw, dw=dw, mse_train=mse_train,
-                      mse_test=mse_test, second=mix)
-            if best is None or fit.mse_test < best.mse_test:
-                best = fit
+            for start in (a, b):
+                mix, kw, dw = model.fit_mix({a.cause: a.value, b.cause: b.value}, specs,
+                                            start.kw, start.dw, 'train')
+                mse_train = float(np.mean(model.residuals_mix(mix, kw, dw, 'train') ** 2))
+                mse_test = float(np.mean(model.residuals_mix(mix, kw, dw, 'test') ** 2))
+                if best is not None and mse_test >= best.mse_test:
+                    continue
+                value = mix.pop(main)
+                best = Fit(cause=main, value=value, kw=kw, dw=dw, mse_train=mse_train,
+                           mse_test=mse_test, second=mix)
     return best

@@ -4,9 +4,13 @@
 """
 from dataclasses import replace
 
+import numpy as np
 import pytest
 
 from vss_ros.ekf import EstimatorConfig
+from vss_ros.pipeline import estimate
+from vss_ros.profiles import Profile
+from vss_ros_sim.plant import simulate, Wall
 from vss_ros_sim.scenarios import encoder_rig, ideal_rig, PARASITIC, run, Scenario
 
 
@@ -64,3 +68,17 @@ def test_update_law_on_the_ideal_rig_keeps_kw_within_half_a_percent():
     o_off = run(replace(sc, config=EstimatorConfig(alpha_k=300.0, alpha_d=300.0,
                                                    ul_instrument=False)))
     assert o_off.kw_rms < 5e-3
+
+
+
+def test_filter_predicts_the_motors_through_their_lag():
+    """On the ideal rig the motor encoders' innovations are at their resolution: the drives'
+    first-order lag is in the filter's input. Taken as a longer delay (stop 18) q2 was
+    predicted 0.2 mrad off at 400 Hz in a brisk motion."""
+    rig = ideal_rig(400.0)
+    rec = simulate(rig, 5.0, kvsa_reference=763.0, wall=Wall(1008.6, 17.1),
+                   profile=Profile(kind='multisine', frequency=1.5, amplitude=0.073,
+                                   center=0.172))
+    res = estimate(rig, rec.t, rec.y, rec.t, rec.u, EstimatorConfig())
+    iq = res.innov[int(rig.sample_rate):, 1:3]
+    assert np.nanmax(np.abs(iq)) < 1e-6, np.nanmax(np.abs(iq), axis=0)

@@ -117,3 +117,18 @@ def test_active_effects_use_the_catalogue_names_and_keys():
     e = parse_effect('backlash:width=0.01', parse_effect('sensor_delay:delay=0.01'))
     assert e.active() == {'backlash': {'width': 0.01}, 'sensor_delay': {'delay': 0.01}}
     assert math.isinf(Effects().spring_limit)
+
+
+def test_plant_output_and_drives_are_integrated_to_second_order_or_exactly():
+    """Halving the plant's step nearly quarters its error against a 64-times finer one (the
+    damping split trapezoidally; before stop 19 it was first order: halved), and the
+    drives' lag is integrated exactly (their positions do not depend on the step)."""
+    rig = FINE.replace(sample_rate=400.0, belt_stiffness=1e9)
+    kw = dict(kvsa_reference=466.0, wall=Wall(481.2, 108.1),
+              profile=Profile(kind='multisine', frequency=1.77, amplitude=0.065, center=0.174))
+    runs = {n: simulate(rig, 3.0, substeps=n, **kw) for n in (4, 8, 256)}
+    r = TRUTH_NAMES.index('r')
+    err = {n: np.max(np.abs(runs[n].truth[:, r] - runs[256].truth[:, r])) for n in (4, 8)}
+    assert err[4] / err[8] > 3.0, err
+    q2 = TRUTH_NAMES.index('q2')
+    assert np.max(np.abs(runs[4].truth[:, q2] - runs[256].truth[:, q2])) < 1e-10

@@ -5,12 +5,12 @@ import math
 import numpy as np
 import pytest
 
-from vss_ros.ekf import DETECT_WINDOW, EstimatorConfig, IDW, IKW
+from vss_ros.ekf import DETECT_WINDOW, EstimatorConfig, IDW, IKW, IXW
 from vss_ros.pipeline import estimate
 from vss_ros.profiles import Profile
 from vss_ros.rig import load_rig
 from vss_ros_sim.plant import simulate, TRUTH_NAMES, Wall
-from vss_ros_sim.scenarios import encoder_rig, PARASITIC, time_to_2pc
+from vss_ros_sim.scenarios import encoder_rig, ideal_rig, PARASITIC, time_to_2pc
 
 R10 = encoder_rig(10, 200.0)
 R14 = encoder_rig(14, 400.0)
@@ -256,3 +256,64 @@ def test_returning_wall_is_learnt_as_fast_as_a_fresh_start_on_the_same_samples()
     assert relearnt <= time_to_2pc(rec.t[k:], fresh.kw, 200.0, 31.0, R10.ts) + 1.0, relearnt
     i = np.searchsorted(rec.t, 31.5)
     assert abs(res.dw[i] - 2.0) < 1.96 * math.sqrt(res.var[i, IDW]) < 10.0
+
+
+UNKNOWN = EstimatorConfig(wall_rest_std=0.01)
+
+
+def _z(res, i, truth):
+    """Kw's error at sample ``i`` in its own standard deviations."""
+    return (res.x[i, IKW] - truth) / math.sqrt(res.var[i, IKW])
+
+
+def test_brisk_motion_against_a_stiff_damper_leaves_the_walls_place_and_kw_unbiased():
+    """A 1 kHz recording of a brisk multisine (1.8 Hz) against Kw 481 N/m, Dw 108 N s/m,
+    the position unknown, on the ideal rig: the estimate holds the truth at 30 s whatever
+    the sub-steps. Before (stop 18) the filter's symplectic Euler put the damping force a
+    sub-step off the position's, read as stiffness: Kw +1.1 %, xw0 +0.19 mm, 7-8 sd off
+    (the plant's own first-order damping added +0.6 % of that)."""
+    rig = ideal_rig(1000.0)
+    rec = simulate(rig, 30.0, kvsa_reference=466.0, wall=Wall(481.2, 108.1),
+                   profile=Profile(kind='multisine', frequency=1.77, amplitude=0.065,
+                                   center=0.174))
+    kws = []
+    for nsub in (4, 16):
+        res = estimate(rig, rec.t, rec.y, rec.t, rec.u, UNKNOWN.replace(n_substeps=nsub))
+        assert abs(_z(res, -1, 481.2)) < 2.5, (nsub, res.x[-1, IKW], res.var[-1, IKW])
+        xz = (res.x[-1, IXW] - rig.wall_rest) / math.sqrt(res.var[-1, IXW])
+        assert abs(xz) < 2.5, (nsub, res.x[-1, IXW])
+        kws.append(res.x[-1, IKW])
+    assert abs(kws[0] - kws[1]) < 1e-3 * 481.2
+
+
+def test_stiff_wall_at_12_bit_with_its_place_unknown_is_learnt_honestly():
+    """A 3810 N/m wall at 12 bit, the position unknown: Kw's interval holds the truth from
+    the first second on. Before (stop 18) the linearised filter took the contact's onset as
+    knowing the position (the force is bilinear in Kw and xw0), moved it 6 mm the wrong way
+    with Dw 600 for 4.6 and still had Kw 3.6 % off at 7 sd after 30 s."""
+    rig = encoder_rig(12, 400.0)
+    rec = simulate(rig, 30.0, kvsa_reference=583.1, wall=Wall(3810.6, 4.58),
+                   profile=Profile(kind='random', seed=11, frequency=0.576, amplitude=0.0548,
+                                   center=0.163), effects=PARASITIC)
+    res = estimate(rig, rec.t, rec.y, rec.t, rec.u, UNKNOWN)
+    t0 = res.first_contact()
+    for t in (t0 + 1.0, 10.0, 29.99):
+        i = int(round(t * rig.sample_rate))
+        assert abs(_z(res, i, 3810.6)) < 2.5, (t, res.x[i, IKW], math.sqrt(res.var[i, IKW]))
+    assert abs(res.x[-1, IKW] / 3810.6 - 1.0) < 0.01
+
+
+def test_contact_that_comes_slowly_in_the_first_window_is_found():
+    """The contact 0.33 s into a 10-bit recording, its torque rising slowly through the
+    detector's first window: found, and Kw learnt. Before (stop 18) that torque entered the
+    free-motion noise it was judged by (RMS 0.48 Nm for 0.10), the threshold was never
+    crossed, and no wall was found in 30 s."""
+    rig = encoder_rig(10, 400.0)
+    rest = rig.wall_rest + 0.00055
+    rec = simulate(rig, 30.0, kvsa_reference=434.0, wall=Wall(404.4, 52.5, rest),
+                   profile=Profile(kind='sine', frequency=0.5, amplitude=0.072, center=0.144))
+    t_true = rec.t[np.flatnonzero(rec.truth[:, TRUTH_NAMES.index('contact')])[0]]
+    res = estimate(rig, rec.t, rec.y, rec.t, rec.u, UNKNOWN)
+    assert res.first_contact() is not None and res.first_contact() - t_true < 0.25
+    kw, lo, hi = res.final('kw')
+    assert abs(kw / 404.4 - 1.0) < 0.05 and lo <= 404.4 <= hi, (kw, lo, hi)

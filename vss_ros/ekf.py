@@ -13,10 +13,13 @@ numba; the live node steps them one sample at a time through ``Estimator`` and t
 replay runs them in a compiled loop (``run_batch``): the same code in both.
 
 Deviations from the report, each measured in ``benchmarks/accuracy.py``:
-- the output dynamics are integrated with ``n_substeps`` symplectic Euler sub-steps (the
-  report's single forward-Euler step adds negative damping at the 33 Hz output resonance,
-  which the filter then books as wall damping); ``n_substeps = 1`` is the report's form.
-  In contact with a stiff damper it takes more (``SUBSTEP_DAMPING``).
+- the output dynamics are integrated with ``n_substeps`` Stoermer-Verlet sub-steps, the
+  damping split trapezoidally (the report's single forward-Euler step adds negative
+  damping at the 33 Hz output resonance, which the filter then books as wall damping; a
+  first-order step puts the damping force off the position's, which a brisk motion
+  against a stiff damper reads as stiffness). In contact with a stiff damper it takes
+  more (``SUBSTEP_DAMPING``). The motors follow their (delayed) setpoints with the rig's
+  first-order drive lag (``_drive``).
 - the measurement noise of the output encoder is inflated by the number of samples one
   quantisation error persists, ``step / (|r_dot| Ts)`` (quantisation is not white noise
   when the output moves less than a step per sample), so the covariance stays honest.
@@ -66,8 +69,8 @@ WALL_STATES = (IKW, IDW, IXW)
  C_QUANT_MAX, C_R_RDOT, C_USE_KVSA, C_TAU, C_ALPHA_BOOST, C_Q_BOOST, C_KVSA_FLOOR,
  C_IV, C_PLAY, C_FRICTION, C_RB, C_LIMIT, C_KSTOP, C_EXPONENT, C_XW_STD, C_DET_K, C_DET_MIN,
  C_RELEARN, C_KW0_STD, C_DW0_STD, C_XW_PRIOR, C_UNILATERAL, C_SVF_DELAY, C_CHG_Z,
- C_CHG_T, C_CHG_WARM, C_CHG_FLOOR, C_KW0, C_DW0, C_FADE_NIS, C_FADE_T) = range(40)
-N_CFG = 40
+ C_CHG_T, C_CHG_WARM, C_CHG_FLOOR, C_KW0, C_DW0, C_FADE_NIS, C_FADE_T, C_DRIVE_TAU) = range(41)
+N_CFG = 41
 # aux vector: time in contact [s], NIS sum, NIS count, contact flag of last predict, wall
 # found (contact detected in the data), free-motion mean square of the wall torque [Nm^2],
 # free samples seen, samples above the threshold in a row, time out of contact [s], ring
@@ -78,11 +81,13 @@ N_CFG = 40
 # in contact (< 0: gone, out of the model until seen again), the log variance factor of this
 # fading episode (< 0: counted as a change, minus the quiet time [s] before the next may
 # count), samples in a row a gone wall's torque was seen; the Kw [N/m] and Dw [N s/m] of the
-# contact detector's hinge fit
+# contact detector's hinge fit; the drives' velocities [m/s, rad/s] (``_drive``) and
+# whether they are set; the free-motion wall torque's negative samples and their mean square
 (A_TC, A_NIS, A_NNIS, A_CONTACT, A_FOUND, A_MS, A_NFREE, A_ABOVE, A_OUT, A_HEAD, A_NBUF,
  A_CONTACTS, A_EVAR, A_NE, A_RUN, A_CHANGES, A_REWIND, A_HHEAD, A_HFILL,
- A_FNIS, A_ABSENT, A_FADED, A_SEEN, A_HKW, A_HDW) = range(25)
-N_AUX = 25
+ A_FNIS, A_ABSENT, A_FADED, A_SEEN, A_HKW, A_HDW, A_V1, A_V2, A_VSET, A_NNEG,
+ A_MSN) = range(30)
+N_AUX = 30
 DETECT_WINDOW = 0.5     # [s] of (r, T_w) history the contact detector fits its hinge to
 FADE_CHANGE = math.log(100.0)  # a fading episode widening Kw's variance this much: a change
 SUBSTEP_DAMPING = 0.15  # largest h (Dvsa + Dw L^2) / J of a sub-step in contact
@@ -110,7 +115,7 @@ class EstimatorConfig:
     alpha_k: float = 0.0            # update-law gain for Kw [1/(Nm s^2)]; 0 disables
     alpha_d: float = 0.0            # update-law gain for Dw; 0 disables
     ul_instrument: bool = True      # instrumental-variable update law (see ekf_predict)
-    n_substeps: int = 8             # symplectic Euler sub-steps per sample (1: report form)
+    n_substeps: int = 8             # Stoermer-Verlet sub-steps per sample of the output
     torque_noise: float = 0.002     # unmodelled torque on the output [Nm/sqrt(Hz)]
     q_velocity_noise: float = 2e-3  # q1 [m/s / sqrt(Hz)] and q2 [rad/s/sqrt(Hz)] drive error
     kvsa_noise: float = 5.0         # Kvsa random walk [Nm/rad/sqrt(s)]
@@ -240,6 +245,7 @@ def kernel_config(rig: Rig, cfg: EstimatorConfig, svf: SvfConfig | None = None) 
     c[C_DW0] = cfg.dw0
     c[C_FADE_NIS] = cfg.fading_nis
     c[C_FADE_T] = cfg.fading_time
+    c[C_DRIVE_TAU] = rig.drive_time_constant
     return c
 
 
@@ -555,9 +561,31 @@ def _restart_output(x, P, cfg):
 @njit(cache=True)
 def _learn_free_noise(aux, tw):
     """One more sample ``tw`` [Nm] into the wall torque's free-motion mean square (a plain
-    mean over the samples so far)."""
+    mean over the samples so far), and if negative into that of the negative samples
+    (``_free_ms``)."""
     aux[A_NFREE] += 1.0
     aux[A_MS] += (tw * tw - aux[A_MS]) / aux[A_NFREE]
+    if tw < 0.0:
+        aux[A_NNEG] += 1.0
+        aux[A_MSN] += (tw * tw - aux[A_MSN]) / aux[A_NNEG]
+
+
+@njit(cache=True)
+def _free_ms(aux):
+    """The free-motion wall torque's mean square [Nm^2] the contact thresholds are set by:
+    the one over the samples below the threshold, or, where that is more than four times
+    the one over the negative samples, the latter. A wall only pushes, so a negative wall
+    torque is noise, and the free-motion noise is symmetric (over 20 s its negative half's
+    RMS is within 10 % of the whole's at 10-14 bit, 200-1000 Hz, with and without the
+    parasitic effects): an RMS twice its negative half's is a contact in the first window,
+    whose torque rose slowly enough to stay below the threshold it raised (a 10-bit
+    contact 0.33 s into a recording: RMS 0.48 Nm for 0.10, the threshold never crossed,
+    no wall found in 60 s). The negative half alone, from a short window, errs both ways
+    (high where a few frozen-cell errors at 10 bit are negative, and a weak contact is
+    then never found; low where a 12-bit quantisation bump is positive, and found early)."""
+    if aux[A_NNEG] > 0.0 and aux[A_MS] > 4.0 * aux[A_MSN]:
+        return aux[A_MSN]
+    return aux[A_MS]
 
 
 @njit(cache=True)
@@ -602,7 +630,7 @@ def _watch_contact(x, P, ul, cfg, phys, aux, buf):
     buf[head, 0], buf[head, 1], buf[head, 2] = rs, tw, ul[1]
     aux[A_HEAD] = (head + 1) % nb
     aux[A_NBUF] = min(aux[A_NBUF] + 1.0, nb)
-    thr = max(cfg[C_DET_K] * math.sqrt(aux[A_MS]), cfg[C_DET_MIN])
+    thr = max(cfg[C_DET_K] * math.sqrt(_free_ms(aux)), cfg[C_DET_MIN])
     if tw > thr:
         aux[A_ABOVE] += 1.0
     else:
@@ -846,16 +874,114 @@ def _watch_return(ul, cfg, phys, aux, xw):
     if aux[A_NFREE] < 0.5 * DETECT_WINDOW / cfg[C_TS]:
         _learn_free_noise(aux, tw)  # no free motion seen before: its noise learnt here first
         return
-    level = max(cfg[C_DET_K] * math.sqrt(aux[A_MS]), cfg[C_DET_MIN])
+    level = max(cfg[C_DET_K] * math.sqrt(_free_ms(aux)), cfg[C_DET_MIN])
     if rs * phys[P_LEVER] <= xw or tw <= level:
         aux[A_SEEN] = 0.0
         if abs(tw) <= level:                # slow, gated: a returning wall never enters
             aux[A_MS] += (tw * tw - aux[A_MS]) * cfg[C_TS] / 5.0
+            if tw < 0.0:
+                aux[A_MSN] += (tw * tw - aux[A_MSN]) * cfg[C_TS] / 2.5
         return
     aux[A_SEEN] += 1.0
     if aux[A_SEEN] >= DETECT_SAMPLES:
         aux[A_CONTACTS] += 1.0
         _request_change_rerun(aux, cfg, aux[A_SEEN])
+
+
+@njit(cache=True)
+def _spring_accel(r, q2, kv, u2, cfg, J, dvsa, kb, belt):
+    """The spring's (through play and belt) share of the output's acceleration, split as
+    ``a - b r_dot``: ``a`` [rad/s^2] (spring torque and the belt damping's drive), ``b``
+    [1/s] (the output's and the belt's damping), at (r, q2, Kvsa); with their partials
+    ``da/dr, da/dq2, da/dKvsa, db/dKvsa`` and the spring's own deflection ``phi_s`` with
+    its slopes in the deflection past the play and in Kvsa, and that slope ``dpe``."""
+    phi = q2 - r
+    # play (dead zone on the total deflection), spring torque through the belt
+    hp = 0.5 * cfg[C_PLAY]
+    if phi > hp:
+        pe, dpe = phi - hp, 1.0
+    elif phi < -hp:
+        pe, dpe = phi + hp, 1.0
+    else:
+        pe, dpe = 0.0, 0.0
+    tau_s, dtau_dpe, dtau_dk = spring_torque_exact(kv, kb, pe, belt)
+    # the spring's own deflection and its slopes in pe and Kvsa
+    if belt:
+        phi_s, dps_dpe, dps_dkv = pe - tau_s / kb, 1.0 - dtau_dpe / kb, -dtau_dk / kb
+    else:
+        phi_s, dps_dpe, dps_dkv = pe, 1.0, 0.0
+    if not math.isinf(cfg[C_LIMIT]):
+        # the spring's share of the total deflection reaches the limit at lt; beyond
+        # it the stop stiffens the (linearised) series stiffness ke to kss
+        kvp = kv if kv > 1e-9 else 1e-9
+        lt = cfg[C_LIMIT] * (kvp + kb) / kb if belt else cfg[C_LIMIT]
+        if abs(pe) > lt:
+            if belt:
+                ke, dke = kvp * kb / (kvp + kb), kb * kb / ((kvp + kb) ** 2)
+            else:
+                ke, dke = kv, 1.0
+            kst = kv + cfg[C_KSTOP]
+            kss = kst * kb / (kst + kb) if belt else kst
+            sg = 1.0 if pe > 0.0 else -1.0
+            ex = pe - sg * lt
+            tau_s += (kss - ke) * ex
+            dtau_dpe += kss - ke
+            dkss = kb * kb / ((kst + kb) ** 2) if belt else 1.0
+            dlt = cfg[C_LIMIT] / kb if belt else 0.0
+            dtau_dk += (dkss - dke) * ex - (kss - ke) * sg * dlt
+    # belt damping seen at the output, for slow motion: Rb (Kvsa / (Kvsa + Kb))^2
+    de, dde = 0.0, 0.0
+    if cfg[C_RB] > 0.0 and dpe > 0.0:
+        kvq = kv if kv > 1e-9 else 1e-9
+        if belt:
+            fr = kvq / (kvq + kb)
+            de = cfg[C_RB] * fr * fr
+            dde = cfg[C_RB] * 2.0 * fr * kb / ((kvq + kb) ** 2)
+        else:
+            de = cfg[C_RB]
+    a = (tau_s + de * u2) / J
+    b = (dvsa + de) / J
+    return (a, b, -dtau_dpe * dpe / J, dtau_dpe * dpe / J, (dtau_dk + dde * u2) / J, dde / J,
+            phi_s, dps_dpe, dps_dkv, dpe)
+
+
+@njit(cache=True)
+def _wall_accel(r, kw, dw, xw0, c, cfg, L, J):
+    """The wall's share of the output's acceleration, split as ``a - b r_dot`` (zero unless
+    ``c``, in contact and not clipped): Kelvin-Voigt, or Hunt-Crossley with exponent n. The
+    dynamics see a passive wall (Kw, Dw >= 0): an estimate that strays negative stays
+    visible in the state but cannot make the predicted output unstable; the partials keep
+    the unclamped slope so the data can pull it back. Returns (a, b, the elastic force
+    [N], the force per unit r_dot [N s/rad], da/dr, da/dKw, da/dxw0, db/dr, db/dDw,
+    db/dxw0)."""
+    if c == 0.0:
+        return 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
+    dwp = dw if dw > 0.0 else 0.0
+    kwp = kw if kw > 0.0 else 0.0
+    delta = r * L - xw0
+    nexp = cfg[C_EXPONENT]
+    if nexp != 1.0:
+        dn = delta ** nexp
+        ddn = nexp * delta ** (nexp - 1.0)
+        dmul, ddmul = dn, ddn
+    else:
+        dn, ddn, dmul, ddmul = delta, 1.0, 1.0, 0.0
+    return (-kwp * dn * L / J, dwp * dmul * L * L / J, kwp * dn, dwp * dmul * L,
+            -kwp * ddn * L * L / J, -dn * L / J, kwp * ddn * L / J,
+            dwp * ddmul * L * L * L / J, dmul * L * L / J, -dwp * ddmul * L * L / J)
+
+
+@njit(cache=True)
+def _bilinear_force_var(P, L):
+    """Variance [N^2] of the Kelvin-Voigt wall force's second-order error in Kw and the
+    wall's position: ``Kw (r L - xw0)`` is bilinear in them, and the product of their errors,
+    which the linearised filter leaves out, has the variance ``P_KK P_xx + P_Kx^2`` (the
+    Gaussian second-order filter's term ``tr(H P H P) / 2`` for that pair). At a first
+    contact both are uncertain and the force pins only their product at one penetration;
+    without the term the filter took the contact's onset as knowing xw0 to 0.18 mm after
+    30 ms (24 bit, a 3810 N/m wall placed 1 mm near: Kw 10 % off at 5 sd a second later).
+    Zero with the position known."""
+    return P[IKW, IKW] * P[IXW, IXW] + P[IKW, IXW] * P[IKW, IXW]
 
 
 @njit(cache=True)
@@ -924,90 +1050,33 @@ def ekf_predict(x, P, u, ul, cfg, phys, qc, aux, buf):
     h = ts / nsub
     F = np.eye(n)
     tmp = np.empty((n, n))
-    g = np.zeros(n)  # d rd_new / d x of a sub-step
     rowr, rowrd, rowk = np.empty(n), np.empty(n), np.empty(n)
+    half = 0.5 * h
+    gh = np.zeros(n)   # d rd_half / d x of a sub-step
     for _ in range(nsub):
         r, rd, q1, q2, kv, kw, dw, xw0 = x[0], x[1], x[2], x[3], x[4], x[5], x[6], x[7]
-        c = 1.0 if found and r * L - xw0 > 0.0 else 0.0
-        phi = q2 - r
-        # the dynamics see a passive wall (Kw, Dw >= 0): an estimate that strays negative stays
-        # visible in the state, but cannot make the predicted output unstable; the Jacobian
-        # keeps the unclamped slope so the data can pull the estimate back
-        dwp = dw if dw > 0.0 else 0.0
-        kwp = kw if kw > 0.0 else 0.0
-        # play (dead zone on the total deflection), spring torque through the belt
-        half = 0.5 * cfg[C_PLAY]
-        if phi > half:
-            pe, dpe = phi - half, 1.0
-        elif phi < -half:
-            pe, dpe = phi + half, 1.0
-        else:
-            pe, dpe = 0.0, 0.0
-        tau_s, dtau_dpe, dtau_dk = spring_torque_exact(kv, kb, pe, belt)
-        # the spring's own deflection and its slopes in pe and Kvsa
-        if belt:
-            phi_s, dps_dpe, dps_dkv = pe - tau_s / kb, 1.0 - dtau_dpe / kb, -dtau_dk / kb
-        else:
-            phi_s, dps_dpe, dps_dkv = pe, 1.0, 0.0
-        if not math.isinf(cfg[C_LIMIT]):
-            # the spring's share of the total deflection reaches the limit at lt; beyond
-            # it the stop stiffens the (linearised) series stiffness ke to kss
-            kvp = kv if kv > 1e-9 else 1e-9
-            lt = cfg[C_LIMIT] * (kvp + kb) / kb if belt else cfg[C_LIMIT]
-            if abs(pe) > lt:
-                if belt:
-                    ke, dke = kvp * kb / (kvp + kb), kb * kb / ((kvp + kb) ** 2)
-                else:
-                    ke, dke = kv, 1.0
-                kst = kv + cfg[C_KSTOP]
-                kss = kst * kb / (kst + kb) if belt else kst
-                sg = 1.0 if pe > 0.0 else -1.0
-                ex = pe - sg * lt
-                tau_s += (kss - ke) * ex
-                dtau_dpe += kss - ke
-                dkss = kb * kb / ((kst + kb) ** 2) if belt else 1.0
-                dlt = cfg[C_LIMIT] / kb if belt else 0.0
-                dtau_dk += (dkss - dke) * ex - (kss - ke) * sg * dlt
-        # belt damping seen at the output, for slow motion: Rb (Kvsa / (Kvsa + Kb))^2
-        de, dde = 0.0, 0.0
-        if cfg[C_RB] > 0.0 and dpe > 0.0:
-            kvq = kv if kv > 1e-9 else 1e-9
-            if belt:
-                fr = kvq / (kvq + kb)
-                de = cfg[C_RB] * fr * fr
-                dde = cfg[C_RB] * 2.0 * fr * kb / ((kvq + kb) ** 2)
-            else:
-                de = cfg[C_RB]
-        # wall: Kelvin-Voigt, or Hunt-Crossley with exponent n
-        delta = r * L - xw0
-        nexp = cfg[C_EXPONENT]
-        if c > 0.0 and nexp != 1.0:
-            dn = delta ** nexp
-            ddn = nexp * delta ** (nexp - 1.0)
-            dmul, ddmul = dn, ddn
-        else:
-            dn, ddn, dmul, ddmul = delta, 1.0, 1.0, 0.0
-        # damping taken implicitly (stable for any Dw the filter may try), the rest explicit
-        a0 = (tau_s + de * u2 - c * kwp * dn * L) / J
-        den = 1.0 + h * (dvsa + de + c * dwp * dmul * L * L) / J
-        rd_new = (rd + h * a0) / den
-        if c > 0.0 and unilateral and kwp * dn + dwp * dmul * L * rd_new < 0.0:
+        # Stoermer-Verlet with the damping split trapezoidally: a half kick with the forces
+        # and the damping at the start (explicit), the drift, a half kick with the forces at
+        # the end and the damping at the end velocity (implicit). Second order: symplectic
+        # Euler with implicit damping (stop 18) put the damping force a sub-step off the
+        # position's, which a brisk motion against a stiff damper reads as stiffness (a
+        # 1 kHz recording at Dw 108 N s/m, 1.8 Hz: Kw +0.5 %, the unknown position
+        # +0.19 mm at 8 sub-steps, both some 7 sd off; 64 sub-steps: within 0.02 %).
+        as0, bs0, das0_r, das0_q2, das0_k, dbs0_k, phi_s, dps_dpe, dps_dkv, dpe = \
+            _spring_accel(r, q2, kv, u2, cfg, J, dvsa, kb, belt)
+        c0 = 1.0 if found and r * L - xw0 > 0.0 else 0.0
+        aw0, bw0, fe0, fd0, daw0_r, daw0_kw, daw0_xw, dbw0_r, dbw0_dw, dbw0_xw = \
+            _wall_accel(r, kw, dw, xw0, c0, cfg, L, J)
+        if c0 > 0.0 and unilateral and fe0 + fd0 * rd < 0.0:
             # the string cannot push: with the force clipped at zero the output moves free
-            # (the implicit step decides with the velocity it ends at, as a complementarity)
-            c = 0.0
-            a0 = (tau_s + de * u2) / J
-            den = 1.0 + h * (dvsa + de) / J
-            rd_new = (rd + h * a0) / den
-        stuck = False
-        fimp = h * cfg[C_FRICTION] / (J * den)
-        if fimp > 0.0:
-            # implicit stick-slip, as in the plant
-            if abs(rd_new) <= fimp:
-                rd_new, stuck = 0.0, True
-            else:
-                rd_new = rd_new - fimp if rd_new > 0.0 else rd_new + fimp
-        r_new = r + h * rd_new
-        # Kvsa rate through q1, q2, r (SPEC 2.2) and its partials
+            c0 = 0.0
+            aw0, bw0, fe0, fd0, daw0_r, daw0_kw, daw0_xw, dbw0_r, dbw0_dw, dbw0_xw = \
+                _wall_accel(r, kw, dw, xw0, c0, cfg, L, J)
+        bd0 = bs0 + bw0
+        rd_half = rd + half * (as0 + aw0 - bd0 * rd)
+        r_new = r + h * rd_half
+        q2_new = q2 + h * u2
+        # Kvsa rate through q1, q2, r (SPEC 2.2) and its partials, at the start
         k0 = zero_deflection_stiffness(q1, k, lp)
         k0p = dk0_dq1(q1, k, lp)
         k0pp = d2k0_dq1(q1, k, lp)
@@ -1030,27 +1099,64 @@ def ekf_predict(x, P, u, ul, cfg, phys, qc, aux, buf):
         dkd_dq1 = k0pp * cs * u1 - 2.0 * k0p * sn * ws - 2.0 * k0 * sn * dws_dq1
         dkd_dq2 = dkd_dps * dps_dpe * dpe
         dkd_dk = dkd_dps * dps_dkv
+        kv_new = kv + h * kdot
+        # the second half kick, at the drifted state
+        as1, bs1, das1_r, das1_q2, das1_k, dbs1_k, _, _, _, _ = \
+            _spring_accel(r_new, q2_new, kv_new, u2, cfg, J, dvsa, kb, belt)
+        c1 = 1.0 if found and r_new * L - xw0 > 0.0 else 0.0
+        aw1, bw1, fe1, fd1, daw1_r, daw1_kw, daw1_xw, dbw1_r, dbw1_dw, dbw1_xw = \
+            _wall_accel(r_new, kw, dw, xw0, c1, cfg, L, J)
+        den = 1.0 + half * (bs1 + bw1)
+        rd_new = (rd_half + half * (as1 + aw1)) / den
+        if c1 > 0.0 and unilateral and fe1 + fd1 * rd_new < 0.0:
+            # clipped as above, decided with the velocity the implicit half ends at (a
+            # complementarity)
+            c1 = 0.0
+            aw1, bw1, fe1, fd1, daw1_r, daw1_kw, daw1_xw, dbw1_r, dbw1_dw, dbw1_xw = \
+                _wall_accel(r_new, kw, dw, xw0, c1, cfg, L, J)
+            den = 1.0 + half * (bs1 + bw1)
+            rd_new = (rd_half + half * (as1 + aw1)) / den
+        stuck = False
+        fimp = h * cfg[C_FRICTION] / (J * den)
+        if fimp > 0.0:
+            # implicit stick-slip, as in the plant
+            if abs(rd_new) <= fimp:
+                rd_new, stuck = 0.0, True
+            else:
+                rd_new = rd_new - fimp if rd_new > 0.0 else rd_new + fimp
         # Jacobian of this sub-step: only the rows of r, r_dot and Kvsa differ from the
-        # identity, so F <- Fh F updates just those three rows (the hot path of the step)
+        # identity, so F <- Fh F updates just those three rows (the hot path of the step).
+        # gh: d rd_half / d x; the end's partials go through r_new, q2_new, Kvsa_new
         for j in range(n):
-            g[j] = 0.0
-        if not stuck:
-            g[IR] = h * (-dtau_dpe * dpe - c * kwp * ddn * L * L
-                         - c * dwp * ddmul * L * L * L * rd_new) / J / den
-            g[IRD] = 1.0 / den
-            g[IQ2] = h * dtau_dpe * dpe / J / den
-            g[IK] = h * (dtau_dk + dde * (u2 - rd_new)) / J / den
-            g[IKW] = -h * c * dn * L / J / den
-            g[IDW] = -h * c * dmul * L * L / J * rd_new / den
-            g[IXW] = h * c * (kwp * ddn * L + dwp * ddmul * L * L * rd_new) / J / den
-        # row IK of Fh: e_K + h (dkd_drd e_RD + dkd_dq1 e_Q1 + dkd_dq2 (e_Q2 - e_R) + dkd_dk e_K)
+            gh[j] = 0.0
+        gh[IR] = half * (das0_r + daw0_r - (dbw0_r) * rd)
+        gh[IRD] = 1.0 - half * bd0
+        gh[IQ2] = half * das0_q2
+        gh[IK] = half * (das0_k - dbs0_k * rd)
+        gh[IKW] = half * daw0_kw
+        gh[IDW] = -half * dbw0_dw * rd
+        gh[IXW] = half * (daw0_xw - dbw0_xw * rd)
+        # the end's slopes; with the velocity after friction (the friction impulse's own
+        # slope through den makes that exact)
+        e_r = half * (das1_r + daw1_r - dbw1_r * rd_new)
+        e_q2 = half * das1_q2
+        e_k = half * (das1_k - dbs1_k * rd_new)
+        e_kw = half * daw1_kw
+        e_dw = -half * dbw1_dw * rd_new
+        e_xw = half * (daw1_xw - dbw1_xw * rd_new)
         for j in range(n):
-            f_rd = 0.0
+            f_h = 0.0
             for m in range(n):
-                f_rd += g[m] * F[m, j]
+                f_h += gh[m] * F[m, j]
+            f_r = F[IR, j] + h * f_h
             f_k = F[IK, j] + h * (dkd_drd * F[IRD, j] + dkd_dq1 * F[IQ1, j]
                                   + dkd_dq2 * (F[IQ2, j] - F[IR, j]) + dkd_dk * F[IK, j])
-            rowr[j] = F[IR, j] + h * f_rd
+            if stuck:
+                f_rd = 0.0
+            else:
+                f_rd = (f_h + e_r * f_r + e_q2 * F[IQ2, j] + e_k * f_k + e_kw * F[IKW, j]
+                        + e_dw * F[IDW, j] + e_xw * F[IXW, j]) / den
+            rowr[j] = f_r
             rowrd[j] = f_rd
             rowk[j] = f_k
         for j in range(n):
@@ -1060,8 +1166,8 @@ def ekf_predict(x, P, u, ul, cfg, phys, qc, aux, buf):
         x[IR] = r_new
         x[IRD] = rd_new
         x[IQ1] = q1 + h * u1
-        x[IQ2] = q2 + h * u2
-        x[IK] = kv + h * kdot
+        x[IQ2] = q2_new
+        x[IK] = kv_new
     # wall parameters: update law (frozen out of contact)
     tau = cfg[C_TAU]
     boost_decay = math.exp(-aux[A_TC] / tau)
@@ -1095,6 +1201,8 @@ def ekf_predict(x, P, u, ul, cfg, phys, qc, aux, buf):
             # The law enters as a known input: its dependence on Kw, Dw through e is left
             # out of F on purpose. Kept in, the contraction 1 - g L^2 r_dot^2 shrinks P as if
             # the law brought information, and the intervals become overconfident.
+    # the wall force's second-order error, from the prior (before P is propagated)
+    vf = _bilinear_force_var(P, L) if contact > 0.0 and cfg[C_EXPONENT] == 1.0 else 0.0
     # P <- F P F' + Q Ts
     _matmul(F, P, tmp)
     for i in range(n):
@@ -1104,6 +1212,13 @@ def ekf_predict(x, P, u, ul, cfg, phys, qc, aux, buf):
                 acc += tmp[i, m] * F[j, m]
             P[i, j] = acc
     _fade(P, cfg, aux, contact)
+    if vf > 0.0:
+        # as an acceleration error held over the interval: on r_dot and r
+        g = ts * L / J
+        P[IRD, IRD] += g * g * vf
+        P[IR, IRD] += 0.5 * ts * g * g * vf
+        P[IRD, IR] += 0.5 * ts * g * g * vf
+        P[IR, IR] += 0.25 * ts * ts * g * g * vf
     qb = 1.0 + (cfg[C_Q_BOOST] - 1.0) * boost_decay
     for i in range(n):
         q = qc[i] * ts
@@ -1222,6 +1337,31 @@ def _rerun_changed(x, P, rec, h, back_run, cfg, phys, qc, aux, buf):
 
 
 @njit(cache=True)
+def _drive(u, cfg, aux):
+    """The motors' mean velocities over the coming interval [m/s, rad/s] for the (delayed)
+    setpoints ``u`` in effect over it: the drives follow their setpoints with the rig's
+    first-order lag ``drive_time_constant``, integrated exactly (their velocities in
+    ``aux``, at the setpoints from the first sample on). Taken as the setpoints themselves
+    with the lag added to the delay (before stop 19), the motors' motion came out of phase
+    and amplitude by the lag's second order, which a brisk motion reads as a stiffness about
+    the mean position: with the wall's position unknown Kw +0.65 % and the position
+    +0.11 mm, 11-14 sd off, on the ideal 14-bit rig at 1.5 Hz."""
+    tau = cfg[C_DRIVE_TAU]
+    if tau <= 0.0 or math.isnan(u[0]) or math.isnan(u[1]):
+        return u.copy()
+    if aux[A_VSET] == 0.0:
+        aux[A_V1], aux[A_V2], aux[A_VSET] = u[0], u[1], 1.0
+    e = math.exp(-cfg[C_TS] / tau)
+    m = tau / cfg[C_TS] * (1.0 - e)
+    out = np.empty(2)
+    for i in range(2):
+        v = aux[A_V1 + i]
+        out[i] = u[i] + (v - u[i]) * m
+        aux[A_V1 + i] = u[i] + (v - u[i]) * e
+    return out
+
+
+@njit(cache=True)
 def ekf_step(x, P, z, u, ul, cfg, phys, qc, aux, buf, rec, y_out, s_out, x_post, P_post):
     """One sample: record it, correct with ``z`` (NaN: missing), write the posterior to
     ``x_post``/``P_post``, predict to the next sample.
@@ -1234,11 +1374,13 @@ def ekf_step(x, P, z, u, ul, cfg, phys, qc, aux, buf, rec, y_out, s_out, x_post,
     When it detected a softer (or vanished) wall (``_watch_change``) or a gone wall's
     return (``_watch_return``), the filter goes back to the sample the change most likely
     came at and re-runs the samples since with the wall learnt afresh
-    (``_rerun_changed``). The posteriors already given out stay as they were.
+    (``_rerun_changed``). The posteriors already given out stay as they were. ``u``: the
+    setpoints in effect over the coming interval (the drives' lag is applied here).
     """
     nr = rec.shape[0]
     n = x.shape[0]
     h = int(aux[A_HHEAD])
+    u = _drive(u, cfg, aux)
     for i in range(4):
         rec[h, R_Z + i] = z[i]
     rec[h, R_U], rec[h, R_U + 1] = u[0], u[1]

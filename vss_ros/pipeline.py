@@ -33,8 +33,9 @@ Z95 = 1.959963984540054
 
 
 def command_lag(rig: Rig) -> float:
-    """Time [s] from a command being sent to it acting: drive delay plus drive lag."""
-    return rig.command_delay + rig.drive_time_constant
+    """Time [s] from a command being sent to the drives taking it as their setpoint (their
+    lag, ``drive_time_constant``, the filter models: ``ekf._drive``)."""
+    return rig.command_delay
 
 
 def command_index(t_sample: np.ndarray, t_cmd: np.ndarray, rig: Rig) -> np.ndarray:

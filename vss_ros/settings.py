@@ -32,7 +32,7 @@ PARAMETERS = (
     Param('ul_instrument', '-', None, None,
           'instrumental-variable update law: regress on q2 rates, not the noisy r rates'),
     Param('belt_anticipation', '-', None, None, 'use Kvsa_eff = Kvsa Kb / (Kvsa + Kb)'),
-    Param('n_substeps', '-', 1, 64, 'output-dynamics sub-steps per sample (1: report form)',
+    Param('n_substeps', '-', 1, 64, 'output-dynamics sub-steps per sample (Stoermer-Verlet)',
           integer=True),
     Param('torque_noise', 'Nm/sqrt(Hz)', 0.0, 10.0, 'unmodelled output torque (process noise)'),
     Param('q_velocity_noise', 'rad/s/sqrt(Hz)', 0.0, 10.0, 'drive velocity error'),

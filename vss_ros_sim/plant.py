@@ -122,33 +122,64 @@ def mech_step(s, u, p, eff, wall, dt):
     carries no half-step time shift (a first-order scheme's shift of dt/2 shows up as fake
     wall damping of about Kvsa dt / (2 L^2) in the estimates).
     """
+    # the drives: first-order velocity lag, integrated exactly over the step (the position
+    # by the lagging velocity's integral, not its end value)
     tau_d = p[X_TAU_D]
-    a = 1.0 - math.exp(-dt / tau_d) if tau_d > 0.0 else 1.0
+    if tau_d > 0.0:
+        a = 1.0 - math.exp(-dt / tau_d)
+        m = tau_d * a
+    else:
+        a, m = 1.0, 0.0
     q2_old = s[S_Q2]
+    d1 = u[0] * dt + (s[S_V1] - u[0]) * m
+    d2 = u[1] * dt + (s[S_V2] - u[1]) * m
     s[S_V1] += a * (u[0] - s[S_V1])
     s[S_V2] += a * (u[1] - s[S_V2])
-    q1 = s[S_Q1] + dt * s[S_V1]
+    q1 = s[S_Q1] + d1
     if q1 < p[X_Q1MIN]:
         q1 = p[X_Q1MIN]
     elif q1 > p[X_Q1MAX]:
         q1 = p[X_Q1MAX]
     s[S_Q1] = q1
-    s[S_Q2] += dt * s[S_V2]
+    s[S_Q2] += d2
     _output_step(s, zero_deflection_stiffness(q1, p[P_K], p[P_L]), q2_old, p, eff, wall, dt)
 
 
 @njit(cache=True)
 def _output_step(s, k0, q2_old, p, eff, wall, dt):
-    """The output's Verlet step over ``dt`` while q2 moves from ``q2_old`` to ``s[S_Q2]``."""
+    """The output's Verlet step over ``dt`` while q2 moves from ``q2_old`` to ``s[S_Q2]``.
+
+    The damping (the output's, the frame's and the wall's) is split trapezoidally: at the
+    start velocity in the first half kick, at the end velocity (implicit) in the second,
+    which makes it second order too. Taken at the half-step velocity in the second kick
+    (before stop 19) it lagged the position by a quarter step, which a brisk motion against
+    a stiff damper reads as stiffness: Kw +0.6 % at Dw 108 N s/m, 1.8 Hz, 0.25 ms steps.
+    """
     rb_dt = eff[E_RB] / dt
     J = p[P_J]
-    hf = 0.5 * dt / J * eff[E_COULOMB]
+    c = 0.5 * dt / J
+    hf = c * eff[E_COULOMB]
     r = s[S_R]
     tau0 = _output_torque(s, r, s[S_RD], q2_old, k0, p, eff, wall, rb_dt, False)
-    rd_half = _kick(s[S_RD], 0.5 * dt / J * tau0, hf)
+    rd_half = _kick(s[S_RD], c * tau0, hf)
     r_new = r + dt * rd_half
-    tau1 = _output_torque(s, r_new, rd_half, s[S_Q2], k0, p, eff, wall, rb_dt, True)
-    s[S_RD] = _kick(rd_half, 0.5 * dt / J * tau1, hf)
+    # the torque at the end but its damping: affine in the end velocity, solved for it
+    tau1 = _output_torque(s, r_new, 0.0, s[S_Q2], k0, p, eff, wall, rb_dt, True)
+    L = p[P_LEVER]
+    damp = p[P_DVSA] + eff[E_FRAME]
+    delta = r_new * L - wall[2]
+    dw = 0.0
+    if delta > 0.0:
+        dw = wall[1] * L * (1.0 if eff[E_HC] == 1.0 else delta ** eff[E_HC])  # [N s/rad]
+    den = 1.0 + c * (damp + dw * L)
+    rd = (rd_half + c * tau1) / den
+    if dw > 0.0:
+        fe = wall_force(delta, 0.0, wall[0], wall[1], eff[E_HC])
+        if fe + dw * rd < 0.0:
+            # the string cannot push: clipped at the end velocity, the output moves free
+            den = 1.0 + c * damp
+            rd = (rd_half + c * (tau1 + fe * L)) / den
+    s[S_RD] = _kick(rd, 0.0, hf / den)
     s[S_R] = r_new
 
 

@@ -1,0 +1,109 @@
+"""The estimator on rigs, walls and motions none of the other benchmarks uses: each draw a
+random encoder and rate (10 bit 200 / 400 Hz, 12 bit 400 Hz, 14 bit 400 / 1000 Hz), wall
+(Kw 100-5000 N/m and Dw 1-200 N s/m, log-uniform, anywhere within +-5 mm of the rig file's
+place), Kvsa 200-800 Nm/rad, motion (random, sine or multisine, 0.3-2 Hz, 0.03-0.08 rad
+about 0.12-0.18 rad) and half of them with the parasitic effects; the position is unknown
+(``wall_rest_std`` 10 mm). A method tuned to the other benchmarks' few motions shows here
+where it is not general.
+
+Prints per draw and in sum: the contact found in the data (missed, more than 0.5 s late,
+before the true contact), Kw at the end, the share of samples from 0.5 s after the contact
+whose 95 % interval holds the true Kw, and the draws where that share is below 90 %.
+
+Run: ``python benchmarks/unseen.py [--draws 120] [--duration 30] [--first 0] [--quiet]``.
+"""
+from __future__ import annotations
+
+import argparse
+from multiprocessing import Pool
+import os
+import time
+
+import numpy as np
+
+from vss_ros.ekf import EstimatorConfig, IKW
+from vss_ros.pipeline import estimate, Z95
+from vss_ros.profiles import Profile
+from vss_ros_sim.plant import simulate, TRUTH_NAMES, Wall
+from vss_ros_sim.scenarios import encoder_rig, PARASITIC
+
+RIGS = ((10, 200.0), (14, 400.0), (12, 400.0), (10, 400.0), (14, 1000.0))
+CONTACT = TRUTH_NAMES.index('contact')
+
+
+def draw(k: int) -> dict:
+    """The k-th draw's rig, wall, Kvsa, motion and effects (reproducible)."""
+    g = np.random.default_rng(1000 + k)
+    bits, rate = RIGS[g.integers(len(RIGS))]
+    d = {'draw': k, 'bits': int(bits), 'rate': rate,
+         'kw': float(np.exp(g.uniform(np.log(100.0), np.log(5000.0)))),
+         'dw': float(np.exp(g.uniform(np.log(1.0), np.log(200.0)))),
+         'kvsa': float(g.uniform(200.0, 800.0))}
+    off = float(g.uniform(-0.005, 0.005)) if g.random() < 0.5 else 0.0
+    kind = ('random', 'sine', 'multisine')[g.integers(3)]
+    d['profile'] = Profile(kind=kind, seed=int(g.integers(100)),
+                           frequency=float(g.uniform(0.3, 2.0)),
+                           amplitude=float(g.uniform(0.03, 0.08)),
+                           center=float(g.uniform(0.12, 0.18)))
+    d['parasitic'] = bool(g.random() < 0.5)
+    d['offset'] = off
+    return d
+
+
+def run(k: int, duration: float = 30.0) -> dict:
+    d = draw(k)
+    rig = encoder_rig(d['bits'], d['rate'])
+    rest = rig.wall_rest + d['offset']
+    rec = simulate(rig, duration, kvsa_reference=d['kvsa'],
+                   wall=Wall(d['kw'], d['dw'], rest), profile=d['profile'],
+                   effects=PARASITIC if d['parasitic'] else None)
+    res = estimate(rig, rec.t, rec.y, rec.t, rec.u, EstimatorConfig(wall_rest_std=0.01))
+    d['t_contact'] = float(rec.t[np.flatnonzero(rec.truth[:, CONTACT] > 0.5)[0]])
+    found = res.first_contact()
+    d['delay'] = np.inf if found is None else found - d['t_contact']
+    d['kw_err'] = float(res.kw[-1] / d['kw'] - 1.0)
+    d['kw_sd'] = float(np.sqrt(res.var[-1, IKW]) / d['kw'])
+    late = rec.t >= (found if found is not None else duration) + 0.5
+    sd = np.sqrt(res.var[late, IKW])
+    d['cover'] = (float(np.mean(np.abs(res.kw[late] - d['kw']) <= Z95 * sd))
+                  if late.any() else 0.0)
+    return d
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__)
+    ap.add_argument('--draws', type=int, default=120)
+    ap.add_argument('--first', type=int, default=0, help='the first draw')
+    ap.add_argument('--duration', type=float, default=30.0, help='[s] per recording')
+    ap.add_argument('--quiet', action='store_true', help='the sum only')
+    args = ap.parse_args()
+    t0 = time.time()
+    ks = range(args.first, args.first + args.draws)
+    with Pool(min(2, os.cpu_count() or 1)) as pool:
+        rows = pool.starmap(run, [(k, args.duration) for k in ks])
+    if not args.quiet:
+        print(f'{"draw":>4s} {"rig":>12s} {"Kw":>7s} {"Dw":>6s} {"Kvsa":>5s} {"offset":>7s} '
+              f'{"motion":>16s} par {"found":>7s} {"Kw err":>7s} {"+- sd":>6s} {"cover":>6s}')
+        for d in rows:
+            p = d['profile']
+            flag = ' <' if d['cover'] < 0.9 else ''
+            print(f'{d["draw"]:4d} {d["bits"]:3d} bit {d["rate"]:4.0f} {d["kw"]:7.0f} '
+                  f'{d["dw"]:6.1f} {d["kvsa"]:5.0f} {1e3 * d["offset"]:+5.1f}mm '
+                  f'{p.kind[:5]:>5s} {p.frequency:.2f} Hz {p.amplitude:.3f} '
+                  f'{"yes" if d["parasitic"] else " no"} {d["delay"]:+6.3f}s '
+                  f'{100 * d["kw_err"]:+6.2f}% {100 * d["kw_sd"]:5.2f}% '
+                  f'{100 * d["cover"]:5.1f}%{flag}')
+    delay = np.array([d['delay'] for d in rows])
+    found = np.isfinite(delay)
+    err = np.abs([d['kw_err'] for d in rows])[found]
+    cover = np.array([d['cover'] for d in rows])
+    print(f'{len(rows)} draws, {args.duration:g} s each: contact missed {int(np.sum(~found))}, '
+          f'found > 0.5 s late {int(np.sum(delay[found] > 0.5))}, before the true contact '
+          f'{int(np.sum(delay[found] < -0.02))}; |Kw err| at the end median '
+          f'{100 * np.median(err):.2f} %, 90th percentile {100 * np.quantile(err, 0.9):.2f} %; '
+          f'Kw covered >= 90 % of the time on {int(np.sum(cover >= 0.9))} of {len(rows)} '
+          f'(worst {100 * cover.min():.1f} %). Wall time {time.time() - t0:.0f} s.')
+
+
+if __name__ == '__main__':
+    main()

@@ -1053,7 +1053,10 @@ def ekf_predict(x, P, u, ul, cfg, phys, qc, aux, buf):
     rowr, rowrd, rowk = np.empty(n), np.empty(n), np.empty(n)
     half = 0.5 * h
     gh = np.zeros(n)   # d rd_half / d x of a sub-step
-    for _ in range(nsub):
+    # the spring's share at a sub-step's end is the next one's start (computed once)
+    as1, bs1, das1_r, das1_q2, das1_k, dbs1_k = 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
+    phi_s1, dps_dpe1, dps_dkv1, dpe1 = 0.0, 0.0, 0.0, 0.0
+    for sub in range(nsub):
         r, rd, q1, q2, kv, kw, dw, xw0 = x[0], x[1], x[2], x[3], x[4], x[5], x[6], x[7]
         # Stoermer-Verlet with the damping split trapezoidally: a half kick with the forces
         # and the damping at the start (explicit), the drift, a half kick with the forces at
@@ -1062,8 +1065,12 @@ def ekf_predict(x, P, u, ul, cfg, phys, qc, aux, buf):
         # position's, which a brisk motion against a stiff damper reads as stiffness (a
         # 1 kHz recording at Dw 108 N s/m, 1.8 Hz: Kw +0.5 %, the unknown position
         # +0.19 mm at 8 sub-steps, both some 7 sd off; 64 sub-steps: within 0.02 %).
-        as0, bs0, das0_r, das0_q2, das0_k, dbs0_k, phi_s, dps_dpe, dps_dkv, dpe = \
-            _spring_accel(r, q2, kv, u2, cfg, J, dvsa, kb, belt)
+        if sub == 0:
+            as0, bs0, das0_r, das0_q2, das0_k, dbs0_k, phi_s, dps_dpe, dps_dkv, dpe = \
+                _spring_accel(r, q2, kv, u2, cfg, J, dvsa, kb, belt)
+        else:
+            as0, bs0, das0_r, das0_q2, das0_k, dbs0_k = as1, bs1, das1_r, das1_q2, das1_k, dbs1_k
+            phi_s, dps_dpe, dps_dkv, dpe = phi_s1, dps_dpe1, dps_dkv1, dpe1
         c0 = 1.0 if found and r * L - xw0 > 0.0 else 0.0
         aw0, bw0, fe0, fd0, daw0_r, daw0_kw, daw0_xw, dbw0_r, dbw0_dw, dbw0_xw = \
             _wall_accel(r, kw, dw, xw0, c0, cfg, L, J)
@@ -1101,8 +1108,8 @@ def ekf_predict(x, P, u, ul, cfg, phys, qc, aux, buf):
         dkd_dk = dkd_dps * dps_dkv
         kv_new = kv + h * kdot
         # the second half kick, at the drifted state
-        as1, bs1, das1_r, das1_q2, das1_k, dbs1_k, _, _, _, _ = \
-            _spring_accel(r_new, q2_new, kv_new, u2, cfg, J, dvsa, kb, belt)
+        (as1, bs1, das1_r, das1_q2, das1_k, dbs1_k, phi_s1, dps_dpe1, dps_dkv1,
+         dpe1) = _spring_accel(r_new, q2_new, kv_new, u2, cfg, J, dvsa, kb, belt)
         c1 = 1.0 if found and r_new * L - xw0 > 0.0 else 0.0
         aw1, bw1, fe1, fd1, daw1_r, daw1_kw, daw1_xw, dbw1_r, dbw1_dw, dbw1_xw = \
             _wall_accel(r_new, kw, dw, xw0, c1, cfg, L, J)

@@ -1063,8 +1063,9 @@ def ekf_predict(x, P, u, ul, cfg, phys, qc, aux, buf):
         # the end and the damping at the end velocity (implicit). Second order: symplectic
         # Euler with implicit damping (stop 18) put the damping force a sub-step off the
         # position's, which a brisk motion against a stiff damper reads as stiffness (a
-        # 1 kHz recording at Dw 108 N s/m, 1.8 Hz: Kw +0.5 %, the unknown position
-        # +0.19 mm at 8 sub-steps, both some 7 sd off; 64 sub-steps: within 0.02 %).
+        # 1 kHz recording at Dw 108 N s/m, 1.8 Hz, the plant 16 times finer: Kw +0.5 %, the
+        # unknown position +0.085 mm at 8 sub-steps, 3-4 sd off; 64 sub-steps: within
+        # 0.02 %; now within 0.1 % at 4).
         if sub == 0:
             as0, bs0, das0_r, das0_q2, das0_k, dbs0_k, phi_s, dps_dpe, dps_dkv, dpe = \
                 _spring_accel(r, q2, kv, u2, cfg, J, dvsa, kb, belt)
@@ -1136,7 +1137,7 @@ def ekf_predict(x, P, u, ul, cfg, phys, qc, aux, buf):
         # gh: d rd_half / d x; the end's partials go through r_new, q2_new, Kvsa_new
         for j in range(n):
             gh[j] = 0.0
-        gh[IR] = half * (das0_r + daw0_r - (dbw0_r) * rd)
+        gh[IR] = half * (das0_r + daw0_r - dbw0_r * rd)
         gh[IRD] = 1.0 - half * bd0
         gh[IQ2] = half * das0_q2
         gh[IK] = half * (das0_k - dbs0_k * rd)

@@ -317,3 +317,18 @@ def test_contact_that_comes_slowly_in_the_first_window_is_found():
     assert res.first_contact() is not None and res.first_contact() - t_true < 0.25
     kw, lo, hi = res.final('kw')
     assert abs(kw / 404.4 - 1.0) < 0.05 and lo <= 404.4 <= hi, (kw, lo, hi)
+
+
+def test_quantisation_bump_in_free_motion_is_not_taken_for_a_contact():
+    """A 12-bit recording whose free motion carries a 0.061 Nm quantisation bump before the
+    contact: the contact is found after it comes, not on the bump. The free noise's negative
+    half (a slowly rising contact's remedy) is consulted only once a whole window went by
+    without a contact: consulted from the start its lower level let the bump through 0.21 s
+    before the wall (and Kw's interval then held the truth 14 % of the time)."""
+    rig = encoder_rig(12, 400.0)
+    rec = simulate(rig, 10.0, kvsa_reference=252.8, wall=Wall(2419.7, 1.34),
+                   profile=Profile(kind='sine', frequency=1.6287, amplitude=0.06206,
+                                   center=0.12232), effects=PARASITIC)
+    t_true = rec.t[np.flatnonzero(rec.truth[:, TRUTH_NAMES.index('contact')])[0]]
+    res = estimate(rig, rec.t, rec.y, rec.t, rec.u, UNKNOWN)
+    assert 0.0 <= res.first_contact() - t_true < 0.1, (res.first_contact(), t_true)

@@ -69,8 +69,9 @@ WALL_STATES = (IKW, IDW, IXW)
  C_QUANT_MAX, C_R_RDOT, C_USE_KVSA, C_TAU, C_ALPHA_BOOST, C_Q_BOOST, C_KVSA_FLOOR,
  C_IV, C_PLAY, C_FRICTION, C_RB, C_LIMIT, C_KSTOP, C_EXPONENT, C_XW_STD, C_DET_K, C_DET_MIN,
  C_RELEARN, C_KW0_STD, C_DW0_STD, C_XW_PRIOR, C_UNILATERAL, C_SVF_DELAY, C_CHG_Z,
- C_CHG_T, C_CHG_WARM, C_CHG_FLOOR, C_KW0, C_DW0, C_FADE_NIS, C_FADE_T, C_DRIVE_TAU) = range(41)
-N_CFG = 41
+ C_CHG_T, C_CHG_WARM, C_CHG_FLOOR, C_KW0, C_DW0, C_FADE_NIS, C_FADE_T, C_DRIVE_DECAY,
+ C_DRIVE_MEAN) = range(42)
+N_CFG = 42
 # aux vector: time in contact [s], NIS sum, NIS count, contact flag of last predict, wall
 # found (contact detected in the data), free-motion mean square of the wall torque [Nm^2],
 # free samples seen, samples above the threshold in a row, time out of contact [s], ring
@@ -245,7 +246,11 @@ def kernel_config(rig: Rig, cfg: EstimatorConfig, svf: SvfConfig | None = None) 
     c[C_DW0] = cfg.dw0
     c[C_FADE_NIS] = cfg.fading_nis
     c[C_FADE_T] = cfg.fading_time
-    c[C_DRIVE_TAU] = rig.drive_time_constant
+    # the drives' lag over one sample (``_drive``): the velocity error's decay, and its mean
+    # over the sample as a share of its start (0, 0: no lag)
+    tau = rig.drive_time_constant
+    c[C_DRIVE_DECAY] = math.exp(-rig.ts / tau) if tau > 0.0 else 0.0
+    c[C_DRIVE_MEAN] = tau / rig.ts * (1.0 - c[C_DRIVE_DECAY]) if tau > 0.0 else 0.0
     return c
 
 
@@ -1021,7 +1026,8 @@ def _project(old, new):
 def ekf_predict(x, P, u, ul, cfg, phys, qc, aux, buf):
     """Predict from t(k) to t(k+1) in place.
 
-    ``u = [u1, u2]`` is the command in effect over the interval, ``ul = [T_w_dot, r_dot,
+    ``u = [u1, u2]`` are the motors' mean velocities over the interval (``_drive``: the
+    command in effect through the drives' lag), ``ul = [T_w_dot, r_dot,
     r_ddot, q2_dot, q2_ddot]`` the update-law inputs from the SVF (NaN: update law off this
     step; ``update_law.wall_torque_rate``), ``qc``
     the continuous process-noise densities (``process_noise``), ``aux`` the bookkeeping
@@ -1351,32 +1357,29 @@ def _rerun_changed(x, P, rec, h, back_run, cfg, phys, qc, aux, buf):
 
 
 @njit(cache=True)
-def _drive(u, cfg, aux):
-    """The motors' mean velocities over the coming interval [m/s, rad/s] for the (delayed)
-    setpoints ``u`` in effect over it: the drives follow their setpoints with the rig's
-    first-order lag ``drive_time_constant``, integrated exactly (their velocities in
-    ``aux``, at the setpoints from the first sample on). Taken as the setpoints themselves
+def _drive(u, cfg, aux, out):
+    """The motors' mean velocities over the coming interval [m/s, rad/s] into ``out``, for
+    the (delayed) setpoints ``u`` in effect over it: the drives follow their setpoints with
+    the rig's first-order lag ``drive_time_constant``, integrated exactly (their velocities
+    in ``aux``, at the setpoints from the first sample on). Taken as the setpoints themselves
     with the lag added to the delay (before stop 19), the motors' motion came out of phase
     and amplitude by the lag's second order, which a brisk motion reads as a stiffness about
     the mean position: with the wall's position unknown Kw +0.65 % and the position
     +0.11 mm, 11-14 sd off, on the ideal 14-bit rig at 1.5 Hz."""
-    tau = cfg[C_DRIVE_TAU]
-    if tau <= 0.0 or math.isnan(u[0]) or math.isnan(u[1]):
-        return u.copy()
+    if math.isnan(u[0]) or math.isnan(u[1]):
+        out[0], out[1] = u[0], u[1]
+        return
     if aux[A_VSET] == 0.0:
         aux[A_V1], aux[A_V2], aux[A_VSET] = u[0], u[1], 1.0
-    e = math.exp(-cfg[C_TS] / tau)
-    m = tau / cfg[C_TS] * (1.0 - e)
-    out = np.empty(2)
+    e, m = cfg[C_DRIVE_DECAY], cfg[C_DRIVE_MEAN]
     for i in range(2):
         v = aux[A_V1 + i]
         out[i] = u[i] + (v - u[i]) * m
         aux[A_V1 + i] = u[i] + (v - u[i]) * e
-    return out
 
 
 @njit(cache=True)
-def ekf_step(x, P, z, u, ul, cfg, phys, qc, aux, buf, rec, y_out, s_out, x_post, P_post):
+def ekf_step(x, P, z, u_cmd, ul, cfg, phys, qc, aux, buf, rec, y_out, s_out, x_post, P_post):
     """One sample: record it, correct with ``z`` (NaN: missing), write the posterior to
     ``x_post``/``P_post``, predict to the next sample.
 
@@ -1388,16 +1391,16 @@ def ekf_step(x, P, z, u, ul, cfg, phys, qc, aux, buf, rec, y_out, s_out, x_post,
     When it detected a softer (or vanished) wall (``_watch_change``) or a gone wall's
     return (``_watch_return``), the filter goes back to the sample the change most likely
     came at and re-runs the samples since with the wall learnt afresh
-    (``_rerun_changed``). The posteriors already given out stay as they were. ``u``: the
+    (``_rerun_changed``). The posteriors already given out stay as they were. ``u_cmd``: the
     setpoints in effect over the coming interval (the drives' lag is applied here).
     """
     nr = rec.shape[0]
     n = x.shape[0]
     h = int(aux[A_HHEAD])
-    u = _drive(u, cfg, aux)
     for i in range(4):
         rec[h, R_Z + i] = z[i]
-    rec[h, R_U], rec[h, R_U + 1] = u[0], u[1]
+    u = rec[h, R_U:R_U + 2]         # the motors' velocities, recorded for a re-run
+    _drive(u_cmd, cfg, aux, u)
     for i in range(N_UL):
         rec[h, R_UL + i] = ul[i]
     for i in range(n):

@@ -16,11 +16,11 @@ import time
 import numpy as np
 
 from vss_ros.ekf import EstimatorConfig, IDW, IKW
-from vss_ros.pipeline import estimate, Z95
+from vss_ros.pipeline import estimate
 from vss_ros.profiles import Profile
 from vss_ros.rig import load_rig, Rig
 from vss_ros_sim.plant import simulate, Wall
-from vss_ros_sim.scenarios import encoder_rig, PARASITIC, time_to_2pc
+from vss_ros_sim.scenarios import coverage, encoder_rig, PARASITIC, time_to_2pc
 
 R10, R14 = encoder_rig(10, 200.0), encoder_rig(14, 400.0)
 UNKNOWN = EstimatorConfig(wall_rest_std=0.01)
@@ -85,14 +85,13 @@ def run(c: Case, seed_offset: int = 0) -> dict:
     rec = simulate(c.rig, 60.0, kvsa_reference=400.0, wall=c.walls, profile=profile,
                    effects=c.effects)
     res = estimate(c.rig, rec.t, rec.y, rec.t, rec.u, c.config)
-    kw, sd = res.kw, np.sqrt(res.var[:, IKW])
+    kw = res.kw
     t0 = c.t_change if c.t_change > 0.0 else (res.first_contact() or 0.0)
     after = rec.t >= t0
     t2 = time_to_2pc(rec.t[after], kw[after], c.kw, t0, c.rig.ts)
     late = rec.t >= t0 + 0.5
-    cover = float(np.mean(np.abs(kw[late] - c.kw) <= Z95 * sd[late]))
-    sd_d = np.sqrt(res.var[late, IDW])
-    cover_dw = float(np.mean(np.abs(res.dw[late] - c.dw) <= Z95 * sd_d))
+    cover = coverage(kw[late], res.var[late, IKW], c.kw)
+    cover_dw = coverage(res.dw[late], res.var[late, IDW], c.dw)
     restarts = [float(t) for t in res.restarts() if t >= t0 - 1.0]
     return {'t2': t2, 'kw': kw[-1], 'kw_err': (kw[-1] - c.kw) / c.kw, 'dw': res.dw[-1],
             'dw_err': (res.dw[-1] - c.dw) / c.dw, 'cover': cover, 'cover_dw': cover_dw,

@@ -22,13 +22,12 @@ import time
 import numpy as np
 
 from vss_ros.ekf import EstimatorConfig, IKW
-from vss_ros.pipeline import estimate, Z95
+from vss_ros.pipeline import estimate
 from vss_ros.profiles import Profile
-from vss_ros_sim.plant import simulate, TRUTH_NAMES, Wall
-from vss_ros_sim.scenarios import encoder_rig, PARASITIC
+from vss_ros_sim.plant import simulate, Wall
+from vss_ros_sim.scenarios import coverage, encoder_rig, PARASITIC
 
 RIGS = ((10, 200.0), (14, 400.0), (12, 400.0), (10, 400.0), (14, 1000.0))
-CONTACT = TRUTH_NAMES.index('contact')
 
 
 def draw(k: int) -> dict:
@@ -58,15 +57,13 @@ def run(k: int, duration: float = 30.0) -> dict:
                    wall=Wall(d['kw'], d['dw'], rest), profile=d['profile'],
                    effects=PARASITIC if d['parasitic'] else None)
     res = estimate(rig, rec.t, rec.y, rec.t, rec.u, EstimatorConfig(wall_rest_std=0.01))
-    d['t_contact'] = float(rec.t[np.flatnonzero(rec.truth[:, CONTACT] > 0.5)[0]])
+    d['t_contact'] = rec.first_contact()
     found = res.first_contact()
     d['delay'] = np.inf if found is None else found - d['t_contact']
     d['kw_err'] = float(res.kw[-1] / d['kw'] - 1.0)
     d['kw_sd'] = float(np.sqrt(res.var[-1, IKW]) / d['kw'])
     late = rec.t >= (found if found is not None else duration) + 0.5
-    sd = np.sqrt(res.var[late, IKW])
-    d['cover'] = (float(np.mean(np.abs(res.kw[late] - d['kw']) <= Z95 * sd))
-                  if late.any() else 0.0)
+    d['cover'] = coverage(res.kw[late], res.var[late, IKW], d['kw']) if late.any() else 0.0
     return d
 
 

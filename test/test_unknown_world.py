@@ -9,7 +9,7 @@ from vss_ros.ekf import DETECT_WINDOW, EstimatorConfig, IDW, IKW, IXW
 from vss_ros.pipeline import estimate
 from vss_ros.profiles import Profile
 from vss_ros.rig import load_rig
-from vss_ros_sim.plant import simulate, TRUTH_NAMES, Wall
+from vss_ros_sim.plant import simulate, Wall
 from vss_ros_sim.scenarios import encoder_rig, ideal_rig, PARASITIC, time_to_2pc
 
 R10 = encoder_rig(10, 200.0)
@@ -32,7 +32,7 @@ def test_wall_found_where_it_is_not_where_the_rig_file_says(offset):
     # contact found in the data, after the real first contact: the SVF's delay and the
     # threshold (+5 mm: 0.14 s), or a whole detector window when the wall comes before a
     # quarter second of free motion has told the noise level (-5 mm: 0.27 s in)
-    t_true = rec.t[np.flatnonzero(rec.truth[:, TRUTH_NAMES.index('contact')])[0]]
+    t_true = rec.first_contact()
     assert 0.0 <= res.first_contact() - t_true < DETECT_WINDOW + 0.05
 
 
@@ -312,7 +312,7 @@ def test_contact_that_comes_slowly_in_the_first_window_is_found():
     rest = rig.wall_rest + 0.00055
     rec = simulate(rig, 30.0, kvsa_reference=434.0, wall=Wall(404.4, 52.5, rest),
                    profile=Profile(kind='sine', frequency=0.5, amplitude=0.072, center=0.144))
-    t_true = rec.t[np.flatnonzero(rec.truth[:, TRUTH_NAMES.index('contact')])[0]]
+    t_true = rec.first_contact()
     res = estimate(rig, rec.t, rec.y, rec.t, rec.u, UNKNOWN)
     assert res.first_contact() is not None and res.first_contact() - t_true < 0.25
     kw, lo, hi = res.final('kw')
@@ -329,6 +329,6 @@ def test_quantisation_bump_in_free_motion_is_not_taken_for_a_contact():
     rec = simulate(rig, 10.0, kvsa_reference=252.8, wall=Wall(2419.7, 1.34),
                    profile=Profile(kind='sine', frequency=1.6287, amplitude=0.06206,
                                    center=0.12232), effects=PARASITIC)
-    t_true = rec.t[np.flatnonzero(rec.truth[:, TRUTH_NAMES.index('contact')])[0]]
+    t_true = rec.first_contact()
     res = estimate(rig, rec.t, rec.y, rec.t, rec.u, UNKNOWN)
     assert 0.0 <= res.first_contact() - t_true < 0.1, (res.first_contact(), t_true)

@@ -329,6 +329,11 @@ class Recording:
         if self.u_t is None:
             self.u_t = self.t.copy()
 
+    def first_contact(self) -> float | None:
+        """Time [s] the output first touched the wall (ground truth; None: never)."""
+        idx = np.flatnonzero(self.truth[:, TRUTH_NAMES.index('contact')] > 0.5)
+        return float(self.t[idx[0]]) if idx.size else None
+
 
 def initial_state(rig: Rig, q1: float, q2: float = 0.0, r: float = 0.0) -> np.ndarray:
     s = np.zeros(N_S)

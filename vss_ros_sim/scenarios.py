@@ -11,7 +11,7 @@ import math
 import numpy as np
 
 from vss_ros.ekf import EstimatorConfig, IDW, IKW
-from vss_ros.pipeline import estimate
+from vss_ros.pipeline import estimate, Z95
 from vss_ros.profiles import Profile
 from vss_ros.rig import load_rig, Rig
 from vss_ros.svf import SvfConfig
@@ -106,6 +106,12 @@ def time_to_2pc(t: np.ndarray, kw: np.ndarray, truth: float, t0: float, ts: floa
     ``ts`` [s] apart)."""
     bad = np.flatnonzero(np.abs(kw - truth) > 0.02 * truth)
     return (t[bad[-1]] + ts - t0) if bad.size else 0.0
+
+
+def coverage(x: np.ndarray, var: np.ndarray, truth: float) -> float:
+    """Share of the estimates ``x`` whose 95 % interval (variances ``var``) holds
+    ``truth``."""
+    return float(np.mean(np.abs(x - truth) <= Z95 * np.sqrt(var)))
 
 
 def run(sc: Scenario, seed: int = 0) -> Outcome:

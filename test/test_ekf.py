@@ -46,7 +46,7 @@ def _predict(x, cfg, u=(0.001, 0.2), ul=(0.05, 0.1, 0.3, 0.12, 0.35, 1.0, 0.13))
                                                  wall_exponent=1.4),
                                  EstimatorConfig(spring_limit=0.005, friction_torque=0.1)])
 def test_prediction_jacobian_matches_finite_differences(cfg):
-    x0 = np.array([0.137, 0.12, 0.019, 0.15, 395.0, 800.0, 3.0, 0.0113])
+    x0 = np.array([0.137, 0.12, 0.019, 0.15, 395.0, 800.0, 3.0, 0.0113, 2e-6])
     _, F = _predict(x0, cfg)
     num = np.zeros((N_STATES, N_STATES))
     for j in range(N_STATES):
@@ -71,7 +71,11 @@ def test_covariance_stays_symmetric_positive_definite(std):
         _, P = est.step(z + [rng.normal(0, 1e-5), 0, 0, 0], [0.0, 0.0], [np.nan] * 7)
         assert_allclose(P, P.T, atol=0.0)
     keep = [i for i in range(N_STATES) if std > 0.0 or i != IXW]
-    assert np.linalg.eigvalsh(P[np.ix_(keep, keep)]).min() > 0.0
+    # on the correlations (the variances span 1e-12 .. 1e7: on P itself a positive definite
+    # matrix can show an eigenvalue of -1e-26)
+    Pk = P[np.ix_(keep, keep)]
+    d = np.sqrt(np.diag(Pk))
+    assert np.linalg.eigvalsh(Pk / np.outer(d, d)).min() > 1e-3
 
 
 def test_out_of_contact_the_wall_estimate_holds():
@@ -134,7 +138,7 @@ def test_kvsa_reading_noise_is_propagated_at_the_springs_own_deflection(belt):
         k0 = zero_deflection_stiffness(q1, RIG.spring_stiffness, RIG.pivot_travel)
         return k0 * math.cos(2.0 * spring_deflection(phi, k0, RIG.belt_stiffness, belt))
 
-    x = np.array([z[0], 0.0, z[1], z[2], reading(z[1], z[2] - z[0]), 0.0, 0.0, 0.01])
+    x = np.array([z[0], 0.0, z[1], z[2], reading(z[1], z[2] - z[0]), 0.0, 0.0, 0.01, 0.0])
     P = np.eye(N_STATES) * 1e-12
     y, s = np.empty(5), np.empty(5)
     ekf_update(x, P, z, kc, phys, new_aux(), y, s)
@@ -145,4 +149,6 @@ def test_kvsa_reading_noise_is_propagated_at_the_springs_own_deflection(belt):
     R = ((dq1 * RIG.q1_resolution) ** 2
          + dphi ** 2 * (RIG.q2_resolution ** 2 + RIG.r_resolution ** 2)) / 12.0
     R += (kc[C_KVSA_FLOOR] * (1.0 + km)) ** 2
+    # and the pivot encoder's persistent error (state q1_error: a fresh one, step^2 / 12)
+    R += (dq1 * RIG.q1_resolution) ** 2 / 12.0
     assert s[4] - 1e-12 == pytest.approx(R, rel=1e-4)

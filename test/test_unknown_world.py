@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from vss_ros.ekf import DETECT_WINDOW, EstimatorConfig, IDW, IKW, IXW
+from vss_ros.ekf import DETECT_WINDOW, EstimatorConfig, IDW, IK, IKW, IQE, IXW, STATE_NAMES
 from vss_ros.pipeline import estimate
 from vss_ros.profiles import Profile
 from vss_ros.rig import load_rig
@@ -332,3 +332,24 @@ def test_quantisation_bump_in_free_motion_is_not_taken_for_a_contact():
     t_true = rec.first_contact()
     res = estimate(rig, rec.t, rec.y, rec.t, rec.u, UNKNOWN)
     assert 0.0 <= res.first_contact() - t_true < 0.1, (res.first_contact(), t_true)
+
+
+def test_parked_pivots_quantisation_is_one_error_not_white_noise():
+    """The pivot parked at Kvsa 400 reads 0.4 of a step off for the whole recording, the
+    Kvsa reading 0.07 % low and Kw, Dw with it. Taken as white noise (before stop 20) that
+    error averaged away: on a 24-bit output encoder Dw ended 499.77 +- 0.08 for 500 and its
+    interval held the truth 14 % of the time."""
+    rig = encoder_rig(24, 400.0)
+    rec = simulate(rig, 20.0, kvsa_reference=400.0, wall=Wall(1000.0, 500.0),
+                   profile=Profile(frequency=2.5, amplitude=0.08), effects=None)
+    q1 = rec.truth[rec.t > 5.0, 2]
+    assert np.ptp(q1) < 0.5 * rig.q1_resolution           # parked within a step
+    res = estimate(rig, rec.t, rec.y, rec.t, rec.u)
+    late = rec.t > res.first_contact() + 0.5
+    for j, true in ((IDW, 500.0), (IKW, 1000.0), (IK, rec.truth[late, 6])):
+        sd = np.sqrt(res.var[late, j])
+        assert np.mean(np.abs(res.x[late, j] - true) <= 1.96 * sd) > 0.9, STATE_NAMES[j]
+    # the error the filter holds for it: one draw of a step's quantisation, kept all along
+    # (never renewed while parked; the dynamics tell a little about it)
+    qe_sd = np.sqrt(res.var[late, IQE]) / (rig.q1_resolution / math.sqrt(12.0))
+    assert np.all((qe_sd > 0.8) & (qe_sd <= 1.0)) and np.all(np.diff(qe_sd) <= 1e-9)

@@ -1,6 +1,7 @@
-"""Extended Kalman filter with the update law (SPEC 2.2, 2.3): 8 states.
+"""Extended Kalman filter with the update law (SPEC 2.2, 2.3): 9 states.
 
-``x = [r, r_dot, q1, q2, Kvsa, Kw, Dw, xw0]`` (rad, rad/s, m, rad, Nm/rad, N/m, N s/m, m),
+``x = [r, r_dot, q1, q2, Kvsa, Kw, Dw, xw0, q1_error]`` (rad, rad/s, m, rad, Nm/rad, N/m,
+N s/m, m, m),
 inputs ``u = [u1, u2]`` (m/s, rad/s), sample time ``Ts``.
 
 Order of operations at sample k (the timing pitfall of SPEC 2.2): the prior for t(k) is
@@ -23,6 +24,10 @@ Deviations from the report, each measured in ``benchmarks/accuracy.py``:
 - the measurement noise of the output encoder is inflated by the number of samples one
   quantisation error persists, ``step / (|r_dot| Ts)`` (quantisation is not white noise
   when the output moves less than a step per sample), so the covariance stays honest.
+- the pivot encoder's quantisation error is one error while the pivot is parked, not white
+  noise: ``q1_error`` is a considered state (Schmidt: its variance carried, its mean held at
+  zero, ``_q1_cell``), so Kvsa's reading and with it Kw and Dw keep the scale uncertainty
+  a parked pivot leaves them.
 - out of contact Kw and Dw are frozen (zero gain, zero process noise): they are not
   observable there, so they hold instead of drifting.
 - the wall is not the rig file's (SPEC 1.3): its rest position ``xw0`` is a state whose
@@ -59,9 +64,9 @@ from vss_ros.rig import Rig
 from vss_ros.svf import group_delay, SvfConfig
 from vss_ros.update_law import N_UL
 
-N_STATES = 8
-STATE_NAMES = ('r', 'r_dot', 'q1', 'q2', 'kvsa', 'kw', 'dw', 'wall_rest')
-IR, IRD, IQ1, IQ2, IK, IKW, IDW, IXW = range(N_STATES)
+N_STATES = 9
+STATE_NAMES = ('r', 'r_dot', 'q1', 'q2', 'kvsa', 'kw', 'dw', 'wall_rest', 'q1_error')
+IR, IRD, IQ1, IQ2, IK, IKW, IDW, IXW, IQE = range(N_STATES)
 WALL_STATES = (IKW, IDW, IXW)
 
 # kernel configuration vector
@@ -83,12 +88,14 @@ N_CFG = 42
 # fading episode (< 0: counted as a change, minus the quiet time [s] before the next may
 # count), samples in a row a gone wall's torque was seen; the Kw [N/m] and Dw [N s/m] of the
 # contact detector's hinge fit; the drives' velocities [m/s, rad/s] (``_drive``) and
-# whether they are set; the free-motion wall torque's negative samples and their mean square
+# whether they are set; the free-motion wall torque's negative samples and their mean square;
+# the pivot position [m] the pivot encoder's error ``q1_error`` belongs to (``_q1_cell``) and
+# whether it is set
 (A_TC, A_NIS, A_NNIS, A_CONTACT, A_FOUND, A_MS, A_NFREE, A_ABOVE, A_OUT, A_HEAD, A_NBUF,
  A_CONTACTS, A_EVAR, A_NE, A_RUN, A_CHANGES, A_REWIND, A_HHEAD, A_HFILL,
  A_FNIS, A_ABSENT, A_FADED, A_SEEN, A_HKW, A_HDW, A_V1, A_V2, A_VSET, A_NNEG,
- A_MSN) = range(30)
-N_AUX = 30
+ A_MSN, A_Q1CELL, A_Q1SET) = range(32)
+N_AUX = 32
 DETECT_WINDOW = 0.5     # [s] of (r, T_w) history the contact detector fits its hinge to
 FADE_CHANGE = math.log(100.0)  # a fading episode widening Kw's variance this much: a change
 SUBSTEP_DAMPING = 0.15  # largest h (Dvsa + Dw L^2) / J of a sub-step in contact
@@ -266,7 +273,7 @@ def new_history(rig: Rig) -> np.ndarray:
     return np.zeros((max(8, int(round(DETECT_WINDOW * rig.sample_rate))), 3))
 
 
-# a sample's record for the re-run: z (4), u (2), ul (N_UL), prior x (8), prior P (64)
+# a sample's record for the re-run: z (4), u (2), ul (N_UL), prior x, prior P
 R_Z, R_U, R_UL = 0, 4, 6
 R_X = R_UL + N_UL
 R_P = R_X + N_STATES
@@ -306,7 +313,8 @@ def initial_state(z: np.ndarray, rig: Rig, cfg: EstimatorConfig) -> tuple[np.nda
     x[IXW] = rig.wall_rest
     p = np.array([rig.r_resolution ** 2, FRESH_RATE_STD ** 2, rig.q1_resolution ** 2,
                   rig.q2_resolution ** 2, (0.1 * x[IK] + 1.0) ** 2,
-                  cfg.kw0_std ** 2, cfg.dw0_std ** 2, cfg.wall_rest_std ** 2])
+                  cfg.kw0_std ** 2, cfg.dw0_std ** 2, cfg.wall_rest_std ** 2,
+                  rig.q1_resolution ** 2 / 12.0])
     return x, np.diag(p)
 
 
@@ -330,27 +338,65 @@ def wall_contact(x, L):
 
 @njit(cache=True)
 def _scalar_update(x, P, j, y, R, freeze_wall, K):
-    """Direct-state measurement of state j: Joseph-form update, in place.
+    """Direct-state measurement of state j (``_pair_update`` with h = e_j)."""
+    return _pair_update(x, P, j, j, 0.0, y, R, freeze_wall, K)
 
-    h = e_j, so S = P[j, j] + R and K = P[:, j] / S. The Joseph form
-    P <- (I - K h) P (I - K h)' + K R K' stays symmetric PSD in floating point and is valid
-    for any gain, which lets us zero the wall entries of K out of contact.
+
+@njit(cache=True)
+def _pair_update(x, P, i, j, g, y, R, freeze_wall, K):
+    """Measurement of ``x[i] + g x[j]``: Joseph-form update, in place.
+
+    h = e_i + g e_j, so S = h' P h + R and K = P h / S. The Joseph form
+    P <- (I - K h') P (I - K h')' + K R K' stays symmetric PSD in floating point and is
+    valid for any gain, which lets us zero the wall entries of K out of contact.
     """
     n = x.shape[0]
-    S = P[j, j] + R
+    ph = np.empty(n)
     for a in range(n):
-        K[a] = P[a, j] / S
+        ph[a] = P[a, i] + g * P[a, j]
+    S = ph[i] + g * ph[j] + R
+    for a in range(n):
+        K[a] = ph[a] / S
+    K[IQE] = 0.0            # considered, not estimated (``_q1_cell``)
     if freeze_wall:
         K[IKW] = 0.0
         K[IDW] = 0.0
         K[IXW] = 0.0
-    Pj = P[j, :].copy()
     for a in range(n):
         x[a] += K[a] * y
     for a in range(n):
         for b in range(n):
-            P[a, b] = P[a, b] - K[a] * Pj[b] - Pj[a] * K[b] + K[a] * K[b] * (Pj[j] + R)
+            P[a, b] = P[a, b] - K[a] * ph[b] - ph[a] * K[b] + K[a] * K[b] * S
     return S
+
+
+@njit(cache=True)
+def _q1_cell(x, P, cfg, aux):
+    """Renew the pivot encoder's error ``q1_error`` [m] (its reading minus the pivot's
+    position) once the pivot has moved a step from where the error was drawn.
+
+    A parked pivot's reading is off by the same amount for as long as it stays parked (the
+    drives hold it within a fraction of a step; the reading toggles between two counts at
+    most), and the Kvsa reading K0(q1) cos(2 phi_s) with it: on the rig file's rig at
+    Kvsa 400 the pivot sat 0.40 steps from its reading, the Kvsa reading 0.068 % low, in
+    every recording. Taken as white noise that error averages away, and the filter took
+    Kvsa, Kw and Dw to within 0.02 % while all three were 0.05-0.07 % off (24-bit output
+    encoder, Dw 500: Dw's interval held the truth 14-17 % of the time). Held as a state, it
+    is one draw, uniform over the step (variance step^2 / 12), and a new independent one
+    once the pivot has moved on a step (the quantisation error of a moving encoder
+    decorrelates over one step of travel). It is considered, not estimated (a Schmidt
+    filter: zero gain, its covariance carried): the dynamics tell little about it, and
+    estimated, the innovations of a wall change pushed it 2.4 steps off (a quantisation
+    error is at most half a step) where nothing brought it back, Kw after a softer wall at
+    14 bit 1 % off with its interval holding the truth 0-4 % of the time."""
+    if aux[A_Q1SET] > 0.0 and abs(x[IQ1] - aux[A_Q1CELL]) < cfg[C_Q1STEP]:
+        return
+    aux[A_Q1CELL], aux[A_Q1SET] = x[IQ1], 1.0
+    for a in range(x.shape[0]):
+        P[a, IQE] = 0.0
+        P[IQE, a] = 0.0
+    x[IQE] = 0.0
+    P[IQE, IQE] = cfg[C_Q1STEP] ** 2 / 12.0
 
 
 @njit(cache=True)
@@ -425,11 +471,14 @@ def ekf_update(x, P, z, cfg, phys, aux, y_out, s_out):
             dphis, dphis_dk0 = 1.0, 0.0
         dq1 = dk0_dq1(z[1], k, lp) * (c2 - 2.0 * k0 * s2 * dphis_dk0)
         dphi = 2.0 * k0 * s2 * dphis
+        # the pivot's error: persistent (``q1_error``, ``_q1_cell``), and a white share
+        # for the reading's toggling between two counts
         R = (dq1 ** 2 * cfg[C_Q1STEP] ** 2 + dphi ** 2 * (cfg[C_Q2STEP] ** 2 + rstep ** 2)) / 12.0
         R += (cfg[C_KVSA_FLOOR] * (1.0 + abs(km))) ** 2
-        y = km - x[IK]
+        _q1_cell(x, P, cfg, aux)
+        y = km - x[IK] - dq1 * x[IQE]
         y_out[4] = y
-        s_out[4] = _scalar_update(x, P, IK, y, R, freeze, K)
+        s_out[4] = _pair_update(x, P, IK, IQE, dq1, y, R, freeze, K)
     # estimate projection onto Kw >= 0 (a wall does not push with its stiffness): a negative
     # Kw has no effect in the dynamics (clamped there), so left in the state it drifts where
     # the Jacobian says it matters and the prediction says it does not. Along the

@@ -24,7 +24,7 @@ t(k+1) is chosen with the same rule as
 the offline replay (``pipeline.command_index``), so a recorded run replays to the same numbers.
 
 Output ``estimate`` (sensor_msgs/JointState): name = ``ekf.STATE_NAMES`` (r, r_dot, q1, q2,
-kvsa, kw, dw, wall_rest), position = posterior mean, effort = posterior variance, stamp =
+kvsa, kw, dw, wall_rest, q1_error), position = posterior mean, effort = posterior variance, stamp =
 sample time.
 """
 from __future__ import annotations

@@ -14,7 +14,9 @@ from vss_ros.ekf import (
     Estimator,
     EstimatorConfig,
     IDW,
+    IK,
     IKW,
+    IQE,
     IR,
     IXW,
     kernel_config,
@@ -152,3 +154,32 @@ def test_kvsa_reading_noise_is_propagated_at_the_springs_own_deflection(belt):
     # and the pivot encoder's persistent error (state q1_error: a fresh one, step^2 / 12)
     R += (dq1 * RIG.q1_resolution) ** 2 / 12.0
     assert s[4] - 1e-12 == pytest.approx(R, rel=1e-4)
+
+
+def test_pivot_error_is_kept_while_parked_and_drawn_anew_once_the_pivot_moves():
+    """``q1_error``: one quantisation error while the pivot stays within a step of where it
+    was drawn (its variance only shrinks), a fresh one (step^2 / 12, uncorrelated) each time
+    it has moved a step further; never estimated (its mean stays 0)."""
+    est = Estimator(RIG, EstimatorConfig())
+    step = RIG.q1_resolution
+    fresh = step ** 2 / 12.0
+
+    def sample(q1, k):
+        r = 0.05 + 0.01 * math.sin(0.05 * k)
+        q1m = round(q1 / step) * step
+        return est.step([r, q1m, r + 0.01, np.nan], [0.0, 0.0], [np.nan] * 7)
+
+    var = []
+    for k in range(400):                                      # parked
+        x, P = sample(0.019 + 0.3 * step * math.sin(0.2 * k), k)
+        var.append(P[IQE, IQE])
+        assert x[IQE] == 0.0
+    assert var[0] == pytest.approx(fresh) and np.all(np.diff(var) <= 1e-30)
+    # moving 3 steps per sample (the pivot driven to a new Kvsa): drawn anew at every sample
+    q1 = 0.019
+    for k in range(400, 440):
+        q1 += 3.0 * step
+        _, P = est.step([0.05, round(q1 / step) * step, 0.06, np.nan],
+                        [3.0 * step / RIG.ts, 0.0], [np.nan] * 7)
+        assert P[IQE, IQE] == pytest.approx(fresh, rel=0.05)
+        assert abs(P[IQE, IK]) < 0.5 * math.sqrt(P[IQE, IQE] * P[IK, IK])

@@ -1054,17 +1054,6 @@ def _wall_force_hat(x, r, rd, L, unilateral):
 
 
 @njit(cache=True)
-def _matmul(A, B, out):
-    n = A.shape[0]
-    for i in range(n):
-        for j in range(n):
-            acc = 0.0
-            for m in range(n):
-                acc += A[i, m] * B[m, j]
-            out[i, j] = acc
-
-
-@njit(cache=True)
 def _project(old, new):
     if new >= 0.0:
         return new
@@ -1272,14 +1261,28 @@ def ekf_predict(x, P, u, ul, cfg, phys, qc, aux, buf):
             # the law brought information, and the intervals become overconfident.
     # the wall force's second-order error, from the prior (before P is propagated)
     vf = _bilinear_force_var(P, L) if contact > 0.0 and cfg[C_EXPONENT] == 1.0 else 0.0
-    # P <- F P F' + Q Ts
-    _matmul(F, P, tmp)
+    # P <- F P F' + Q Ts. F is the identity but in the rows of r, r_dot and Kvsa (the
+    # sub-steps'), so only those rows of F P and those columns of (F P) F' are products
+    # (a third of the two full products' work; the same numbers)
+    for i in range(n):
+        if i == IR or i == IRD or i == IK:
+            for j in range(n):
+                acc = 0.0
+                for m in range(n):
+                    acc += F[i, m] * P[m, j]
+                tmp[i, j] = acc
+        else:
+            for j in range(n):
+                tmp[i, j] = P[i, j]
     for i in range(n):
         for j in range(n):
-            acc = 0.0
-            for m in range(n):
-                acc += tmp[i, m] * F[j, m]
-            P[i, j] = acc
+            if j == IR or j == IRD or j == IK:
+                acc = 0.0
+                for m in range(n):
+                    acc += tmp[i, m] * F[j, m]
+                P[i, j] = acc
+            else:
+                P[i, j] = tmp[i, j]
     _fade(P, cfg, aux, contact)
     if vf > 0.0:
         # as an acceleration error held over the interval: on r_dot and r

@@ -39,9 +39,9 @@ def test_wall_found_where_it_is_not_where_the_rig_file_says(offset):
 @pytest.mark.parametrize('offset, seed', [(0.001, 3), (-0.001, 5)])
 def test_wall_found_at_14_bit_gives_kw_dw_as_if_its_place_were_known(offset, seed):
     """At 14 bit the position found in the data costs Kw, Dw next to nothing: Kw within
-    0.2 %, Dw's interval holding the truth from 10 s after the contact on. Before (stop 15)
-    the position kept a random walk in contact and Dw drifted (3.7 and 4.6 for 2 here,
-    the interval holding the truth 0 and 25 % of that time)."""
+    0.2 %, Dw's interval holding the truth from half a second after the contact on.
+    Before (stop 15) the position kept a random walk in contact and Dw drifted (3.7 and 4.6
+    for 2 here, the interval holding the truth 0 and 25 % of that time)."""
     rest = R14.wall_rest + offset
     rec = simulate(R14, 40.0, kvsa_reference=400.0, wall=Wall(1000.0, 2.0, rest),
                    profile=Profile(kind='random', seed=seed), effects=None)
@@ -52,7 +52,9 @@ def test_wall_found_at_14_bit_gives_kw_dw_as_if_its_place_were_known(offset, see
     assert abs(kw - 1000.0) < 2.0 and lo <= 1000.0 <= hi, (kw, lo, hi)
     assert dlo <= 2.0 <= dhi and dhi - dlo < 2.0, (dw, dlo, dhi)
     assert abs(xw - rest) < 5e-5 and xlo <= rest <= xhi, (xw, xlo, xhi)
-    late = rec.t > res.first_contact() + 10.0
+    # from half a second after the contact (the wall place's walk decaying over 2 s, stop
+    # 19: 86 and 84 %; the walk looked like damping)
+    late = rec.t > res.first_contact() + 0.5
     sd = np.sqrt(res.var[late, IDW])
     assert np.mean(np.abs(res.dw[late] - 2.0) <= 1.96 * sd) > 0.9
 

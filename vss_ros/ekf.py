@@ -106,6 +106,7 @@ CHANGE_HOLD = 0.75      # a change test's run goes on while beyond this share of
 FADE_GAP = 0.25         # [s] time constant a fading episode's widening is forgotten with
 DETECT_SAMPLES = 4      # samples above the threshold in a row that make a contact
 FRESH_RATE_STD = 0.5    # [rad/s] the lever's rate at a fresh start (and a wall's restart)
+XW_WALK_TIME = 1.0      # [s] in contact over which the wall place's random walk decays
 
 
 class ConfigError(ValueError):
@@ -1302,8 +1303,11 @@ def ekf_predict(x, P, u, ul, cfg, phys, qc, aux, buf):
             # start uncertain) out again. A steady 1e-4 m/sqrt(s) walk (stop 15) let xw0
             # follow the residuals with a lag, which looks like damping: Dw 3.8 for 2 at
             # 14 bit, Dw's interval holding the truth 0-28 % of the time; decaying, Dw
-            # 2.1-2.6 as with the position known, xw0 within 0.016 mm
-            q = q * boost_decay * contact
+            # 2.1-2.6 as with the position known, xw0 within 0.016 mm. Decaying with the
+            # boost schedule (2 s, stop 16-19) it still did so in the first 10 s: Dw's
+            # interval held the truth 84-89 % of the time on two 14-bit +-1 mm motions; over
+            # XW_WALK_TIME 90.8-100 %, the random rigs of benchmarks/unseen.py as covered
+            q = q * math.exp(-aux[A_TC] / XW_WALK_TIME) * contact
         P[i, i] += q
     # keep P exactly symmetric
     for i in range(n):

@@ -10,7 +10,7 @@ from vss_ros.pipeline import estimate
 from vss_ros.profiles import Profile
 from vss_ros.rig import load_rig
 from vss_ros_sim.plant import simulate, Wall
-from vss_ros_sim.scenarios import encoder_rig, ideal_rig, PARASITIC, time_to_2pc
+from vss_ros_sim.scenarios import coverage, encoder_rig, ideal_rig, PARASITIC, time_to_2pc
 
 R10 = encoder_rig(10, 200.0)
 R14 = encoder_rig(14, 400.0)
@@ -55,8 +55,7 @@ def test_wall_found_at_14_bit_gives_kw_dw_as_if_its_place_were_known(offset, see
     # from half a second after the contact (the wall place's walk decaying over 2 s, stop
     # 19: 86 and 84 %; the walk looked like damping)
     late = rec.t > res.first_contact() + 0.5
-    sd = np.sqrt(res.var[late, IDW])
-    assert np.mean(np.abs(res.dw[late] - 2.0) <= 1.96 * sd) > 0.9
+    assert coverage(res.dw[late], res.var[late, IDW], 2.0) > 0.9
 
 
 def test_wall_that_can_only_pull():
@@ -119,8 +118,7 @@ def test_softer_wall_held_deep_and_still_is_detected(seed, t_change):
     starts = res.restarts()
     assert starts.size == 1 and t_change < starts[0] < t_change + 0.5, starts
     after = rec.t > t_change + 0.5
-    sd = np.sqrt(res.var[after, IKW])
-    assert np.mean(np.abs(res.kw[after] - 200.0) <= 1.96 * sd) > 0.9
+    assert coverage(res.kw[after], res.var[after, IKW], 200.0) > 0.9
     assert abs(res.kw[-1] - 200.0) < 30.0
 
 
@@ -135,12 +133,12 @@ def test_stiffness_step_in_contact_is_detected_and_relearnt():
     # place, Dw ended at 6-44 N s/m for a true 2 with an interval excluding it)
     dw, low, high = res.final('dw')
     assert low <= 2.0 <= high and abs(dw - 2.0) < 5.0, (dw, low, high)
-    sd = np.sqrt(res.var[:, 5])
     # 2 s after the change within 6 % (the issue asks 2 %: not reached on this motion,
     # benchmarks/tracking.py), within 2 % at the end, and honest from 0.5 s after it
     assert np.all(np.abs(res.kw[rec.t > 22.0] - 1000.0) < 60.0)
     assert abs(res.kw[-1] - 1000.0) < 20.0
-    assert np.mean(np.abs(res.kw[rec.t > 20.5] - 1000.0) <= 1.96 * sd[rec.t > 20.5]) > 0.9
+    late = rec.t > 20.5
+    assert coverage(res.kw[late], res.var[late, IKW], 1000.0) > 0.9
     # the same motion on an unchanging wall: no change seen, no accuracy lost
     still = simulate(R10, 32.0, kvsa_reference=400.0, wall=Wall(1000.0, 2.0),
                      profile=Profile(kind='random', seed=3), effects=PARASITIC)
@@ -199,8 +197,7 @@ def test_softer_wall_at_14_bit_is_learnt_at_once_and_honestly():
     res = estimate(R14, rec.t, rec.y, rec.t, rec.u, EstimatorConfig())
     assert np.all(np.abs(res.kw[rec.t > 11.0] - 200.0) < 4.0)
     late = rec.t > 10.5
-    sd = np.sqrt(res.var[late, 5])
-    assert np.mean(np.abs(res.kw[late] - 200.0) <= 1.96 * sd) > 0.95
+    assert coverage(res.kw[late], res.var[late, IKW], 200.0) > 0.95
     assert res.restarts()[res.restarts() > 9.0].size >= 1      # the change is reported
 
 
@@ -217,8 +214,7 @@ def test_softer_wall_at_10_bit_is_learnt_from_where_it_changed():
     kw, low, high = res.final('kw')
     assert low <= 200.0 <= high and abs(kw - 200.0) < 6.0, (kw, low, high)
     late = rec.t > 30.5
-    sd = np.sqrt(res.var[late, 6])
-    assert np.mean(np.abs(res.dw[late] - 2.0) <= 1.96 * sd) > 0.9
+    assert coverage(res.dw[late], res.var[late, IDW], 2.0) > 0.9
 
 
 def _wall_gone_and_back(seed):
@@ -241,8 +237,7 @@ def test_wall_gone_then_a_new_one_at_10_bit_is_learnt_as_a_new_wall():
     assert after.size == 2 and 31.0 < after[1] < 31.4, after   # gone at 30, back at 31
     assert abs(res.final('kw')[0] - 200.0) < 10.0
     late = rec.t > 31.5
-    sd = np.sqrt(res.var[late, 5])
-    assert np.mean(np.abs(res.kw[late] - 200.0) <= 1.96 * sd) > 0.9
+    assert coverage(res.kw[late], res.var[late, IKW], 200.0) > 0.9
 
 
 def test_returning_wall_is_learnt_as_fast_as_a_fresh_start_on_the_same_samples():
@@ -349,8 +344,7 @@ def test_parked_pivots_quantisation_is_one_error_not_white_noise():
     res = estimate(rig, rec.t, rec.y, rec.t, rec.u)
     late = rec.t > res.first_contact() + 0.5
     for j, true in ((IDW, 500.0), (IKW, 1000.0), (IK, rec.truth[late, 6])):
-        sd = np.sqrt(res.var[late, j])
-        assert np.mean(np.abs(res.x[late, j] - true) <= 1.96 * sd) > 0.9, STATE_NAMES[j]
+        assert coverage(res.x[late, j], res.var[late, j], true) > 0.9, STATE_NAMES[j]
     # the error the filter holds for it: one draw of a step's quantisation, kept all along
     # (never renewed while parked; the dynamics tell a little about it)
     qe_sd = np.sqrt(res.var[late, IQE]) / (rig.q1_resolution / math.sqrt(12.0))

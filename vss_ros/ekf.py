@@ -89,13 +89,13 @@ N_CFG = 42
 # count), samples in a row a gone wall's torque was seen; the Kw [N/m] and Dw [N s/m] of the
 # contact detector's hinge fit; the drives' velocities [m/s, rad/s] (``_drive``) and
 # whether they are set; the free-motion wall torque's negative samples and their mean square;
-# the pivot position [m] the pivot encoder's error ``q1_error`` belongs to (``_q1_cell``) and
-# whether it is set
+# the pivot position [m] the pivot encoder's error ``q1_error`` belongs to (``_q1_cell``;
+# NaN: none drawn yet)
 (A_TC, A_NIS, A_NNIS, A_CONTACT, A_FOUND, A_MS, A_NFREE, A_ABOVE, A_OUT, A_HEAD, A_NBUF,
  A_CONTACTS, A_EVAR, A_NE, A_RUN, A_CHANGES, A_REWIND, A_HHEAD, A_HFILL,
  A_FNIS, A_ABSENT, A_FADED, A_SEEN, A_HKW, A_HDW, A_V1, A_V2, A_VSET, A_NNEG,
- A_MSN, A_Q1CELL, A_Q1SET) = range(32)
-N_AUX = 32
+ A_MSN, A_Q1CELL) = range(31)
+N_AUX = 31
 DETECT_WINDOW = 0.5     # [s] of (r, T_w) history the contact detector fits its hinge to
 FADE_CHANGE = math.log(100.0)  # a fading episode widening Kw's variance this much: a change
 SUBSTEP_DAMPING = 0.15  # largest h (Dvsa + Dw L^2) / J of a sub-step in contact
@@ -266,6 +266,7 @@ def new_aux(found: bool = False) -> np.ndarray:
     """The kernels' bookkeeping vector; ``found``: the wall is taken as in touch already."""
     aux = np.zeros(N_AUX)
     aux[A_FOUND] = 1.0 if found else 0.0
+    aux[A_Q1CELL] = math.nan
     return aux
 
 
@@ -390,13 +391,12 @@ def _q1_cell(x, P, cfg, aux):
     estimated, the innovations of a wall change pushed it 2.4 steps off (a quantisation
     error is at most half a step) where nothing brought it back, Kw after a softer wall at
     14 bit 1 % off with its interval holding the truth 0-4 % of the time."""
-    if aux[A_Q1SET] > 0.0 and abs(x[IQ1] - aux[A_Q1CELL]) < cfg[C_Q1STEP]:
+    if abs(x[IQ1] - aux[A_Q1CELL]) < cfg[C_Q1STEP]:
         return
-    aux[A_Q1CELL], aux[A_Q1SET] = x[IQ1], 1.0
+    aux[A_Q1CELL] = x[IQ1]
     for a in range(x.shape[0]):
         P[a, IQE] = 0.0
         P[IQE, a] = 0.0
-    x[IQE] = 0.0
     P[IQE, IQE] = cfg[C_Q1STEP] ** 2 / 12.0
 
 
@@ -477,7 +477,7 @@ def ekf_update(x, P, z, cfg, phys, aux, y_out, s_out):
         R = (dq1 ** 2 * cfg[C_Q1STEP] ** 2 + dphi ** 2 * (cfg[C_Q2STEP] ** 2 + rstep ** 2)) / 12.0
         R += (cfg[C_KVSA_FLOOR] * (1.0 + abs(km))) ** 2
         _q1_cell(x, P, cfg, aux)
-        y = km - x[IK] - dq1 * x[IQE]
+        y = km - x[IK]          # (q1_error's mean is zero: considered, never moved)
         y_out[4] = y
         s_out[4] = _pair_update(x, P, IK, IQE, dq1, y, R, freeze, K)
     # estimate projection onto Kw >= 0 (a wall does not push with its stiffness): a negative

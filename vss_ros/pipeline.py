@@ -32,20 +32,22 @@ from vss_ros.update_law import N_UL, wall_torque_rate
 Z95 = 1.959963984540054
 
 
-def command_lag(rig: Rig) -> float:
-    """Time [s] from a command being sent to the drives taking it as their setpoint (their
-    lag, ``drive_time_constant``, the filter models: ``ekf._drive``)."""
-    return rig.command_delay
+def command_shift(rig: Rig) -> float:
+    """[s] added to a sample's time to find the command in effect over the interval it
+    begins: a command acts ``command_delay`` after it was sent (the drives' lag,
+    ``drive_time_constant``, the filter models: ``ekf._drive``), and the one acting at the
+    interval's middle is taken (with 1 ns for a command stamped on that instant). Live
+    (``estimator_node``) and offline alike."""
+    return 0.5 * rig.ts - rig.command_delay + 1e-9
 
 
 def command_index(t_sample: np.ndarray, t_cmd: np.ndarray, rig: Rig) -> np.ndarray:
     """Index of the command in effect over [t(k), t(k+1)) for each sample (-1: none yet).
 
-    A command acts ``command_lag`` after it was sent; the one in effect at the middle of the
-    interval is used.
+    (``command_shift``)
     """
-    edge = np.asarray(t_sample) + 0.5 * rig.ts - command_lag(rig)
-    return np.searchsorted(np.asarray(t_cmd), edge + 1e-9, side='right') - 1
+    edge = np.asarray(t_sample) + command_shift(rig)
+    return np.searchsorted(np.asarray(t_cmd), edge, side='right') - 1
 
 
 @njit(cache=True)

@@ -108,9 +108,9 @@ def time_to_2pc(t: np.ndarray, kw: np.ndarray, truth: float, t0: float, ts: floa
     return (t[bad[-1]] + ts - t0) if bad.size else 0.0
 
 
-def coverage(x: np.ndarray, var: np.ndarray, truth: float) -> float:
+def coverage(x: np.ndarray, var: np.ndarray, truth: float | np.ndarray) -> float:
     """Share of the estimates ``x`` whose 95 % interval (variances ``var``) holds
-    ``truth``."""
+    ``truth`` (one value, or one per estimate)."""
     return float(np.mean(np.abs(x - truth) <= Z95 * np.sqrt(var)))
 
 

@@ -65,7 +65,7 @@ from vss_ros.nodes.common import (
 )
 from vss_ros.nodes.conversions import status
 from vss_ros.nodes.joint_state_cdr import JointStateDecoder, JointStateEncoder
-from vss_ros.pipeline import command_lag
+from vss_ros.pipeline import command_shift
 from vss_ros.rig import load_rig, Rig
 from vss_ros.settings import check, defaults, PARAMETERS, to_configs
 from vss_ros.svf import CHANNELS, GridSvf, StateVariableFilter, SVF_NAMES, SvfConfig, unflatten
@@ -133,7 +133,7 @@ class EstimatorNode(Node):
                                                 channels=len(CHANNELS)))
         self.phys = self.rig.physics_array()
         # the command acting over [t(k), t(k+1)) is the last one stamped <= t(k) + this
-        self.cmd_shift = 0.5 * self.rig.ts - command_lag(self.rig) + 1e-9
+        self.cmd_shift = command_shift(self.rig)
         self.load_kernels(self.rig)      # (again, cheaply, after spin_nodes: direct
                                          # constructions, vss graph and tests, need it too)
         self.read_joints = JointStateDecoder(CHANNELS)

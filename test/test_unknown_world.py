@@ -283,6 +283,23 @@ def test_brisk_motion_against_a_stiff_damper_leaves_the_walls_place_and_kw_unbia
     assert abs(kws[0] - kws[1]) < 1e-3 * 481.2
 
 
+@pytest.mark.parametrize('rig', [ideal_rig(400.0), R14], ids=['ideal', '14bit'])
+def test_brisk_motion_through_the_drives_lag_leaves_the_walls_place_and_kw_unbiased(rig):
+    """A 3.7 Hz multisine at 400 Hz against Kw 378 N/m, the position unknown: Kw and the
+    wall's place hold the truth at 20 s. Before (stop 20) the filter moved the motors at
+    the interval's mean velocity for every sub-step, a chord of the lagging drives' path;
+    the spring torque's error, in phase with the acceleration, read as a softer, nearer
+    wall: Kw -2.8 % and -2.0 %, xw0 -0.36 and -0.22 mm, 15 and 9 sd off."""
+    rec = simulate(rig, 20.0, kvsa_reference=442.0, wall=Wall(377.7, 3.9),
+                   profile=Profile(kind='multisine', frequency=3.71, amplitude=0.055,
+                                   center=0.141, seed=90))
+    res = estimate(rig, rec.t, rec.y, rec.t, rec.u, UNKNOWN)
+    assert abs(_z(res, -1, 377.7)) < 2.0, (res.x[-1, IKW], res.var[-1, IKW])
+    assert abs(res.x[-1, IKW] / 377.7 - 1.0) < 0.002
+    xz = (res.x[-1, IXW] - rig.wall_rest) / math.sqrt(res.var[-1, IXW])
+    assert abs(xz) < 2.0 and abs(res.x[-1, IXW] - rig.wall_rest) < 2e-5, res.x[-1, IXW]
+
+
 def test_stiff_wall_at_12_bit_with_its_place_unknown_is_learnt_honestly():
     """A 3810 N/m wall at 12 bit, the position unknown: Kw's interval holds the truth from
     the first second on. Before (stop 18) the linearised filter took the contact's onset as

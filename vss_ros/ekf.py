@@ -75,7 +75,7 @@ WALL_STATES = (IKW, IDW, IXW)
  C_IV, C_PLAY, C_FRICTION, C_RB, C_LIMIT, C_KSTOP, C_EXPONENT, C_XW_STD, C_DET_K, C_DET_MIN,
  C_RELEARN, C_KW0_STD, C_DW0_STD, C_XW_PRIOR, C_UNILATERAL, C_SVF_DELAY, C_CHG_Z,
  C_CHG_T, C_CHG_WARM, C_CHG_FLOOR, C_KW0, C_DW0, C_FADE_NIS, C_FADE_T, C_DRIVE_DECAY,
- C_DRIVE_MEAN) = range(42)
+ C_DRIVE_TAU) = range(42)
 N_CFG = 42
 # aux vector: time in contact [s], NIS sum, NIS count, contact flag of last predict, wall
 # found (contact detected in the data), free-motion mean square of the wall torque [Nm^2],
@@ -254,11 +254,11 @@ def kernel_config(rig: Rig, cfg: EstimatorConfig, svf: SvfConfig | None = None) 
     c[C_DW0] = cfg.dw0
     c[C_FADE_NIS] = cfg.fading_nis
     c[C_FADE_T] = cfg.fading_time
-    # the drives' lag over one sample (``_drive``): the velocity error's decay, and its mean
-    # over the sample as a share of its start (0, 0: no lag)
+    # the drives' lag (``_drive``, ``_drive_lag``): its time constant and the velocity
+    # error's decay over one sample (0: no lag)
     tau = rig.drive_time_constant
+    c[C_DRIVE_TAU] = tau
     c[C_DRIVE_DECAY] = math.exp(-rig.ts / tau) if tau > 0.0 else 0.0
-    c[C_DRIVE_MEAN] = tau / rig.ts * (1.0 - c[C_DRIVE_DECAY]) if tau > 0.0 else 0.0
     return c
 
 
@@ -275,8 +275,9 @@ def new_history(rig: Rig) -> np.ndarray:
     return np.zeros((max(8, int(round(DETECT_WINDOW * rig.sample_rate))), 3))
 
 
-# a sample's record for the re-run: z (4), u (2), ul (N_UL), prior x, prior P
-R_Z, R_U, R_UL = 0, 4, 6
+# a sample's record for the re-run: z (4), u (4: setpoints, velocity errors), ul (N_UL), prior x,
+# prior P
+R_Z, R_U, R_UL = 0, 4, 8
 R_X = R_UL + N_UL
 R_P = R_X + N_STATES
 N_REC = R_P + N_STATES * N_STATES
@@ -1065,8 +1066,9 @@ def _project(old, new):
 def ekf_predict(x, P, u, ul, cfg, phys, qc, aux, buf):
     """Predict from t(k) to t(k+1) in place.
 
-    ``u = [u1, u2]`` are the motors' mean velocities over the interval (``_drive``: the
-    command in effect through the drives' lag), ``ul = [T_w_dot, r_dot,
+    ``u = [u1, u2, e1, e2]``: the drives' setpoints in effect over the interval [m/s,
+    rad/s] and their velocity errors at its start (``_drive``; ``[u1, u2]`` alone: no
+    lag), ``ul = [T_w_dot, r_dot,
     r_ddot, q2_dot, q2_ddot]`` the update-law inputs from the SVF (NaN: update law off this
     step; ``update_law.wall_torque_rate``), ``qc``
     the continuous process-noise densities (``process_noise``), ``aux`` the bookkeeping
@@ -1080,7 +1082,6 @@ def ekf_predict(x, P, u, ul, cfg, phys, qc, aux, buf):
     k, lp, J, dvsa, kb = phys[P_K], phys[P_L], phys[P_J], phys[P_DVSA], phys[P_KB]
     L = phys[P_LEVER]
     belt = cfg[C_BELT] > 0.0
-    u1, u2 = u[0], u[1]
     found = aux[A_FOUND] > 0.0
     unilateral = cfg[C_UNILATERAL] > 0.0
     if not found:
@@ -1104,11 +1105,14 @@ def ekf_predict(x, P, u, ul, cfg, phys, qc, aux, buf):
     rowr, rowrd, rowk = np.empty(n), np.empty(n), np.empty(n)
     half = 0.5 * h
     gh = np.zeros(n)   # d rd_half / d x of a sub-step
+    e1, e2, share, decay = _drive_lag(u, cfg, h)
     # the spring's share at a sub-step's end is the next one's start (computed once)
     as1, bs1, das1_r, das1_q2, das1_k, dbs1_k = 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
     phi_s1, dps_dpe1, dps_dkv1, dpe1 = 0.0, 0.0, 0.0, 0.0
     for sub in range(nsub):
         r, rd, q1, q2, kv, kw, dw, xw0 = x[0], x[1], x[2], x[3], x[4], x[5], x[6], x[7]
+        u1, u2 = u[0] + e1 * share, u[1] + e2 * share
+        share *= decay
         # Stoermer-Verlet with the damping split trapezoidally: a half kick with the forces
         # and the damping at the start (explicit), the drift, a half kick with the forces at
         # the end and the damping at the end velocity (implicit). Second order: symplectic
@@ -1353,7 +1357,7 @@ def _rerun(x, P, rec, h, back, restart_at, cfg, phys, qc, aux, buf):
     again from ``x``, ``P``; the wall is learnt afresh (``_restart_wall``) at ``restart_at``
     samples ago (-1: not). Returns the log-likelihood of the innovations (up to a constant)."""
     nr = rec.shape[0]
-    zz, uu, ll = np.empty(4), np.empty(2), np.empty(N_UL)
+    zz, uu, ll = np.empty(4), np.empty(4), np.empty(N_UL)
     y, sv = np.empty(5), np.empty(5)
     loglik = 0.0
     for b in range(back, -1, -1):
@@ -1363,7 +1367,8 @@ def _rerun(x, P, rec, h, back, restart_at, cfg, phys, qc, aux, buf):
         k = (h - b) % nr
         for i in range(4):
             zz[i] = rec[k, R_Z + i]
-        uu[0], uu[1] = rec[k, R_U], rec[k, R_U + 1]
+        for i in range(4):
+            uu[i] = rec[k, R_U + i]
         for i in range(N_UL):
             ll[i] = rec[k, R_UL + i]
         ekf_update(x, P, zz, cfg, phys, aux, y, sv)
@@ -1414,24 +1419,44 @@ def _rerun_changed(x, P, rec, h, back_run, cfg, phys, qc, aux, buf):
 
 @njit(cache=True)
 def _drive(u, cfg, aux, out):
-    """The motors' mean velocities over the coming interval [m/s, rad/s] into ``out``, for
-    the (delayed) setpoints ``u`` in effect over it: the drives follow their setpoints with
-    the rig's first-order lag ``drive_time_constant``, integrated exactly (their velocities
-    in ``aux``, at the setpoints from the first sample on). Taken as the setpoints themselves
-    with the lag added to the delay (before stop 19), the motors' motion came out of phase
-    and amplitude by the lag's second order, which a brisk motion reads as a stiffness about
-    the mean position: with the wall's position unknown Kw +0.65 % and the position
-    +0.11 mm, 11-14 sd off, on the ideal 14-bit rig at 1.5 Hz."""
+    """The drives over the coming interval into ``out`` = [u1, u2, e1, e2]: the (delayed)
+    setpoints ``u`` in effect over it [m/s, rad/s] and the motors' velocity errors at its
+    start (velocity minus setpoint), which decay with the rig's first-order lag
+    ``drive_time_constant`` (the velocities kept in ``aux``, at the setpoints from the first
+    sample on; ``_drive_lag`` integrates them exactly over each sub-step). Taken as the setpoints
+    themselves with the lag added to the delay (before stop 19), the motors' motion came out
+    of phase and amplitude by the lag's second order, which a brisk motion reads as a
+    stiffness about the mean position: with the wall's position unknown Kw +0.65 % and the
+    position +0.11 mm, 11-14 sd off, on the ideal 14-bit rig at 1.5 Hz."""
     if math.isnan(u[0]) or math.isnan(u[1]):
-        out[0], out[1] = u[0], u[1]
+        out[0], out[1], out[2], out[3] = u[0], u[1], 0.0, 0.0
         return
     if aux[A_VSET] == 0.0:
         aux[A_V1], aux[A_V2], aux[A_VSET] = u[0], u[1], 1.0
-    e, m = cfg[C_DRIVE_DECAY], cfg[C_DRIVE_MEAN]
     for i in range(2):
-        v = aux[A_V1 + i]
-        out[i] = u[i] + (v - u[i]) * m
-        aux[A_V1 + i] = u[i] + (v - u[i]) * e
+        err = aux[A_V1 + i] - u[i]
+        out[i] = u[i]
+        out[2 + i] = err
+        aux[A_V1 + i] = u[i] + err * cfg[C_DRIVE_DECAY]
+
+
+@njit(cache=True)
+def _drive_lag(u, cfg, h):
+    """The drives' lag over sub-steps of ``h`` [s], for ``u`` from ``_drive`` (setpoints,
+    velocity errors at the interval's start): ``(e1, e2, share, decay)``, the motors' mean
+    velocity over sub-step j being ``u_i + e_i share decay^j``, the lagging velocity's exact
+    integral, as the plant moves them. With the interval's mean used for every sub-step
+    (stop 19) the motors' path within a sample was a chord of the true one and the spring
+    torque off by a share of the lag's second order in phase with the acceleration: on a
+    brisk motion with the wall's position unknown Kw came out low and the wall near,
+    growing with (frequency x sample time)^2 (a 14-bit multisine at 1.9 Hz, 400 Hz: Kw
+    -0.46 %, 2.1 sd; at 3.7 Hz -1.6 %, on the ideal rig -2.7 %; the lag set to 0 in plant and
+    filter: +0.01 %)."""
+    tau = cfg[C_DRIVE_TAU]
+    if u.shape[0] < 4 or tau <= 0.0:
+        return 0.0, 0.0, 0.0, 0.0
+    decay = math.exp(-h / tau)
+    return u[2], u[3], tau / h * (1.0 - decay), decay
 
 
 @njit(cache=True)
@@ -1455,7 +1480,7 @@ def ekf_step(x, P, z, u_cmd, ul, cfg, phys, qc, aux, buf, rec, y_out, s_out, x_p
     h = int(aux[A_HHEAD])
     for i in range(4):
         rec[h, R_Z + i] = z[i]
-    u = rec[h, R_U:R_U + 2]         # the motors' velocities, recorded for a re-run
+    u = rec[h, R_U:R_U + 4]         # the drives' setpoints and lag, recorded for a re-run
     _drive(u_cmd, cfg, aux, u)
     for i in range(N_UL):
         rec[h, R_UL + i] = ul[i]

@@ -57,11 +57,12 @@ def main() -> None:
     yv, sv = np.empty(5), np.empty(5)
     ul = np.array([0.01, 0.1, 0.2, 0.1, 0.2, 1.0, 0.1])
     zz = np.array([0.1, 0.019, 0.11, 0.0])
+    u4 = np.array([u[0], u[1], 0.0, 0.0])    # setpoints, the drives at them (``ekf._drive``)
 
     def kernel_loop(n=20000):
         for _ in range(n):
             ekf_update(x, P, zz, cfgv, phys, aux, yv, sv)
-            ekf_predict(x, P, u, ul, cfgv, phys, qc, aux, buf)
+            ekf_predict(x, P, u4, ul, cfgv, phys, qc, aux, buf)
     kernel_loop(10)
     t = best_of(kernel_loop, 3) / 20000
     print(f'EKF + update law kernel step (update + predict, compiled): {1e6 * t:6.2f} us '

@@ -32,7 +32,8 @@ from vss_ros.svf import group_delay, SvfConfig
 RIG = load_rig()
 
 
-def _predict(x, cfg, u=(0.001, 0.2), ul=(0.05, 0.1, 0.3, 0.12, 0.35, 1.0, 0.13)):
+def _predict(x, cfg, u=(0.001, 0.2, 0.0004, -0.03),
+             ul=(0.05, 0.1, 0.3, 0.12, 0.35, 1.0, 0.13)):
     phys = RIG.physics_array()
     x = np.array(x, dtype=float)
     P = np.eye(N_STATES)

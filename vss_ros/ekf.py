@@ -254,7 +254,7 @@ def kernel_config(rig: Rig, cfg: EstimatorConfig, svf: SvfConfig | None = None) 
     c[C_DW0] = cfg.dw0
     c[C_FADE_NIS] = cfg.fading_nis
     c[C_FADE_T] = cfg.fading_time
-    # the drives' lag (``_drive``, ``_drive_lag``): its time constant and the velocity
+    # the drives' lag (``_drive``, ``ekf_predict``): its time constant and the velocity
     # error's decay over one sample (0: no lag)
     tau = rig.drive_time_constant
     c[C_DRIVE_TAU] = tau
@@ -1067,8 +1067,7 @@ def ekf_predict(x, P, u, ul, cfg, phys, qc, aux, buf):
     """Predict from t(k) to t(k+1) in place.
 
     ``u = [u1, u2, e1, e2]``: the drives' setpoints in effect over the interval [m/s,
-    rad/s] and their velocity errors at its start (``_drive``; ``[u1, u2]`` alone: no
-    lag), ``ul = [T_w_dot, r_dot,
+    rad/s] and their velocity errors at its start (``_drive``), ``ul = [T_w_dot, r_dot,
     r_ddot, q2_dot, q2_ddot]`` the update-law inputs from the SVF (NaN: update law off this
     step; ``update_law.wall_torque_rate``), ``qc``
     the continuous process-noise densities (``process_noise``), ``aux`` the bookkeeping
@@ -1105,13 +1104,17 @@ def ekf_predict(x, P, u, ul, cfg, phys, qc, aux, buf):
     rowr, rowrd, rowk = np.empty(n), np.empty(n), np.empty(n)
     half = 0.5 * h
     gh = np.zeros(n)   # d rd_half / d x of a sub-step
-    e1, e2, share, decay = _drive_lag(u, cfg, h)
+    # the drives' velocity errors decay by ``decay`` per sub-step; ``share``: a sub-step's
+    # mean of the error as a share of its value at the sub-step's start (``_drive``)
+    tau = cfg[C_DRIVE_TAU]
+    decay = math.exp(-h / tau) if tau > 0.0 else 0.0
+    share = tau / h * (1.0 - decay)
     # the spring's share at a sub-step's end is the next one's start (computed once)
     as1, bs1, das1_r, das1_q2, das1_k, dbs1_k = 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
     phi_s1, dps_dpe1, dps_dkv1, dpe1 = 0.0, 0.0, 0.0, 0.0
     for sub in range(nsub):
         r, rd, q1, q2, kv, kw, dw, xw0 = x[0], x[1], x[2], x[3], x[4], x[5], x[6], x[7]
-        u1, u2 = u[0] + e1 * share, u[1] + e2 * share
+        u1, u2 = u[0] + u[2] * share, u[1] + u[3] * share
         share *= decay
         # Stoermer-Verlet with the damping split trapezoidally: a half kick with the forces
         # and the damping at the start (explicit), the drift, a half kick with the forces at
@@ -1423,11 +1426,18 @@ def _drive(u, cfg, aux, out):
     setpoints ``u`` in effect over it [m/s, rad/s] and the motors' velocity errors at its
     start (velocity minus setpoint), which decay with the rig's first-order lag
     ``drive_time_constant`` (the velocities kept in ``aux``, at the setpoints from the first
-    sample on; ``_drive_lag`` integrates them exactly over each sub-step). Taken as the setpoints
-    themselves with the lag added to the delay (before stop 19), the motors' motion came out
-    of phase and amplitude by the lag's second order, which a brisk motion reads as a
-    stiffness about the mean position: with the wall's position unknown Kw +0.65 % and the
-    position +0.11 mm, 11-14 sd off, on the ideal 14-bit rig at 1.5 Hz."""
+    sample on). ``ekf_predict`` integrates the decaying error exactly over each sub-step:
+    over sub-step j the mean velocity is ``u + e tau/h (1 - exp(-h/tau)) exp(-j h/tau)``.
+    Taken as the setpoints themselves with the lag added to the delay (before stop 19), the
+    motors' motion came out of phase and amplitude by the lag's second order, which a brisk
+    motion reads as a stiffness about the mean position: with the wall's position unknown
+    Kw +0.65 % and the position +0.11 mm, 11-14 sd off, on the ideal 14-bit rig at 1.5 Hz.
+    With the interval's mean velocity given to every sub-step (stops 19-20) the motors'
+    path within a sample was a chord of the lagging one and the spring torque off by a
+    share of the lag's second order in phase with the acceleration, read as a softer,
+    nearer wall, growing with (frequency x sample time)^2: a 3.7 Hz multisine at 400 Hz
+    with the position unknown gave Kw -2.8 % on the ideal rig and -2.0 % at 14 bit, 15 and
+    9 sd off (the lag set to 0 in plant and filter: +0.01 %)."""
     if math.isnan(u[0]) or math.isnan(u[1]):
         out[0], out[1], out[2], out[3] = u[0], u[1], 0.0, 0.0
         return
@@ -1438,25 +1448,6 @@ def _drive(u, cfg, aux, out):
         out[i] = u[i]
         out[2 + i] = err
         aux[A_V1 + i] = u[i] + err * cfg[C_DRIVE_DECAY]
-
-
-@njit(cache=True)
-def _drive_lag(u, cfg, h):
-    """The drives' lag over sub-steps of ``h`` [s], for ``u`` from ``_drive`` (setpoints,
-    velocity errors at the interval's start): ``(e1, e2, share, decay)``, the motors' mean
-    velocity over sub-step j being ``u_i + e_i share decay^j``, the lagging velocity's exact
-    integral, as the plant moves them. With the interval's mean used for every sub-step
-    (stop 19) the motors' path within a sample was a chord of the true one and the spring
-    torque off by a share of the lag's second order in phase with the acceleration: on a
-    brisk motion with the wall's position unknown Kw came out low and the wall near,
-    growing with (frequency x sample time)^2 (a 14-bit multisine at 1.9 Hz, 400 Hz: Kw
-    -0.46 %, 2.1 sd; at 3.7 Hz -1.6 %, on the ideal rig -2.7 %; the lag set to 0 in plant and
-    filter: +0.01 %)."""
-    tau = cfg[C_DRIVE_TAU]
-    if u.shape[0] < 4 or tau <= 0.0:
-        return 0.0, 0.0, 0.0, 0.0
-    decay = math.exp(-h / tau)
-    return u[2], u[3], tau / h * (1.0 - decay), decay
 
 
 @njit(cache=True)

@@ -106,6 +106,15 @@ CHANGE_HOLD = 0.75      # a change test's run goes on while beyond this share of
 FADE_GAP = 0.25         # [s] time constant a fading episode's widening is forgotten with
 DETECT_SAMPLES = 4      # samples above the threshold in a row that make a contact
 FRESH_RATE_STD = 0.5    # [rad/s] the lever's rate at a fresh start (and a wall's restart)
+# The wall's place is learnt only once Kw is known to a third (its sd below Kw / 3): the
+# place acts on the force through Kw (d force / d xw0 = -Kw), and a linearisation about a
+# Kw that is still +-3000 N/m moved the place on the noise. In the first 0.3 s after a
+# contact was found the filter took the wall 1.4 mm far at 12 and 14 bit (Dw 29 for 2), and
+# 0.8 mm at 10 bit, where the slow information kept a third of it at 60 s (the 10-bit
+# offsets' Kw +0.80 +- 0.61 %); with the place held +0.25 and +0.11 mm at 12 and 14 bit,
+# +0.31 mm at 10 bit, Kw +0.11 +- 0.62 % (benchmarks/first_contact.py). With an exact
+# reading the place does not move in that time either (24 bit: the fit's -0.5 mm stays).
+PLACE_HOLD_Z = 3.0
 XW_WALK_TIME = 1.0      # [s] in contact over which the wall place's random walk decays
 
 
@@ -340,18 +349,19 @@ def wall_contact(x, L):
 
 
 @njit(cache=True)
-def _scalar_update(x, P, j, y, R, freeze_wall, K):
+def _scalar_update(x, P, j, y, R, freeze, K):
     """Direct-state measurement of state j (``_pair_update`` with h = e_j)."""
-    return _pair_update(x, P, j, j, 0.0, y, R, freeze_wall, K)
+    return _pair_update(x, P, j, j, 0.0, y, R, freeze, K)
 
 
 @njit(cache=True)
-def _pair_update(x, P, i, j, g, y, R, freeze_wall, K):
+def _pair_update(x, P, i, j, g, y, R, freeze, K):
     """Measurement of ``x[i] + g x[j]``: Joseph-form update, in place.
 
     h = e_i + g e_j, so S = h' P h + R and K = P h / S. The Joseph form
     P <- (I - K h') P (I - K h')' + K R K' stays symmetric PSD in floating point and is
-    valid for any gain, which lets us zero the wall entries of K out of contact.
+    valid for any gain, which lets us zero the wall entries of K: ``freeze`` 2 out of
+    contact (Kw, Dw and the place), 1 the place alone (``PLACE_HOLD_Z``), 0 none.
     """
     n = x.shape[0]
     ph = np.empty(n)
@@ -361,10 +371,11 @@ def _pair_update(x, P, i, j, g, y, R, freeze_wall, K):
     for a in range(n):
         K[a] = ph[a] / S
     K[IQE] = 0.0            # considered, not estimated (``_q1_cell``)
-    if freeze_wall:
-        K[IKW] = 0.0
-        K[IDW] = 0.0
+    if freeze > 0:
         K[IXW] = 0.0
+        if freeze > 1:
+            K[IKW] = 0.0
+            K[IDW] = 0.0
     for a in range(n):
         x[a] += K[a] * y
     for a in range(n):
@@ -423,7 +434,12 @@ def ekf_update(x, P, z, cfg, phys, aux, y_out, s_out):
     r_dot, Kvsa; NaN where unused) and accumulates the NIS in ``aux``.
     """
     K = np.empty(x.shape[0])
-    freeze = aux[A_CONTACT] == 0.0
+    if aux[A_CONTACT] == 0.0:
+        freeze = 2
+    elif x[IKW] < PLACE_HOLD_Z * math.sqrt(P[IKW, IKW]):
+        freeze = 1
+    else:
+        freeze = 0
     for i in range(5):
         y_out[i] = np.nan
         s_out[i] = np.nan

@@ -366,3 +366,28 @@ def test_parked_pivots_quantisation_is_one_error_not_white_noise():
     # (never renewed while parked; the dynamics tell a little about it)
     qe_sd = np.sqrt(res.var[late, IQE]) / (rig.q1_resolution / math.sqrt(12.0))
     assert np.all((qe_sd > 0.8) & (qe_sd <= 1.0)) and np.all(np.diff(qe_sd) <= 1e-9)
+
+
+def test_first_contact_does_not_move_the_wall_on_the_readings_noise():
+    """Just after a contact is found Kw is still +-3000 N/m wide, and the place acts on the
+    force only through Kw: learnt then, it moved on the output reading's noise, 1.4 mm far
+    on average 0.3 s after the contact at 14 bit (with an exact reading it does not move),
+    and at 10 bit the slow information kept a third of that for a minute, Kw +0.8 % with
+    it. The place is learnt once Kw is known to a third (``ekf.PLACE_HOLD_Z``)."""
+    place, kw_err = [], []
+    for offset in (-0.005, -0.001, 0.001, 0.005):
+        for seed in (3, 4, 5):
+            rest = R14.wall_rest + offset
+            rig = R14.replace(sample_rate=200.0)
+            rec = simulate(rig, 3.0, kvsa_reference=400.0, wall=Wall(1000.0, 2.0, rest),
+                           profile=Profile(kind='random', seed=seed), effects=None)
+            res = estimate(rig, rec.t, rec.y, rec.t, rec.u, EstimatorConfig(wall_rest_std=0.01))
+            k = int(np.flatnonzero(res.contact)[0]) + int(0.3 * rig.sample_rate)
+            place.append(res.x[k, IXW] - rest)
+            rest = R10.wall_rest + offset
+            rec = simulate(R10, 60.0, kvsa_reference=400.0, wall=Wall(1000.0, 2.0, rest),
+                           profile=Profile(kind='random', seed=seed), effects=PARASITIC)
+            res = estimate(R10, rec.t, rec.y, rec.t, rec.u, EstimatorConfig(wall_rest_std=0.01))
+            kw_err.append(res.kw[-1] / 1000.0 - 1.0)
+    assert abs(np.mean(place)) < 0.6e-3, np.round(1e3 * np.array(place), 2)
+    assert abs(np.mean(kw_err)) < 0.004, np.round(1e2 * np.array(kw_err), 2)

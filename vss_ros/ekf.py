@@ -32,7 +32,8 @@ Deviations from the report, each measured in ``benchmarks/accuracy.py``:
   observable there, so they hold instead of drifting.
 - the wall is not the rig file's (SPEC 1.3): its rest position ``xw0`` is a state whose
   prior is the rig file's value with the width ``wall_rest_std`` (found in the data at each
-  contact: ``_watch_contact``, ``ekf_step``); the wall force is clipped at zero (the string
+  contact: ``_watch_contact``, ``ekf_step``; learnt once Kw is known to a third,
+  ``PLACE_HOLD_Z``); the wall force is clipped at zero (the string
   cannot push) in the dynamics and the Jacobians; Kw, Dw are learnt afresh when the wall
   torque's residual says the wall changed (``_watch_change``) or a wall gone has not been
   seen for a while (``_watch_absence``), and forget (a fading factor on their covariance,

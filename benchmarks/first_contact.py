@@ -44,7 +44,7 @@ def run(job: tuple[int, float, int]) -> list[float]:
     rec = simulate(rig, 60.0, kvsa_reference=400.0, wall=Wall(KW, 2.0, rest),
                    profile=Profile(kind='random', seed=seed))
     res = estimate(rig, rec.t, rec.y, rec.t, rec.u, EstimatorConfig(wall_rest_std=0.01))
-    k0 = int(np.flatnonzero(res.contact)[0])
+    k0 = int(np.searchsorted(res.t, res.first_contact()))
     idx = [k0 + 1, k0 + int(0.3 * rig.sample_rate), int(10.0 * rig.sample_rate),
            len(rec.t) - 1]
     err = [1e3 * (res.x[i, IXW] - rest) for i in idx]

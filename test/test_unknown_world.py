@@ -374,20 +374,20 @@ def test_first_contact_does_not_move_the_wall_on_the_readings_noise():
     on average 0.3 s after the contact at 14 bit (with an exact reading it does not move),
     and at 10 bit the slow information kept a third of that for a minute, Kw +0.8 % with
     it. The place is learnt once Kw is known to a third (``ekf.PLACE_HOLD_Z``)."""
+    rig = encoder_rig(14, 200.0)
     place, kw_err = [], []
     for offset in (-0.005, -0.001, 0.001, 0.005):
         for seed in (3, 4, 5):
-            rest = R14.wall_rest + offset
-            rig = R14.replace(sample_rate=200.0)
+            rest = rig.wall_rest + offset
             rec = simulate(rig, 3.0, kvsa_reference=400.0, wall=Wall(1000.0, 2.0, rest),
                            profile=Profile(kind='random', seed=seed), effects=None)
-            res = estimate(rig, rec.t, rec.y, rec.t, rec.u, EstimatorConfig(wall_rest_std=0.01))
-            k = int(np.flatnonzero(res.contact)[0]) + int(0.3 * rig.sample_rate)
+            res = estimate(rig, rec.t, rec.y, rec.t, rec.u, UNKNOWN)
+            k = np.searchsorted(res.t, res.first_contact()) + int(0.3 * rig.sample_rate)
             place.append(res.x[k, IXW] - rest)
             rest = R10.wall_rest + offset
             rec = simulate(R10, 60.0, kvsa_reference=400.0, wall=Wall(1000.0, 2.0, rest),
                            profile=Profile(kind='random', seed=seed), effects=PARASITIC)
-            res = estimate(R10, rec.t, rec.y, rec.t, rec.u, EstimatorConfig(wall_rest_std=0.01))
+            res = estimate(R10, rec.t, rec.y, rec.t, rec.u, UNKNOWN)
             kw_err.append(res.kw[-1] / 1000.0 - 1.0)
     assert abs(np.mean(place)) < 0.6e-3, np.round(1e3 * np.array(place), 2)
     assert abs(np.mean(kw_err)) < 0.004, np.round(1e2 * np.array(kw_err), 2)

@@ -116,6 +116,7 @@ FRESH_RATE_STD = 0.5    # [rad/s] the lever's rate at a fresh start (and a wall'
 # +0.31 mm at 10 bit, Kw +0.11 +- 0.62 % (benchmarks/first_contact.py). With an exact
 # reading the place does not move in that time either (24 bit: the fit's -0.5 mm stays).
 PLACE_HOLD_Z = 3.0
+FREEZE_PLACE, FREEZE_WALL = 1, 2   # ``_pair_update``: zero the place's gain; all three wall states'
 XW_WALK_TIME = 1.0      # [s] in contact over which the wall place's random walk decays
 
 
@@ -361,8 +362,9 @@ def _pair_update(x, P, i, j, g, y, R, freeze, K):
 
     h = e_i + g e_j, so S = h' P h + R and K = P h / S. The Joseph form
     P <- (I - K h') P (I - K h')' + K R K' stays symmetric PSD in floating point and is
-    valid for any gain, which lets us zero the wall entries of K: ``freeze`` 2 out of
-    contact (Kw, Dw and the place), 1 the place alone (``PLACE_HOLD_Z``), 0 none.
+    valid for any gain, which lets us zero the wall entries of K: ``freeze`` FREEZE_WALL
+    out of contact (Kw, Dw and the place), FREEZE_PLACE the place alone
+    (``PLACE_HOLD_Z``), 0 none.
     """
     n = x.shape[0]
     ph = np.empty(n)
@@ -372,9 +374,9 @@ def _pair_update(x, P, i, j, g, y, R, freeze, K):
     for a in range(n):
         K[a] = ph[a] / S
     K[IQE] = 0.0            # considered, not estimated (``_q1_cell``)
-    if freeze > 0:
+    if freeze >= FREEZE_PLACE:
         K[IXW] = 0.0
-        if freeze > 1:
+        if freeze == FREEZE_WALL:
             K[IKW] = 0.0
             K[IDW] = 0.0
     for a in range(n):
@@ -436,9 +438,9 @@ def ekf_update(x, P, z, cfg, phys, aux, y_out, s_out):
     """
     K = np.empty(x.shape[0])
     if aux[A_CONTACT] == 0.0:
-        freeze = 2
+        freeze = FREEZE_WALL
     elif x[IKW] < PLACE_HOLD_Z * math.sqrt(P[IKW, IKW]):
-        freeze = 1
+        freeze = FREEZE_PLACE
     else:
         freeze = 0
     for i in range(5):

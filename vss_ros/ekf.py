@@ -116,7 +116,8 @@ FRESH_RATE_STD = 0.5    # [rad/s] the lever's rate at a fresh start (and a wall'
 # +0.31 mm at 10 bit, Kw +0.11 +- 0.62 % (benchmarks/first_contact.py). With an exact
 # reading the place does not move in that time either (24 bit: the fit's -0.5 mm stays).
 PLACE_HOLD_Z = 3.0
-FREEZE_PLACE, FREEZE_WALL = 1, 2   # ``_pair_update``: zero the place's gain; all three wall states'
+# ``_pair_update``'s gain masks: the place's alone; all three wall states'
+FREEZE_PLACE, FREEZE_WALL = 1, 2
 XW_WALK_TIME = 1.0      # [s] in contact over which the wall place's random walk decays
 
 

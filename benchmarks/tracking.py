@@ -4,8 +4,8 @@ stays within 2 % after the change, Kw and Dw errors at the end, and the share of
 from 0.5 s after the change on whose 95 % interval holds the true Kw; for the scenario's
 own random motion and, beside it, over ``--seeds`` further motions (median and worst).
 
-Run: ``python benchmarks/tracking.py [--seeds 8] [--false-changes] [--missed-changes]
-[--oracle]``. 60 s per recording.
+Run: ``python benchmarks/tracking.py [--seeds 8] [--bits 10] [--only TEXT] [--false-changes]
+[--missed-changes] [--oracle]``. 60 s per recording.
 """
 from __future__ import annotations
 
@@ -39,29 +39,32 @@ class Case:
     effects: object = PARASITIC
 
 
-def cases() -> list[Case]:
+def cases(bits: int = 10) -> list[Case]:
+    """The scenarios; ``bits``: the output encoder of the 200 Hz rig (the report's 10)."""
+    r10 = R10 if bits == 10 else encoder_rig(bits, 200.0)
+    b = f'{bits} bit'
     out = []
     for off in (-0.005, -0.001, 0.001, 0.005):
-        out.append(Case(f'wall {1e3 * off:+.0f} mm, 10 bit (width 10 mm)', R10,
-                        Wall(1000.0, 2.0, R10.wall_rest + off), 0.0, 1000.0, 2.0, UNKNOWN))
+        out.append(Case(f'wall {1e3 * off:+.0f} mm, {b} (width 10 mm)', r10,
+                        Wall(1000.0, 2.0, r10.wall_rest + off), 0.0, 1000.0, 2.0, UNKNOWN))
     out += [
-        Case('Kw 1000 -> 200 at 30 s, 10 bit', R10,
+        Case(f'Kw 1000 -> 200 at 30 s, {b}', r10,
              [(0.0, Wall(1000.0, 2.0)), (30.0, Wall(200.0, 2.0))], 30.0, 200.0, 2.0),
-        Case('Kw 200 -> 1000 at 30 s, 10 bit', R10,
+        Case(f'Kw 200 -> 1000 at 30 s, {b}', r10,
              [(0.0, Wall(200.0, 2.0)), (30.0, Wall(1000.0, 2.0))], 30.0, 1000.0, 2.0),
         Case('Dw 2 -> 50 at 30 s, 14 bit', R14,
              [(0.0, Wall(1000.0, 2.0)), (30.0, Wall(1000.0, 50.0))], 30.0, 1000.0, 50.0,
              effects=None),
-        Case('contact lost 30-31 s, then Kw 200, 10 bit', R10,
+        Case(f'contact lost 30-31 s, then Kw 200, {b}', r10,
              [(0.0, Wall(1000.0, 2.0)), (30.0, Wall(1000.0, 2.0, 1.0)),
               (31.0, Wall(200.0, 2.0))], 31.0, 200.0, 2.0),
         Case('Dw 500, clip active, 14 bit', R14, Wall(1000.0, 500.0), 0.0, 1000.0, 500.0,
              profile=Profile(kind='random', seed=2, frequency=2.5, amplitude=0.08),
              effects=None),
-        Case('unchanged wall, 10 bit (for reference)', R10, Wall(1000.0, 2.0), 0.0, 1000.0,
+        Case(f'unchanged wall, {b} (for reference)', r10, Wall(1000.0, 2.0), 0.0, 1000.0,
              2.0),
         # a new wall against a fresh start on it, and the same changes on the 14-bit rig
-        Case('fresh start on Kw 200, 10 bit (reference)', R10, Wall(200.0, 2.0), 0.0, 200.0,
+        Case(f'fresh start on Kw 200, {b} (reference)', r10, Wall(200.0, 2.0), 0.0, 200.0,
              2.0),
         Case('Kw 1000 -> 200 at 30 s, 14 bit', R14,
              [(0.0, Wall(1000.0, 2.0)), (30.0, Wall(200.0, 2.0))], 30.0, 200.0, 2.0,
@@ -167,12 +170,17 @@ def main() -> None:
     ap.add_argument('--oracle', action='store_true',
                     help='also a fresh start at each change (the new wall there throughout, '
                          'and on the recording itself)')
+    ap.add_argument('--bits', type=int, default=10,
+                    help="output encoder bits of the 200 Hz rig's scenarios (the report's 10)")
+    ap.add_argument('--only', default='',
+                    help='only the scenarios whose name contains this text')
     args = ap.parse_args()
+    todo = [c for c in cases(args.bits) if args.only in c.name]
     t_start = time.time()
     print(f'{"scenario":44s} {"to 2 %":>7s} {"Kw err":>7s} {"Dw end":>7s} {"cover":>6s} '
           f'{"Dw cov":>6s}  {"to 2 %: median, worst":>22s} {"|Kw err| worst":>14s} '
           f'{"cover worst":>11s} {"Dw cov worst":>12s}  restarts [s]')
-    for c in cases():
+    for c in todo:
         r = run(c)
         more = [run(c, k) for k in range(1, args.seeds + 1)]
         rs = ', '.join(f'{t:.2f}' for t in r['restarts'][:3])
@@ -189,7 +197,7 @@ def main() -> None:
         print('oracle: a fresh start at the change on the same motions, with the new wall '
               'there throughout | on the recording itself (own motion; median, worst over '
               'the further ones)')
-        for c in cases():
+        for c in todo:
             if isinstance(c.walls, list):
                 cols = []
                 for same in (False, True):

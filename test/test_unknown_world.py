@@ -391,3 +391,22 @@ def test_first_contact_does_not_move_the_wall_on_the_readings_noise():
             kw_err.append(res.kw[-1] / 1000.0 - 1.0)
     assert abs(np.mean(place)) < 0.6e-3, np.round(1e3 * np.array(place), 2)
     assert abs(np.mean(kw_err)) < 0.004, np.round(1e2 * np.array(kw_err), 2)
+
+
+def test_a_place_the_contact_could_not_fit_is_learnt_from_the_data():
+    """A contact found where the detector's window shows no kink (here 1 mm into a wall
+    5 mm off the rig file, at 11 bit, with the free motion's torque rising along the
+    window) leaves the place at its prior, 10 mm wide. Held until Kw is known to a third,
+    as a fitted place is, Kw never got there (369 +- 216 N/m at 60 s for 1000, Dw 40 +- 5
+    for 2): the place is then learnt from the first sample."""
+    rig = encoder_rig(11, 200.0)
+    rest = rig.wall_rest + 0.005
+    rec = simulate(rig, 60.0, kvsa_reference=400.0, wall=Wall(1000.0, 2.0, rest),
+                   profile=Profile(kind='random', seed=4), effects=PARASITIC)
+    res = estimate(rig, rec.t, rec.y, rec.t, rec.u, UNKNOWN)
+    k = np.searchsorted(res.t, res.first_contact()) + 2
+    assert math.sqrt(res.var[k, IXW]) > 0.009         # no place from the detector
+    kw, lo, hi = res.final('kw')
+    assert abs(kw / 1000.0 - 1.0) < 0.02 and lo <= 1000.0 <= hi, (kw, lo, hi)
+    xw, xlo, xhi = res.final('wall_rest')
+    assert abs(xw - rest) < 0.5e-3 and xlo <= rest <= xhi, (xw, xlo, xhi)

@@ -32,8 +32,8 @@ Deviations from the report, each measured in ``benchmarks/accuracy.py``:
   observable there, so they hold instead of drifting.
 - the wall is not the rig file's (SPEC 1.3): its rest position ``xw0`` is a state whose
   prior is the rig file's value with the width ``wall_rest_std`` (found in the data at each
-  contact: ``_watch_contact``, ``ekf_step``; learnt once Kw is known to a third,
-  ``PLACE_HOLD_Z``); the wall force is clipped at zero (the string
+  contact: ``_watch_contact``, ``ekf_step``; a fitted place learnt once Kw is known to a
+  third, ``PLACE_HOLD_Z``); the wall force is clipped at zero (the string
   cannot push) in the dynamics and the Jacobians; Kw, Dw are learnt afresh when the wall
   torque's residual says the wall changed (``_watch_change``) or a wall gone has not been
   seen for a while (``_watch_absence``), and forget (a fading factor on their covariance,
@@ -91,12 +91,13 @@ N_CFG = 42
 # contact detector's hinge fit; the drives' velocities [m/s, rad/s] (``_drive``) and
 # whether they are set; the free-motion wall torque's negative samples and their mean square;
 # the pivot position [m] the pivot encoder's error ``q1_error`` belongs to (``_q1_cell``;
-# NaN: none drawn yet)
+# NaN: none drawn yet); 1 while the wall place is the prior's (no kink at the contact:
+# learnt from the first sample, not held till Kw is known)
 (A_TC, A_NIS, A_NNIS, A_CONTACT, A_FOUND, A_MS, A_NFREE, A_ABOVE, A_OUT, A_HEAD, A_NBUF,
  A_CONTACTS, A_EVAR, A_NE, A_RUN, A_CHANGES, A_REWIND, A_HHEAD, A_HFILL,
  A_FNIS, A_ABSENT, A_FADED, A_SEEN, A_HKW, A_HDW, A_V1, A_V2, A_VSET, A_NNEG,
- A_MSN, A_Q1CELL) = range(31)
-N_AUX = 31
+ A_MSN, A_Q1CELL, A_XWFREE) = range(32)
+N_AUX = 32
 DETECT_WINDOW = 0.5     # [s] of (r, T_w) history the contact detector fits its hinge to
 FADE_CHANGE = math.log(100.0)  # a fading episode widening Kw's variance this much: a change
 SUBSTEP_DAMPING = 0.15  # largest h (Dvsa + Dw L^2) / J of a sub-step in contact
@@ -115,6 +116,9 @@ FRESH_RATE_STD = 0.5    # [rad/s] the lever's rate at a fresh start (and a wall'
 # offsets' Kw +0.80 +- 0.61 %); with the place held +0.25 and +0.11 mm at 12 and 14 bit,
 # +0.31 mm at 10 bit, Kw +0.11 +- 0.62 % (benchmarks/first_contact.py). With an exact
 # reading the place does not move in that time either (24 bit: the fit's -0.5 mm stays).
+# Not a place the detector could not fit (no kink in its window: the prior's place, 10 mm
+# wide): held, Kw never got to a third (an 11-bit wall 5 mm off: 369 +- 216 N/m at 60 s),
+# so that one is learnt from the first sample (``A_XWFREE``), as before the hold.
 PLACE_HOLD_Z = 3.0
 # ``_pair_update``'s gain masks: the place's alone; all three wall states'
 FREEZE_PLACE, FREEZE_WALL = 1, 2
@@ -441,9 +445,10 @@ def ekf_update(x, P, z, cfg, phys, aux, y_out, s_out):
     if aux[A_CONTACT] == 0.0:
         freeze = FREEZE_WALL
     elif x[IKW] < PLACE_HOLD_Z * math.sqrt(P[IKW, IKW]):
-        freeze = FREEZE_PLACE
+        freeze = 0 if aux[A_XWFREE] > 0.0 else FREEZE_PLACE
     else:
         freeze = 0
+        aux[A_XWFREE] = 0.0     # Kw known: from here the place is the data's, and held
     for i in range(5):
         y_out[i] = np.nan
         s_out[i] = np.nan
@@ -566,8 +571,8 @@ def _hinge_sse(buf, nbuf, L, xc, st, ab):
 def _hinge_fit(buf, nbuf, L, rstep):
     """The wall from the detector's history: the least-squares hinge of ``_hinge_sse`` (the
     wall's spring and damper starting at ``xw0``), over a grid of ``xw0``. Returns (xw0 [m],
-    its std [m], the fit's Kw [N/m] and Dw [N s/m]); the std is a quarter of the width of
-    the region within 2 sigma of the best fit.
+    its std [m], the fit's Kw [N/m] and Dw [N s/m], whether the window has a kink); the std
+    is a quarter of the width of the region within 2 sigma of the best fit.
     """
     rmin, rmax, st = 1e300, -1e300, 0.0
     for i in range(nbuf):
@@ -591,9 +596,10 @@ def _hinge_fit(buf, nbuf, L, rstep):
             last = max(last, g)
     xw = lo + (hi - lo) * best / (ng - 1)
     std = 0.25 * (hi - lo) * (last - first + 1) / (ng - 1)
-    if first == 0:          # no kink in the window (contact from the start): the prior rules
+    kink = first > 0
+    if not kink:            # no kink in the window (contact from the start): the prior rules
         std = 1.0
-    return xw, max(std, L * rstep / math.sqrt(12.0)), a / L, b / (L * L)
+    return xw, max(std, L * rstep / math.sqrt(12.0)), a / L, b / (L * L), kink
 
 
 @njit(cache=True)
@@ -737,7 +743,8 @@ def _watch_contact(x, P, ul, cfg, phys, aux, buf):
         P[IXW, i] = 0.0
     s0 = cfg[C_XW_STD]
     m0 = cfg[C_XW_PRIOR]
-    xh, sh, aux[A_HKW], aux[A_HDW] = _hinge_fit(buf, int(aux[A_NBUF]), L, cfg[C_RSTEP])
+    xh, sh, aux[A_HKW], aux[A_HDW], kink = _hinge_fit(buf, int(aux[A_NBUF]), L, cfg[C_RSTEP])
+    aux[A_XWFREE] = 0.0 if kink else 1.0
     # the SVF rounds the hinge (the filtered torque of a hinge lies above the hinge of the
     # filtered angle), which moves the fitted wall nearer by up to the distance the lever
     # travels in the filter's delay: that is the fit's width at least

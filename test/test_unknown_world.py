@@ -393,20 +393,40 @@ def test_first_contact_does_not_move_the_wall_on_the_readings_noise():
     assert abs(np.mean(kw_err)) < 0.004, np.round(1e2 * np.array(kw_err), 2)
 
 
-def test_a_place_the_contact_could_not_fit_is_learnt_from_the_data():
-    """A contact found where the detector's window shows no kink (here 1 mm into a wall
-    5 mm off the rig file, at 11 bit, with the free motion's torque rising along the
-    window) leaves the place at its prior, 10 mm wide. Held until Kw is known to a third,
-    as a fitted place is, Kw never got there (369 +- 216 N/m at 60 s for 1000, Dw 40 +- 5
-    for 2): the place is then learnt from the first sample."""
+def test_a_wall_found_lightly_touched_is_learnt_at_11_bit():
+    """The recording stop 22's filter got wrong (11 bit, a wall 5 mm beyond the rig file's,
+    found 0.93 mm in with the free motion's own torque rising along the window): the hinge
+    found no kink, the place stayed at its prior, 10 +- 10 mm, and held until Kw was known
+    to a third it deadlocked: Kw 392 N/m at 60 s for 1000 (Dw 40 +- 5 for 2). Now the
+    hinge is fitted on the free motion's torque (``ekf._hinge_fit``), and a place the
+    detector cannot fit is learnt from the first sample (``ekf.A_XWFREE``)."""
     rig = encoder_rig(11, 200.0)
     rest = rig.wall_rest + 0.005
     rec = simulate(rig, 60.0, kvsa_reference=400.0, wall=Wall(1000.0, 2.0, rest),
                    profile=Profile(kind='random', seed=4), effects=PARASITIC)
     res = estimate(rig, rec.t, rec.y, rec.t, rec.u, UNKNOWN)
-    k = np.searchsorted(res.t, res.first_contact()) + 2
-    assert math.sqrt(res.var[k, IXW]) > 0.009         # no place from the detector
     kw, lo, hi = res.final('kw')
-    assert abs(kw / 1000.0 - 1.0) < 0.02 and lo <= 1000.0 <= hi, (kw, lo, hi)
+    assert abs(kw / 1000.0 - 1.0) < 0.01 and lo <= 1000.0 <= hi, (kw, lo, hi)
+    dw, dlo, dhi = res.final('dw')
+    assert dlo <= 2.0 <= dhi, (dw, dlo, dhi)
     xw, xlo, xhi = res.final('wall_rest')
     assert abs(xw - rest) < 0.5e-3 and xlo <= rest <= xhi, (xw, xlo, xhi)
+
+
+def test_a_light_first_touch_is_fitted_above_the_free_motions_own_torque():
+    """A contact found 0.6-0.9 mm into the wall (11 and 12 bit: the threshold is low), in a
+    window whose free motion carries its own torque (here the belt's and the frame's
+    damping, not in the model): at 12 bit it was fitted as a 22 N/m wall 8.7 mm short of
+    the true one, and Kw ended 2.8 % low, outside its interval (with a free-motion damping
+    term in the fit instead, the 11-bit one 18.8 mm short, Kw -46 %). The hinge that does
+    make the contact the detector found is the one on the free motion's torque."""
+    for bits in (11, 12):
+        rig = encoder_rig(bits, 200.0)
+        rest = rig.wall_rest + 0.001
+        rec = simulate(rig, 60.0, kvsa_reference=400.0, wall=Wall(1000.0, 2.0, rest),
+                       profile=Profile(kind='random', seed=8), effects=PARASITIC)
+        res = estimate(rig, rec.t, rec.y, rec.t, rec.u, UNKNOWN)
+        k = np.searchsorted(res.t, res.first_contact()) + 2
+        assert abs(res.x[k, IXW] - rest) < 1.5e-3, (bits, res.x[k, IXW], rest)
+        kw, lo, hi = res.final('kw')
+        assert abs(kw / 1000.0 - 1.0) < 0.01 and lo <= 1000.0 <= hi, (bits, kw, lo, hi)

@@ -430,3 +430,28 @@ def test_a_light_first_touch_is_fitted_above_the_free_motions_own_torque():
         assert abs(res.x[k, IXW] - rest) < 1.5e-3, (bits, res.x[k, IXW], rest)
         kw, lo, hi = res.final('kw')
         assert abs(kw / 1000.0 - 1.0) < 0.01 and lo <= 1000.0 <= hi, (bits, kw, lo, hi)
+
+
+def test_a_change_the_fading_found_is_learnt_afresh_from_where_it_came():
+    """A change the torque residual's run test does not call (the fading filter's widened
+    Kw swings the residual's sign) but a fading episode does (Kw's variance widened 100
+    times) is learnt afresh from its likeliest sample, as a detected one. Before, it was
+    only counted: an 11-bit stiffer wall took Dw to 475 +- 47 N s/m for 2 in 0.2 s, still
+    111 +- 23 five seconds later; a 200 N/m wall back 1 s after a loss at 10 bit stayed at
+    Kw 0 +- 41 (Dw 46 +- 20 from the lever's ringing), covered 85 % of the time after it."""
+    rig = encoder_rig(11, 200.0)
+    rec = simulate(rig, 40.0, kvsa_reference=400.0,
+                   wall=[(0.0, Wall(200.0, 2.0)), (30.0, Wall(1000.0, 2.0))],
+                   profile=Profile(kind='random', seed=11), effects=PARASITIC)
+    res = estimate(rig, rec.t, rec.y, rec.t, rec.u, EstimatorConfig())
+    changes = res.restarts()
+    assert changes.size == 1 and 30.0 <= changes[0] < 30.3, changes
+    late = rec.t > 30.5
+    assert coverage(res.dw[late], res.var[late, IDW], 2.0) > 0.9
+    assert np.all(res.dw[rec.t > 31.0] < 20.0), res.dw[rec.t > 31.0].max()
+    assert abs(res.kw[-1] / 1000.0 - 1.0) < 0.01
+    rec, res = _wall_gone_and_back(seed=9)
+    after = res.restarts()[res.restarts() > 29.0]
+    assert after.size == 2 and 31.0 < after[1] < 31.4, after
+    late = rec.t > 31.5
+    assert coverage(res.kw[late], res.var[late, IKW], 200.0) > 0.9

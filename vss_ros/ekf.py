@@ -92,12 +92,13 @@ N_CFG = 42
 # whether they are set; the free-motion wall torque's negative samples and their mean square;
 # the pivot position [m] the pivot encoder's error ``q1_error`` belongs to (``_q1_cell``;
 # NaN: none drawn yet); 1 while the wall place is the prior's (no kink at the contact:
-# learnt from the first sample, not held till Kw is known)
+# learnt from the first sample, not held till Kw is known); the samples since this fading
+# episode began
 (A_TC, A_NIS, A_NNIS, A_CONTACT, A_FOUND, A_MS, A_NFREE, A_ABOVE, A_OUT, A_HEAD, A_NBUF,
  A_CONTACTS, A_EVAR, A_NE, A_RUN, A_CHANGES, A_REWIND, A_HHEAD, A_HFILL,
  A_FNIS, A_ABSENT, A_FADED, A_SEEN, A_HKW, A_HDW, A_V1, A_V2, A_VSET, A_NNEG,
- A_MSN, A_Q1CELL, A_XWFREE) = range(32)
-N_AUX = 32
+ A_MSN, A_Q1CELL, A_XWFREE, A_FADEN) = range(33)
+N_AUX = 33
 DETECT_WINDOW = 0.5     # [s] of (r, T_w) history the contact detector fits its hinge to
 FADE_CHANGE = math.log(100.0)  # a fading episode widening Kw's variance this much: a change
 SUBSTEP_DAMPING = 0.15  # largest h (Dvsa + Dw L^2) / J of a sub-step in contact
@@ -950,17 +951,32 @@ def _fade(P, cfg, aux, contact):
     now and then, and with the sum reset at each dip a 200 -> 1000 N/m step on the sine,
     re-learnt by fading, went uncounted (2 of 287 change times from 12.5 to 30 s; live:
     ``wall_changes`` 0 in two CI runs of the wall-change test).
+
+    A change so counted is learnt afresh from its likeliest sample (``_rerun_changed``,
+    from the episode's start ``A_FADEN`` samples back), as one the residual test found: only
+    counted, the fading's own excursions stayed in the estimate. With Kw and Dw widened to
+    their priors and Kw held at 0 by its projection, an 11-bit stiffer wall took Dw to
+    475 +- 47 N s/m for 2 in 0.2 s (Dw covered 17.9 % of the time after it, still 14 at 60 s;
+    now 100 %); a 10-bit lost contact's lever ringing took Dw to 46 +- 20 and the wall back
+    1 s later was not seen (Kw covered 84.7 %; now 100 %). False changes in 64 minutes of
+    unchanging walls: 6 before, 6 after (``benchmarks/tracking.py --false-changes``).
     """
     if contact > 0.0 and cfg[C_FADE_T] > 0.0 and aux[A_FNIS] > cfg[C_FADE_NIS]:
         lnf = math.log(_fade_wall(P, aux[A_FNIS] / cfg[C_FADE_NIS], cfg))
         if aux[A_FADED] < 0.0:
             aux[A_FADED] = -1.0
         else:
+            if aux[A_FADED] == 0.0:
+                aux[A_FADEN] = 0.0
             aux[A_FADED] += lnf
+            aux[A_FADEN] += 1.0
             if aux[A_FADED] > FADE_CHANGE and aux[A_TC] > cfg[C_CHG_WARM]:
                 _count_change(aux)
                 aux[A_FADED] = -1.0
+                if aux[A_REWIND] == 0.0:
+                    _request_change_rerun(aux, cfg, aux[A_FADEN])
     elif aux[A_FADED] > 0.0:
+        aux[A_FADEN] += 1.0
         aux[A_FADED] *= math.exp(-cfg[C_TS] / FADE_GAP)
         if aux[A_FADED] < 0.01:     # a widening by 1 %: the episode is over
             aux[A_FADED] = 0.0

@@ -41,30 +41,30 @@ class Case:
 
 def cases(bits: int = 10) -> list[Case]:
     """The scenarios; ``bits``: the output encoder of the 200 Hz rig (the report's 10)."""
-    r10 = R10 if bits == 10 else encoder_rig(bits, 200.0)
+    coarse = R10 if bits == 10 else encoder_rig(bits, 200.0)   # the 200 Hz rig
     b = f'{bits} bit'
     out = []
     for off in (-0.005, -0.001, 0.001, 0.005):
-        out.append(Case(f'wall {1e3 * off:+.0f} mm, {b} (width 10 mm)', r10,
-                        Wall(1000.0, 2.0, r10.wall_rest + off), 0.0, 1000.0, 2.0, UNKNOWN))
+        out.append(Case(f'wall {1e3 * off:+.0f} mm, {b} (width 10 mm)', coarse,
+                        Wall(1000.0, 2.0, coarse.wall_rest + off), 0.0, 1000.0, 2.0, UNKNOWN))
     out += [
-        Case(f'Kw 1000 -> 200 at 30 s, {b}', r10,
+        Case(f'Kw 1000 -> 200 at 30 s, {b}', coarse,
              [(0.0, Wall(1000.0, 2.0)), (30.0, Wall(200.0, 2.0))], 30.0, 200.0, 2.0),
-        Case(f'Kw 200 -> 1000 at 30 s, {b}', r10,
+        Case(f'Kw 200 -> 1000 at 30 s, {b}', coarse,
              [(0.0, Wall(200.0, 2.0)), (30.0, Wall(1000.0, 2.0))], 30.0, 1000.0, 2.0),
         Case('Dw 2 -> 50 at 30 s, 14 bit', R14,
              [(0.0, Wall(1000.0, 2.0)), (30.0, Wall(1000.0, 50.0))], 30.0, 1000.0, 50.0,
              effects=None),
-        Case(f'contact lost 30-31 s, then Kw 200, {b}', r10,
+        Case(f'contact lost 30-31 s, then Kw 200, {b}', coarse,
              [(0.0, Wall(1000.0, 2.0)), (30.0, Wall(1000.0, 2.0, 1.0)),
               (31.0, Wall(200.0, 2.0))], 31.0, 200.0, 2.0),
         Case('Dw 500, clip active, 14 bit', R14, Wall(1000.0, 500.0), 0.0, 1000.0, 500.0,
              profile=Profile(kind='random', seed=2, frequency=2.5, amplitude=0.08),
              effects=None),
-        Case(f'unchanged wall, {b} (for reference)', r10, Wall(1000.0, 2.0), 0.0, 1000.0,
+        Case(f'unchanged wall, {b} (for reference)', coarse, Wall(1000.0, 2.0), 0.0, 1000.0,
              2.0),
         # a new wall against a fresh start on it, and the same changes on the 14-bit rig
-        Case(f'fresh start on Kw 200, {b} (reference)', r10, Wall(200.0, 2.0), 0.0, 200.0,
+        Case(f'fresh start on Kw 200, {b} (reference)', coarse, Wall(200.0, 2.0), 0.0, 200.0,
              2.0),
         Case('Kw 1000 -> 200 at 30 s, 14 bit', R14,
              [(0.0, Wall(1000.0, 2.0)), (30.0, Wall(200.0, 2.0))], 30.0, 200.0, 2.0,

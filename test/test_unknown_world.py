@@ -368,6 +368,15 @@ def test_parked_pivots_quantisation_is_one_error_not_white_noise():
     assert np.all((qe_sd > 0.8) & (qe_sd <= 1.0)) and np.all(np.diff(qe_sd) <= 1e-9)
 
 
+def _offset_wall(rig, offset, seed, duration=60.0, effects=PARASITIC):
+    """A 1000 N/m wall ``offset`` [m] beyond the rig file's, random motion ``seed``, estimated
+    with the place unknown (width 10 mm): (its rest position [m], the estimate)."""
+    rest = rig.wall_rest + offset
+    rec = simulate(rig, duration, kvsa_reference=400.0, wall=Wall(1000.0, 2.0, rest),
+                   profile=Profile(kind='random', seed=seed), effects=effects)
+    return rest, estimate(rig, rec.t, rec.y, rec.t, rec.u, UNKNOWN)
+
+
 def test_first_contact_does_not_move_the_wall_on_the_readings_noise():
     """Just after a contact is found Kw is still +-3000 N/m wide, and the place acts on the
     force only through Kw: learnt then, it moved on the output reading's noise, 1.4 mm far
@@ -378,16 +387,10 @@ def test_first_contact_does_not_move_the_wall_on_the_readings_noise():
     place, kw_err = [], []
     for offset in (-0.005, -0.001, 0.001, 0.005):
         for seed in (3, 4, 5):
-            rest = rig.wall_rest + offset
-            rec = simulate(rig, 3.0, kvsa_reference=400.0, wall=Wall(1000.0, 2.0, rest),
-                           profile=Profile(kind='random', seed=seed), effects=None)
-            res = estimate(rig, rec.t, rec.y, rec.t, rec.u, UNKNOWN)
+            rest, res = _offset_wall(rig, offset, seed, 3.0, effects=None)
             k = np.searchsorted(res.t, res.first_contact()) + int(0.3 * rig.sample_rate)
             place.append(res.x[k, IXW] - rest)
-            rest = R10.wall_rest + offset
-            rec = simulate(R10, 60.0, kvsa_reference=400.0, wall=Wall(1000.0, 2.0, rest),
-                           profile=Profile(kind='random', seed=seed), effects=PARASITIC)
-            res = estimate(R10, rec.t, rec.y, rec.t, rec.u, UNKNOWN)
+            _, res = _offset_wall(R10, offset, seed)
             kw_err.append(res.kw[-1] / 1000.0 - 1.0)
     assert abs(np.mean(place)) < 0.6e-3, np.round(1e3 * np.array(place), 2)
     assert abs(np.mean(kw_err)) < 0.004, np.round(1e2 * np.array(kw_err), 2)
@@ -400,11 +403,7 @@ def test_a_wall_found_lightly_touched_is_learnt_at_11_bit():
     to a third it deadlocked: Kw 392 N/m at 60 s for 1000 (Dw 40 +- 5 for 2). Now the
     hinge is fitted on the free motion's torque (``ekf._hinge_fit``), and a place the
     detector cannot fit is learnt from the first sample (``ekf.A_XWFREE``)."""
-    rig = encoder_rig(11, 200.0)
-    rest = rig.wall_rest + 0.005
-    rec = simulate(rig, 60.0, kvsa_reference=400.0, wall=Wall(1000.0, 2.0, rest),
-                   profile=Profile(kind='random', seed=4), effects=PARASITIC)
-    res = estimate(rig, rec.t, rec.y, rec.t, rec.u, UNKNOWN)
+    rest, res = _offset_wall(encoder_rig(11, 200.0), 0.005, seed=4)
     kw, lo, hi = res.final('kw')
     assert abs(kw / 1000.0 - 1.0) < 0.01 and lo <= 1000.0 <= hi, (kw, lo, hi)
     dw, dlo, dhi = res.final('dw')
@@ -421,11 +420,7 @@ def test_a_light_first_touch_is_fitted_above_the_free_motions_own_torque():
     term in the fit instead, the 11-bit one 18.8 mm short, Kw -46 %). The hinge that does
     make the contact the detector found is the one on the free motion's torque."""
     for bits in (11, 12):
-        rig = encoder_rig(bits, 200.0)
-        rest = rig.wall_rest + 0.001
-        rec = simulate(rig, 60.0, kvsa_reference=400.0, wall=Wall(1000.0, 2.0, rest),
-                       profile=Profile(kind='random', seed=8), effects=PARASITIC)
-        res = estimate(rig, rec.t, rec.y, rec.t, rec.u, UNKNOWN)
+        rest, res = _offset_wall(encoder_rig(bits, 200.0), 0.001, seed=8)
         k = np.searchsorted(res.t, res.first_contact()) + 2
         assert abs(res.x[k, IXW] - rest) < 1.5e-3, (bits, res.x[k, IXW], rest)
         kw, lo, hi = res.final('kw')

@@ -639,13 +639,14 @@ def _hinge_fit(buf, nbuf, head, L, rstep, thr):
         rmax = max(rmax, buf[i, 0])
     lo, hi = rmin * L - 0.02, rmax * L
     ng = 400
-    sse, sse_f = np.empty(ng), np.empty(ng)
+    sse = np.empty(ng)
     xw, c, a, b, sigma2, best = _hinge_scan(buf, nbuf, L, lo, hi, False, sse)
-    fit = _hinge_scan(buf, nbuf, L, lo, hi, True, sse_f)
-    if (_newest_torque(buf, nbuf, head, L, xw, c, a, b) < thr
-            and _newest_torque(buf, nbuf, head, L, fit[0], fit[1], fit[2], fit[3]) >= thr):
-        xw, c, a, b, sigma2, best = fit
-        sse = sse_f
+    if _newest_torque(buf, nbuf, head, L, xw, c, a, b) < thr:
+        sse_f = np.empty(ng)
+        fit = _hinge_scan(buf, nbuf, L, lo, hi, True, sse_f)
+        if _newest_torque(buf, nbuf, head, L, fit[0], fit[1], fit[2], fit[3]) >= thr:
+            xw, c, a, b, sigma2, best = fit
+            sse = sse_f
     first, last = best, best
     for g in range(ng):
         if sse[g] <= sse[best] + 4.0 * sigma2:

@@ -1,0 +1,141 @@
+"""How much the output reading can tell: issue 9's targets against the information bound.
+
+For ``tracking.py``'s scenarios on the 200 Hz rig (the four wall offsets, the softer step,
+the lost contact and the stiffer step) and its nine motions, the Cramer-Rao bound on Kw at
+the time the target names (2 s after a change; the end of the 60 s for an offset): the
+Fisher information of the output reading, with the plant simulated with that reading exact
+(24 bit), its sensitivity to the wall's Kw, Dw (and the place, for the offsets) taken by
+central differences, and the reading's error taken as white noise of the quantisation's
+variance ``q^2 / 12``. Everything else is given to the bound as known: the motion, the
+drives, the state at the change, the time of the change, the parasitic effects. Beside it,
+what a Gaussian error of the bound's sd makes of the target (the chance of being within
+it), and the filter's own error at the same time over the same motions.
+
+A quantised reading's error is bounded and a function of the signal, not white noise: the
+bound is the information of a rig whose reading errs like noise of the same size, not a
+limit a filter that knew the plant to a fraction of an encoder step could not pass. The
+filter does not know the plant that well (the belt's and the frame's damping are not in
+its model) and works with the reading as noise of that variance, inflated where the lever
+is slow.
+
+Run: ``python benchmarks/information.py [--bits 10]``.
+"""
+from __future__ import annotations
+
+import argparse
+from dataclasses import replace
+import math
+from multiprocessing import Pool
+import os
+import time
+
+import numpy as np
+from tracking import Case, cases
+
+from vss_ros.pipeline import estimate
+from vss_ros_sim.plant import simulate, Wall
+
+MOTIONS = range(9)          # the motions: tracking.py's own and its --seeds 8
+STEPS = (2.0, 0.5, 1e-5)    # finite-difference half steps: Kw [N/m], Dw [N s/m], place [m]
+
+
+def _with_wall(c: Case, theta: np.ndarray):
+    """The case's walls with the one the target is about set to ``theta`` (Kw, Dw[,
+    place offset from the case's own, m])."""
+    def moved(w: Wall) -> Wall:
+        rest = w.rest + theta[2] if len(theta) > 2 else w.rest
+        return Wall(theta[0], theta[1], rest)
+    if isinstance(c.walls, list):
+        return c.walls[:-1] + [(c.walls[-1][0], moved(c.walls[-1][1]))]
+    return moved(c.walls)
+
+
+def sensitivity(c: Case, seed_offset: int, n_par: int) -> tuple[np.ndarray, np.ndarray]:
+    """Times [s] and the exact output reading's derivatives [rad per unit] by the wall's
+    first ``n_par`` parameters (Kw, Dw, place), one column each."""
+    fine = c.rig.replace(output_encoder_bits=24)
+    profile = replace(c.profile, seed=c.profile.seed + seed_offset)
+    theta = np.array([c.kw, c.dw, 0.0][:n_par])
+    cols = []
+    for i in range(n_par):
+        r = []
+        for sign in (1.0, -1.0):
+            th = theta.copy()
+            th[i] += sign * STEPS[i]
+            rec = simulate(fine, 60.0, kvsa_reference=400.0, wall=_with_wall(c, th),
+                           profile=profile, effects=c.effects)
+            r.append(rec.y[:, 0])
+        cols.append((r[0] - r[1]) / (2.0 * STEPS[i]))
+    return rec.t, np.array(cols).T
+
+
+def bound(c: Case, seed_offset: int, t_end: float, n_par: int) -> float:
+    """The Cramer-Rao sd of Kw [N/m] from the reading over [t_change, t_end)."""
+    t, J = sensitivity(c, seed_offset, n_par)
+    m = (t >= c.t_change) & (t < t_end)
+    fisher = J[m].T @ J[m] / (c.rig.r_resolution ** 2 / 12.0)
+    return math.sqrt(np.linalg.inv(fisher)[0, 0])
+
+
+def filter_error(c: Case, seed_offset: int, t_end: float) -> float:
+    """The filter's relative Kw error at ``t_end`` [s] on the quantised recording."""
+    profile = replace(c.profile, seed=c.profile.seed + seed_offset)
+    rec = simulate(c.rig, 60.0, kvsa_reference=400.0, wall=c.walls, profile=profile,
+                   effects=c.effects)
+    res = estimate(c.rig, rec.t, rec.y, rec.t, rec.u, c.config)
+    k = min(int(round(t_end * c.rig.sample_rate)), rec.t.size - 1)
+    return (res.kw[k] - c.kw) / c.kw
+
+
+def job(args: tuple[Case, int, float]) -> tuple[float, float, float]:
+    """(bound with the place known, with it unknown (NaN: not an offset), filter error)."""
+    c, s, t_end = args
+    known = bound(c, s, t_end, 2) / c.kw
+    unknown = bound(c, s, t_end, 3) / c.kw if not isinstance(c.walls, list) else math.nan
+    return known, unknown, filter_error(c, s, t_end)
+
+
+def within(sd: float, tol: float) -> float:
+    """Chance that a Gaussian error of sd ``sd`` is within ``tol``."""
+    return math.erf(tol / (sd * math.sqrt(2.0)))
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__)
+    ap.add_argument('--bits', type=int, default=10, help='output encoder bits (200 Hz rig)')
+    args = ap.parse_args()
+    rows = []
+    for c in cases(args.bits):
+        if c.rig.sample_rate != 200.0:
+            continue
+        if isinstance(c.walls, list) and 'Kw' in c.name and 'fresh' not in c.name:
+            rows.append((c, c.t_change + 2.0, 0.02))          # within 2 % 2 s after
+        elif c.name.startswith('wall'):
+            rows.append((c, 60.0, 0.01))                      # within 1 % at the end
+    t_start = time.time()
+    with Pool(min(os.cpu_count() or 1, 4)) as pool:
+        out = pool.map(job, [(c, s, t_end) for c, t_end, _ in rows for s in MOTIONS])
+    print(f'{"scenario":40s} {"target":>16s} | {"bound sd: place known":>22s} '
+          f'{"unknown":>17s} {"P(target)":>9s} | {"filter RMS":>10s} {"within":>6s}')
+    for i, (c, t_end, tol) in enumerate(rows):
+        res = np.array(out[i * len(MOTIONS):(i + 1) * len(MOTIONS)])
+        known, unknown, err = res[:, 0], res[:, 1], res[:, 2]
+        sd = unknown if np.all(np.isfinite(unknown)) else known
+        p = np.mean([within(s, tol) for s in sd])
+        unk = (f'{100 * np.median(unknown):.2f} [{100 * unknown.min():.2f}, '
+               f'{100 * unknown.max():.2f}]' if np.all(np.isfinite(unknown)) else '-')
+        target = f'{100 * tol:.0f} % at {t_end - c.t_change:.0f} s'
+        print(f'{c.name:40s} {target:>16s} | {100 * np.median(known):9.2f} '
+              f'[{100 * known.min():.2f}, {100 * known.max():.2f}] % {unk:>17s} '
+              f'{100 * p:8.0f}% | {100 * math.sqrt(np.mean(err ** 2)):9.2f}% '
+              f'{int(np.sum(np.abs(err) <= tol)):3d}/{len(err)}')
+    print(f'bound sd: median [min, max] over the {len(MOTIONS)} motions of the Cramer-Rao sd '
+          'of Kw (relative) with the reading as white noise of q^2/12, the rest known (place '
+          'known: Kw and Dw unknown; unknown: the place too). P(target): the mean chance that '
+          'an error of that sd is within the target. Filter: its Kw error at the same time '
+          f'(RMS; how many within). {args.bits} bit, 200 Hz. Wall time '
+          f'{time.time() - t_start:.1f} s.')
+
+
+if __name__ == '__main__':
+    main()

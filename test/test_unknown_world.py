@@ -450,3 +450,22 @@ def test_a_change_the_fading_found_is_learnt_afresh_from_where_it_came():
     assert after.size == 2 and 31.0 < after[1] < 31.4, after
     late = rec.t > 31.5
     assert coverage(res.kw[late], res.var[late, IKW], 200.0) > 0.9
+
+
+def test_a_wall_relearnt_at_a_change_is_not_faded_while_the_lever_rings():
+    """A wall learnt afresh from kw0, dw0 at a change is not faded in its first FADE_GATE s:
+    the stiffer wall sets the lever ringing (some 27 Hz, 7 samples a period at 200 Hz), the
+    linearisation about a Kw still 3000 N/m wide makes the innovations large, and the
+    fading, holding Kw and Dw at their prior widths, let each sample move them by a prior's
+    width. Before, a 12-bit 200 -> 1000 N/m step took Dw to 250-720 +- 47 N s/m for 2 within
+    0.5 s on 4 of 9 motions, back only by 5 s (Kw +2 % with an sd of 0.7 % at 2 s)."""
+    rig = encoder_rig(12, 200.0)
+    for seed in (9, 11):
+        rec = simulate(rig, 34.0, kvsa_reference=400.0,
+                       wall=[(0.0, Wall(200.0, 2.0)), (30.0, Wall(1000.0, 2.0))],
+                       profile=Profile(kind='random', seed=seed), effects=PARASITIC)
+        res = estimate(rig, rec.t, rec.y, rec.t, rec.u, EstimatorConfig())
+        late = rec.t > 30.5
+        assert np.all(res.dw[late] < 20.0), (seed, res.dw[late].max())
+        assert coverage(res.dw[late], res.var[late, IDW], 2.0) > 0.9, seed
+        assert np.all(np.abs(res.kw[late] / 1000.0 - 1.0) < 0.02), seed

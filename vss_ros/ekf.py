@@ -93,12 +93,12 @@ N_CFG = 42
 # the pivot position [m] the pivot encoder's error ``q1_error`` belongs to (``_q1_cell``;
 # NaN: none drawn yet); 1 while the wall place is the prior's (no kink at the contact:
 # learnt from the first sample, not held till Kw is known); the samples since this fading
-# episode began
+# episode began; 1 while the wall is one re-learnt from kw0, dw0 at a change or a return
 (A_TC, A_NIS, A_NNIS, A_CONTACT, A_FOUND, A_MS, A_NFREE, A_ABOVE, A_OUT, A_HEAD, A_NBUF,
  A_CONTACTS, A_EVAR, A_NE, A_RUN, A_CHANGES, A_REWIND, A_HHEAD, A_HFILL,
  A_FNIS, A_ABSENT, A_FADED, A_SEEN, A_HKW, A_HDW, A_V1, A_V2, A_VSET, A_NNEG,
- A_MSN, A_Q1CELL, A_XWFREE, A_FADEN) = range(33)
-N_AUX = 33
+ A_MSN, A_Q1CELL, A_XWFREE, A_FADEN, A_RELEARNT) = range(34)
+N_AUX = 34
 DETECT_WINDOW = 0.5     # [s] of (r, T_w) history the contact detector fits its hinge to
 FADE_CHANGE = math.log(100.0)  # a fading episode widening Kw's variance this much: a change
 SUBSTEP_DAMPING = 0.15  # largest h (Dvsa + Dw L^2) / J of a sub-step in contact
@@ -106,6 +106,7 @@ MAX_SUBSTEPS = 64       # ... reached with at most this many sub-steps
 CHANGE_CANDIDATES = 32   # most change points tried when a change is detected
 FADE_MAX = 4.0          # largest fading factor (variance multiplier) of one step
 CHANGE_HOLD = 0.75      # a change test's run goes on while beyond this share of its bound
+FADE_GATE = 0.5         # [s] in contact a wall re-learnt at a change is not faded for (_fade)
 FADE_GAP = 0.25         # [s] time constant a fading episode's widening is forgotten with
 DETECT_SAMPLES = 4      # samples above the threshold in a row that make a contact
 FRESH_RATE_STD = 0.5    # [rad/s] the lever's rate at a fresh start (and a wall's restart)
@@ -961,7 +962,26 @@ def _fade(P, cfg, aux, contact):
     now 100 %); a 10-bit lost contact's lever ringing took Dw to 46 +- 20 and the wall back
     1 s later was not seen (Kw covered 84.7 %; now 100 %). False changes in 64 minutes of
     unchanging walls: 6 before, 6 after (``benchmarks/tracking.py --false-changes``).
+
+    A wall re-learnt from kw0, dw0 at a change or a return (``A_RELEARNT``) is not faded in
+    its first ``FADE_GATE`` s in contact: its Kw and Dw are at their prior widths already,
+    and the large innovations then are the linearisation about a Kw still +-3000 N/m wide
+    in a lever the change set ringing (some 27 Hz after a stiffer wall, 7 samples a period
+    at 200 Hz), not a wall that changed again; faded, Kw and Dw stayed at their prior widths
+    and each sample moved them by as much: a 12-bit 200 -> 1000 N/m step took Dw to 250-720
+    +- 47 N s/m for 2 within 0.5 s on 4 of 9 motions (Kw between 0 and 3800 N/m from sample
+    to sample), back by 5 s (Dw covered 87.9 % of the time on the worst; now 100 %, Kw
+    within 2 % in 0.04 s median, 0.06 s worst, for 0.61 and 2.35 s). A wall the contact
+    detector placed (``_place_wall``: from the hinge fit's Kw, Dw) is faded from the first
+    sample as before: not fading any wall for 0.25 s took two more of 120 random rigs below
+    90 % coverage and a third from 54 to 29 % (``benchmarks/unseen.py``), and the 14-bit
+    place 0.3 s after the contact +0.11 -> +0.52 mm (``benchmarks/first_contact.py``).
+    0.25 and 0.5 s measured alike but for a 12-bit
+    lost contact (0.92 and 0.55 s median to 2 %, 1.28 before); 2 s (the change test's
+    warm-up) left an 11-bit returning wall at -10 % (Kw covered 0 %).
     """
+    if aux[A_RELEARNT] > 0.0 and aux[A_TC] <= FADE_GATE:
+        contact = 0.0
     if contact > 0.0 and cfg[C_FADE_T] > 0.0 and aux[A_FNIS] > cfg[C_FADE_NIS]:
         lnf = math.log(_fade_wall(P, aux[A_FNIS] / cfg[C_FADE_NIS], cfg))
         if aux[A_FADED] < 0.0:
@@ -1435,6 +1455,7 @@ def _place_wall(x, P, aux, xw, pxw, cfg):
     the data's, the widths the prior's (Kw 3000 N/m for an interval of 2 at the end): next
     to nothing is counted twice."""
     _restart_wall(x, P, cfg, aux)
+    aux[A_RELEARNT] = 0.0
     for i in range(x.shape[0]):
         P[i, IXW] = 0.0
         P[IXW, i] = 0.0
@@ -1467,6 +1488,7 @@ def _rerun(x, P, rec, h, back, restart_at, cfg, phys, qc, aux, buf):
         if b == restart_at:
             _restart_wall(x, P, cfg, aux)
             _restart_output(x, P, cfg)
+            aux[A_RELEARNT] = 1.0
         k = (h - b) % nr
         for i in range(4):
             zz[i] = rec[k, R_Z + i]

@@ -23,17 +23,16 @@ Run: ``python benchmarks/information.py [--bits 10]``.
 from __future__ import annotations
 
 import argparse
-from dataclasses import replace
 import math
 from multiprocessing import Pool
 import os
 import time
 
 import numpy as np
-from tracking import Case, cases
+from tracking import Case, cases, recording
 
 from vss_ros.pipeline import estimate
-from vss_ros_sim.plant import simulate, Wall
+from vss_ros_sim.plant import Wall
 
 MOTIONS = range(9)          # the motions: tracking.py's own and its --seeds 8
 STEPS = (2.0, 0.5, 1e-5)    # finite-difference half steps: Kw [N/m], Dw [N s/m], place [m]
@@ -54,7 +53,6 @@ def sensitivity(c: Case, seed_offset: int, n_par: int) -> tuple[np.ndarray, np.n
     """Times [s] and the exact output reading's derivatives [rad per unit] by the wall's
     first ``n_par`` parameters (Kw, Dw, place), one column each."""
     fine = c.rig.replace(output_encoder_bits=24)
-    profile = replace(c.profile, seed=c.profile.seed + seed_offset)
     theta = np.array([c.kw, c.dw, 0.0][:n_par])
     cols = []
     for i in range(n_par):
@@ -62,8 +60,7 @@ def sensitivity(c: Case, seed_offset: int, n_par: int) -> tuple[np.ndarray, np.n
         for sign in (1.0, -1.0):
             th = theta.copy()
             th[i] += sign * STEPS[i]
-            rec = simulate(fine, 60.0, kvsa_reference=400.0, wall=_with_wall(c, th),
-                           profile=profile, effects=c.effects)
+            rec = recording(c, seed_offset, _with_wall(c, th), fine)
             r.append(rec.y[:, 0])
         cols.append((r[0] - r[1]) / (2.0 * STEPS[i]))
     return rec.t, np.array(cols).T
@@ -79,9 +76,7 @@ def bound(c: Case, seed_offset: int, t_end: float, n_par: int) -> float:
 
 def filter_error(c: Case, seed_offset: int, t_end: float) -> float:
     """The filter's relative Kw error at ``t_end`` [s] on the quantised recording."""
-    profile = replace(c.profile, seed=c.profile.seed + seed_offset)
-    rec = simulate(c.rig, 60.0, kvsa_reference=400.0, wall=c.walls, profile=profile,
-                   effects=c.effects)
+    rec = recording(c, seed_offset)
     res = estimate(c.rig, rec.t, rec.y, rec.t, rec.u, c.config)
     k = min(int(round(t_end * c.rig.sample_rate)), rec.t.size - 1)
     return (res.kw[k] - c.kw) / c.kw

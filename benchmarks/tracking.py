@@ -82,11 +82,18 @@ def cases(bits: int = 10) -> list[Case]:
     return out
 
 
+def recording(c: Case, seed_offset: int = 0, walls=None, rig: Rig | None = None):
+    """The case's 60 s recording, its motion's seed moved by ``seed_offset``; ``walls``,
+    ``rig``: others than the case's."""
+    profile = replace(c.profile, seed=c.profile.seed + seed_offset)
+    return simulate(rig or c.rig, 60.0, kvsa_reference=400.0,
+                    wall=c.walls if walls is None else walls, profile=profile,
+                    effects=c.effects)
+
+
 def run(c: Case, seed_offset: int = 0) -> dict:
     """One recording of the case, its motion's seed moved by ``seed_offset``."""
-    profile = replace(c.profile, seed=c.profile.seed + seed_offset)
-    rec = simulate(c.rig, 60.0, kvsa_reference=400.0, wall=c.walls, profile=profile,
-                   effects=c.effects)
+    rec = recording(c, seed_offset)
     res = estimate(c.rig, rec.t, rec.y, rec.t, rec.u, c.config)
     kw = res.kw
     t0 = c.t_change if c.t_change > 0.0 else (res.first_contact() or 0.0)
@@ -108,10 +115,7 @@ def oracle(c: Case, seed_offset: int = 0, same: bool = False) -> float:
     the detector's re-run from the recorded state). ``same``: a fresh start on the
     scenario's own recording from the change on (with what the change itself brings: a
     returning wall met at speed sets the lever ringing)."""
-    profile = replace(c.profile, seed=c.profile.seed + seed_offset)
-    rec = simulate(c.rig, 60.0, kvsa_reference=400.0,
-                   wall=c.walls if same else c.walls[-1][1], profile=profile,
-                   effects=c.effects)
+    rec = recording(c, seed_offset, c.walls if same else c.walls[-1][1])
     k = int(round(c.t_change * c.rig.sample_rate))
     res = estimate(c.rig, rec.t[k:], rec.y[k:], rec.t[k:], rec.u[k:], c.config)
     return time_to_2pc(rec.t[k:], res.kw, c.kw, c.t_change, c.rig.ts)

@@ -427,6 +427,16 @@ def test_a_light_first_touch_is_fitted_above_the_free_motions_own_torque():
         assert abs(kw / 1000.0 - 1.0) < 0.01 and lo <= 1000.0 <= hi, (bits, kw, lo, hi)
 
 
+def _stiffer_at_30_s(bits, seed, duration):
+    """200 -> 1000 N/m at 30 s while in contact, the 200 Hz rig's output encoder ``bits``,
+    random motion ``seed``: (recording, estimate)."""
+    rig = encoder_rig(bits, 200.0)
+    rec = simulate(rig, duration, kvsa_reference=400.0,
+                   wall=[(0.0, Wall(200.0, 2.0)), (30.0, Wall(1000.0, 2.0))],
+                   profile=Profile(kind='random', seed=seed), effects=PARASITIC)
+    return rec, estimate(rig, rec.t, rec.y, rec.t, rec.u, EstimatorConfig())
+
+
 def test_a_change_the_fading_found_is_learnt_afresh_from_where_it_came():
     """A change the torque residual's run test does not call (the fading filter's widened
     Kw swings the residual's sign) but a fading episode does (Kw's variance widened 100
@@ -434,11 +444,7 @@ def test_a_change_the_fading_found_is_learnt_afresh_from_where_it_came():
     only counted: an 11-bit stiffer wall took Dw to 475 +- 47 N s/m for 2 in 0.2 s, still
     111 +- 23 five seconds later; a 200 N/m wall back 1 s after a loss at 10 bit stayed at
     Kw 0 +- 41 (Dw 46 +- 20 from the lever's ringing), covered 85 % of the time after it."""
-    rig = encoder_rig(11, 200.0)
-    rec = simulate(rig, 40.0, kvsa_reference=400.0,
-                   wall=[(0.0, Wall(200.0, 2.0)), (30.0, Wall(1000.0, 2.0))],
-                   profile=Profile(kind='random', seed=11), effects=PARASITIC)
-    res = estimate(rig, rec.t, rec.y, rec.t, rec.u, EstimatorConfig())
+    rec, res = _stiffer_at_30_s(11, seed=11, duration=40.0)
     changes = res.restarts()
     assert changes.size == 1 and 30.0 <= changes[0] < 30.3, changes
     late = rec.t > 30.5
@@ -459,12 +465,8 @@ def test_a_wall_relearnt_at_a_change_is_not_faded_while_the_lever_rings():
     fading, holding Kw and Dw at their prior widths, let each sample move them by a prior's
     width. Before, a 12-bit 200 -> 1000 N/m step took Dw to 250-720 +- 47 N s/m for 2 within
     0.5 s on 4 of 9 motions, back only by 5 s (Kw +2 % with an sd of 0.7 % at 2 s)."""
-    rig = encoder_rig(12, 200.0)
     for seed in (9, 11):
-        rec = simulate(rig, 34.0, kvsa_reference=400.0,
-                       wall=[(0.0, Wall(200.0, 2.0)), (30.0, Wall(1000.0, 2.0))],
-                       profile=Profile(kind='random', seed=seed), effects=PARASITIC)
-        res = estimate(rig, rec.t, rec.y, rec.t, rec.u, EstimatorConfig())
+        rec, res = _stiffer_at_30_s(12, seed, duration=34.0)
         late = rec.t > 30.5
         assert np.all(res.dw[late] < 20.0), (seed, res.dw[late].max())
         assert coverage(res.dw[late], res.var[late, IDW], 2.0) > 0.9, seed

@@ -93,7 +93,7 @@ N_CFG = 42
 # the pivot position [m] the pivot encoder's error ``q1_error`` belongs to (``_q1_cell``;
 # NaN: none drawn yet); 1 while the wall place is the prior's (no kink at the contact:
 # learnt from the first sample, not held till Kw is known); the samples since this fading
-# episode began; 1 while the wall is one re-learnt from kw0, dw0 at a change or a return
+# episode began; 1 while the wall is one learnt afresh from kw0, dw0 (``_restart_wall``)
 (A_TC, A_NIS, A_NNIS, A_CONTACT, A_FOUND, A_MS, A_NFREE, A_ABOVE, A_OUT, A_HEAD, A_NBUF,
  A_CONTACTS, A_EVAR, A_NE, A_RUN, A_CHANGES, A_REWIND, A_HHEAD, A_HFILL,
  A_FNIS, A_ABSENT, A_FADED, A_SEEN, A_HKW, A_HDW, A_V1, A_V2, A_VSET, A_NNEG,
@@ -664,8 +664,9 @@ def _hinge_fit(buf, nbuf, head, L, rstep, thr):
 def _restart_wall(x, P, cfg, aux):
     """Learn Kw and Dw afresh (a new or changed wall, or a gone one back: in the model from
     here) as at a fresh start: from kw0, dw0 at their prior widths, cross-covariances
-    cleared, the boost schedule restarted."""
+    cleared, the boost schedule restarted (``A_RELEARNT``: not faded at first, ``_fade``)."""
     aux[A_FOUND] = 1.0
+    aux[A_RELEARNT] = 1.0
     x[IKW] = cfg[C_KW0]
     x[IDW] = cfg[C_DW0]
     for j in (IKW, IDW):
@@ -980,9 +981,9 @@ def _fade(P, cfg, aux, contact):
     lost contact (0.92 and 0.55 s median to 2 %, 1.28 before); 2 s (the change test's
     warm-up) left an 11-bit returning wall at -10 % (Kw covered 0 %).
     """
-    if aux[A_RELEARNT] > 0.0 and aux[A_TC] <= FADE_GATE:
-        contact = 0.0
-    if contact > 0.0 and cfg[C_FADE_T] > 0.0 and aux[A_FNIS] > cfg[C_FADE_NIS]:
+    learning = aux[A_RELEARNT] > 0.0 and aux[A_TC] <= FADE_GATE
+    if (contact > 0.0 and not learning and cfg[C_FADE_T] > 0.0
+            and aux[A_FNIS] > cfg[C_FADE_NIS]):
         lnf = math.log(_fade_wall(P, aux[A_FNIS] / cfg[C_FADE_NIS], cfg))
         if aux[A_FADED] < 0.0:
             aux[A_FADED] = -1.0
@@ -1455,7 +1456,7 @@ def _place_wall(x, P, aux, xw, pxw, cfg):
     the data's, the widths the prior's (Kw 3000 N/m for an interval of 2 at the end): next
     to nothing is counted twice."""
     _restart_wall(x, P, cfg, aux)
-    aux[A_RELEARNT] = 0.0
+    aux[A_RELEARNT] = 0.0           # the means are the fit's, not kw0, dw0
     for i in range(x.shape[0]):
         P[i, IXW] = 0.0
         P[IXW, i] = 0.0
@@ -1488,7 +1489,6 @@ def _rerun(x, P, rec, h, back, restart_at, cfg, phys, qc, aux, buf):
         if b == restart_at:
             _restart_wall(x, P, cfg, aux)
             _restart_output(x, P, cfg)
-            aux[A_RELEARNT] = 1.0
         k = (h - b) % nr
         for i in range(4):
             zz[i] = rec[k, R_Z + i]

@@ -66,12 +66,17 @@ def sensitivity(c: Case, seed_offset: int, n_par: int) -> tuple[np.ndarray, np.n
     return rec.t, np.array(cols).T
 
 
-def bound(c: Case, seed_offset: int, t_end: float, n_par: int) -> float:
-    """The Cramer-Rao sd of Kw [N/m] from the reading over [t_change, t_end)."""
+def fisher(c: Case, seed_offset: int, t_end: float, n_par: int) -> np.ndarray:
+    """The reading's Fisher information over [t_change, t_end) on the wall's first
+    ``n_par`` parameters (Kw, Dw, place)."""
     t, J = sensitivity(c, seed_offset, n_par)
     m = (t >= c.t_change) & (t < t_end)
-    fisher = J[m].T @ J[m] / (c.rig.r_resolution ** 2 / 12.0)
-    return math.sqrt(np.linalg.inv(fisher)[0, 0])
+    return J[m].T @ J[m] / (c.rig.r_resolution ** 2 / 12.0)
+
+
+def kw_sd(F: np.ndarray) -> float:
+    """The Cramer-Rao sd of Kw [N/m] from the information ``F``."""
+    return math.sqrt(np.linalg.inv(F)[0, 0])
 
 
 def filter_error(c: Case, seed_offset: int, t_end: float) -> float:
@@ -85,9 +90,10 @@ def filter_error(c: Case, seed_offset: int, t_end: float) -> float:
 def job(args: tuple[Case, int, float]) -> tuple[float, float, float]:
     """(bound with the place known, with it unknown (NaN: not an offset), filter error)."""
     c, s, t_end = args
-    known = bound(c, s, t_end, 2) / c.kw
-    unknown = bound(c, s, t_end, 3) / c.kw if not isinstance(c.walls, list) else math.nan
-    return known, unknown, filter_error(c, s, t_end)
+    offset = not isinstance(c.walls, list)
+    F = fisher(c, s, t_end, 3 if offset else 2)
+    unknown = kw_sd(F) / c.kw if offset else math.nan
+    return kw_sd(F[:2, :2]) / c.kw, unknown, filter_error(c, s, t_end)
 
 
 def within(sd: float, tol: float) -> float:

@@ -4,6 +4,7 @@ The generator (``vss_ros_sim.hidden``) picks the magnitude, profile and wall, si
 recordings at Kvsa 200, 400, 800 and writes bags holding only what a rig recording holds;
 the test then runs ``vss analyze`` as a user would and checks the JSON.
 """
+from dataclasses import replace
 import json
 import os
 from pathlib import Path
@@ -51,6 +52,19 @@ def test_hidden_effect_is_named_at_10_bit(tmp_path, index):
     j, _ = vss_analyze(bags, tmp_path / 'out.json')
     check(case, j)
     assert 0.0 <= j['confidence'] <= 1.0
+
+
+@pytest.mark.parametrize('cause', ['none', 'backlash'])
+def test_an_unmodelled_torque_is_not_named_a_cause_and_does_not_hide_one(tmp_path, cause):
+    """A rig whose output feels a white torque (6 mNm/sqrt(Hz), three times the
+    estimator's ``torque_noise``): no catalogue cause for it, and the backlash behind it
+    still named with its width."""
+    rig = load_rig()
+    case = draw(7001, rig, cause=cause)
+    case = replace(case, effects=replace(case.effects, torque_disturbance=0.006))
+    bags = write_bags(case, rig, tmp_path, duration=30.0)
+    j, _ = vss_analyze(bags, tmp_path / 'out.json')
+    check(case, j)
 
 
 @pytest.mark.parametrize('cause', ['backlash', 'sensor_delay', 'none'])

@@ -132,3 +132,24 @@ def test_plant_output_and_drives_are_integrated_to_second_order_or_exactly():
     assert err[4] / err[8] > 3.0, err
     q2 = TRUTH_NAMES.index('q2')
     assert np.max(np.abs(runs[4].truth[:, q2] - runs[256].truth[:, q2])) < 1e-10
+
+
+def test_torque_disturbance_has_the_spectral_density_it_is_given():
+    """The unmodelled torque at the output is white with the density given: the lever on
+    its spring, the motors held, shakes with the rate variance ``S / (2 Dvsa J)`` of a
+    linear oscillator driven by white torque of density S (within the spread of 300 s of
+    a 1.8 s decay), and one seed gives one recording."""
+    rig = RIG.replace(output_encoder_bits=24)
+    kw = dict(kvsa_reference=400.0, wall=Wall(1000.0, 2.0, 1.0),
+              profile=Profile(kind='random', seed=1, amplitude=0.0),
+              effects=parse_effect('torque_disturbance:torque=0.002'))
+    rec = simulate(rig, 300.0, seed=1, **kw)
+    rate = rec.truth[2000:, TRUTH_NAMES.index('r_dot')]
+    expected = 0.002 ** 2 / (2.0 * rig.output_damping * rig.output_inertia)
+    assert abs(rate.var() / expected - 1.0) < 0.15, rate.var() / expected
+    assert rec.meta['effects'] == {'torque_disturbance': {'torque': 0.002}}
+    again = simulate(rig, 5.0, seed=1, **kw)
+    assert np.array_equal(again.y, rec.y[:again.y.shape[0]])
+    other = simulate(rig, 5.0, seed=2, **kw)
+    assert not np.array_equal(other.y, again.y)
+

@@ -9,6 +9,7 @@ from vss_ros.ekf import DETECT_WINDOW, EstimatorConfig, IDW, IK, IKW, IQE, IXW, 
 from vss_ros.pipeline import estimate
 from vss_ros.profiles import Profile
 from vss_ros.rig import load_rig
+from vss_ros_sim.effects import Effects
 from vss_ros_sim.plant import simulate, Wall
 from vss_ros_sim.scenarios import coverage, encoder_rig, ideal_rig, PARASITIC, time_to_2pc
 
@@ -471,3 +472,26 @@ def test_a_wall_relearnt_at_a_change_is_not_faded_while_the_lever_rings():
         assert np.all(res.dw[late] < 20.0), (seed, res.dw[late].max())
         assert coverage(res.dw[late], res.var[late, IDW], 2.0) > 0.9, seed
         assert np.all(np.abs(res.kw[late] / 1000.0 - 1.0) < 0.02), seed
+
+
+def test_more_unmodelled_torque_than_assumed_is_learnt_not_taken_for_a_changing_wall():
+    """A rig with three times the unmodelled torque ``torque_noise`` assumes (6 mNm/sqrt(Hz),
+    14 bit, 200 Hz): the output innovations say so (NIS about 2.5), the filter raises its
+    torque noise, and the wall stays one wall, learnt honestly. With the torque noise as
+    given the filter was sure of too little noise, its fading read the innovations as a
+    changing wall, and at 35 s Kw ran away (11200 N/m, then 250 for 1000; Dw 9000)."""
+    rig = encoder_rig(14, 200.0)
+    rec = simulate(rig, 60.0, kvsa_reference=400.0, wall=Wall(1000.0, 2.0),
+                   profile=Profile(kind='random', seed=3),
+                   effects=Effects(torque_disturbance=0.006))
+    fixed = estimate(rig, rec.t, rec.y, rec.t, rec.u,
+                     EstimatorConfig(torque_noise_learn_time=0.0))
+    assert abs(fixed.kw[-1] - 1000.0) > 100.0
+    res = estimate(rig, rec.t, rec.y, rec.t, rec.u, EstimatorConfig())
+    kw, lo, hi = res.final('kw')
+    assert abs(kw - 1000.0) < 5.0 and lo <= 1000.0 <= hi, (kw, lo, hi)
+    assert res.restarts().size <= 1, res.restarts()
+    late = rec.t > 10.0
+    assert coverage(res.kw[late], res.var[late, IKW], 1000.0) > 0.8
+    assert 0.5 < res.dw[-1] < 4.0, res.dw[-1]
+

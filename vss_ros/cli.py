@@ -122,6 +122,10 @@ def cmd_replay(args) -> int:
     print('  ' + summary['kvsa'].line())
     print('  ' + summary['wall_rest'].line(_truth('wall_rest'))
           + ('' if cfg.wall_rest_std > 0.0 else "  (the rig file's, taken as exact)"))
+    if result.torque_noise > cfg.torque_noise * 1.01:
+        print(f'  torque noise raised to {result.torque_noise:.3g} Nm/sqrt(Hz) (torque_noise '
+              f'{cfg.torque_noise:g}): the output innovations say the rig has more '
+              'unmodelled torque')
     starts = result.restarts()
     if starts.size:
         print(f'  wall learnt afresh at {", ".join(f"{t - data.t[0]:.2f}" for t in starts[:10])}'

@@ -28,6 +28,9 @@ Deviations from the report, each measured in ``benchmarks/accuracy.py``:
   noise: ``q1_error`` is a considered state (Schmidt: its variance carried, its mean held at
   zero, ``_q1_cell``), so Kvsa's reading and with it Kw and Dw keep the scale uncertainty
   a parked pivot leaves them.
+- the torque noise is the least the rig has: raised where the output innovations say it is
+  more (``_learn_torque_noise``), so a rig with more unmodelled torque than assumed does
+  not read it as a changing wall.
 - out of contact Kw and Dw are frozen (zero gain, zero process noise): they are not
   observable there, so they hold instead of drifting.
 - the wall is not the rig file's (SPEC 1.3): its rest position ``xw0`` is a state whose
@@ -76,8 +79,8 @@ WALL_STATES = (IKW, IDW, IXW)
  C_IV, C_PLAY, C_FRICTION, C_RB, C_LIMIT, C_KSTOP, C_EXPONENT, C_XW_STD, C_DET_K, C_DET_MIN,
  C_RELEARN, C_KW0_STD, C_DW0_STD, C_XW_PRIOR, C_UNILATERAL, C_SVF_DELAY, C_CHG_Z,
  C_CHG_T, C_CHG_WARM, C_CHG_FLOOR, C_KW0, C_DW0, C_FADE_NIS, C_FADE_T, C_DRIVE_DECAY,
- C_DRIVE_TAU) = range(42)
-N_CFG = 42
+ C_DRIVE_TAU, C_TN_LEARN) = range(43)
+N_CFG = 43
 # aux vector: time in contact [s], NIS sum, NIS count, contact flag of last predict, wall
 # found (contact detected in the data), free-motion mean square of the wall torque [Nm^2],
 # free samples seen, samples above the threshold in a row, time out of contact [s], ring
@@ -93,12 +96,14 @@ N_CFG = 42
 # the pivot position [m] the pivot encoder's error ``q1_error`` belongs to (``_q1_cell``;
 # NaN: none drawn yet); 1 while the wall place is the prior's (no kink at the contact:
 # learnt from the first sample, not held till Kw is known); the samples since this fading
-# episode began; 1 while the wall is one learnt afresh from kw0, dw0 (``_restart_wall``)
+# episode began; 1 while the wall is one learnt afresh from kw0, dw0 (``_restart_wall``);
+# the log of the factor on the torque noise's variance learnt from the innovations
+# (``_learn_torque_noise``)
 (A_TC, A_NIS, A_NNIS, A_CONTACT, A_FOUND, A_MS, A_NFREE, A_ABOVE, A_OUT, A_HEAD, A_NBUF,
  A_CONTACTS, A_EVAR, A_NE, A_RUN, A_CHANGES, A_REWIND, A_HHEAD, A_HFILL,
  A_FNIS, A_ABSENT, A_FADED, A_SEEN, A_HKW, A_HDW, A_V1, A_V2, A_VSET, A_NNEG,
- A_MSN, A_Q1CELL, A_XWFREE, A_FADEN, A_RELEARNT) = range(34)
-N_AUX = 34
+ A_MSN, A_Q1CELL, A_XWFREE, A_FADEN, A_RELEARNT, A_LTN) = range(35)
+N_AUX = 35
 DETECT_WINDOW = 0.5     # [s] of (r, T_w) history the contact detector fits its hinge to
 FADE_CHANGE = math.log(100.0)  # a fading episode widening Kw's variance this much: a change
 SUBSTEP_DAMPING = 0.15  # largest h (Dvsa + Dw L^2) / J of a sub-step in contact
@@ -125,6 +130,8 @@ PLACE_HOLD_Z = 3.0
 # ``_pair_update``'s gain masks: the place's alone; all three wall states'
 FREEZE_PLACE, FREEZE_WALL = 1, 2
 XW_WALK_TIME = 1.0      # [s] in contact over which the wall place's random walk decays
+TN_NIS_CLIP = 4.0       # ``_learn_torque_noise``: the NIS of one sample counted at most
+TN_MAX = math.log(1e4)  # ... and the torque noise's variance raised at most 1e4 times
 
 
 class ConfigError(ValueError):
@@ -183,6 +190,9 @@ class EstimatorConfig:
     change_warmup: float = 2.0      # [s] in contact after a (re)start before it learns the RMS
     fading_nis: float = 3.0         # fading: the output innovations' mean NIS above this ...
     fading_time: float = 0.05       # ... over this time constant [s] widens Kw, Dw; 0: never
+    torque_noise_learn_time: float = 5.0  # [s]: torque_noise raised where the output
+                                    # innovations say it is more (``_learn_torque_noise``);
+                                    # 0: torque_noise as given
 
     def __post_init__(self) -> None:
         for f in fields(self):
@@ -272,12 +282,19 @@ def kernel_config(rig: Rig, cfg: EstimatorConfig, svf: SvfConfig | None = None) 
     c[C_DW0] = cfg.dw0
     c[C_FADE_NIS] = cfg.fading_nis
     c[C_FADE_T] = cfg.fading_time
+    c[C_TN_LEARN] = cfg.torque_noise_learn_time
     # the drives' lag (``_drive``, ``ekf_predict``): its time constant and the velocity
     # error's decay over one sample (0: no lag)
     tau = rig.drive_time_constant
     c[C_DRIVE_TAU] = tau
     c[C_DRIVE_DECAY] = math.exp(-rig.ts / tau) if tau > 0.0 else 0.0
     return c
+
+
+def torque_noise_in_use(cfg: EstimatorConfig, aux: np.ndarray) -> float:
+    """The torque noise [Nm/sqrt(Hz)] the filter runs with: ``torque_noise``, raised where
+    the output innovations said it is more (``_learn_torque_noise``)."""
+    return cfg.torque_noise * math.exp(0.5 * aux[A_LTN])
 
 
 def new_aux(found: bool = False) -> np.ndarray:
@@ -437,6 +454,33 @@ def _project_state(x, P, j, bound):
 
 
 @njit(cache=True)
+def _learn_torque_noise(aux, cfg, nis):
+    """Raise the torque noise where the output innovations say it is more than
+    ``torque_noise`` (covariance matching, as a stochastic approximation of E[NIS] = 1):
+    the log of its variance factor moves by ``Ts / torque_noise_learn_time (NIS - 1)``
+    per sample, the NIS clipped at TN_NIS_CLIP, the factor never below 1 (``torque_noise``
+    is the least the rig has) nor above TN_MAX. From the samples whose reading's variance
+    is not inflated only (``ekf_update``: the lever a step or more a sample, where
+    ``q^2 / 12`` is the error's; the inflated one is made to be on the safe side, and keeps
+    the NIS at 0.03-0.08 at 10 bit, 0.2-0.75 at 14 bit over the benchmarks' scenarios), and
+    on a settled wall (``change_warmup`` s in contact): a new or changed wall's innovations
+    are its misfit, not the rig's noise.
+
+    With more unmodelled torque than assumed the filter was sure of too little noise, and
+    its fading read the innovations as a changing wall: a plant with 6 mNm/sqrt(Hz) for the
+    default 2 (``benchmarks/noise_model.py``), 14 bit, 200 Hz, Kw ran away on two motions of
+    three (-100 %, Dw 9000 N s/m); at 400 Hz the wall was re-learnt 5 times in 60 s, Kw
+    covered 75 % of the time. The factor reached is less than the truth's (the drives' noise
+    the filter assumes and the plant lacks keeps the NIS down), so Kw's intervals are still
+    narrow (covered 88-93 %).
+    """
+    if cfg[C_TN_LEARN] <= 0.0 or aux[A_CONTACT] == 0.0 or aux[A_TC] <= cfg[C_CHG_WARM]:
+        return
+    step = cfg[C_TS] / cfg[C_TN_LEARN] * (min(nis, TN_NIS_CLIP) - 1.0)
+    aux[A_LTN] = min(max(aux[A_LTN] + step, 0.0), TN_MAX)
+
+
+@njit(cache=True)
 def ekf_update(x, P, z, cfg, phys, aux, y_out, s_out):
     """Correct the prior at t(k) with ``z = [r, q1, q2, r_dot_svf]`` (NaN: missing).
 
@@ -459,15 +503,19 @@ def ekf_update(x, P, z, cfg, phys, aux, y_out, s_out):
     # output encoder: quantisation-aware variance
     if not math.isnan(z[0]):
         R = rstep * rstep / 12.0
+        white = True            # the reading's error as white as its variance says
         if cfg[C_QUANT] > 0.0:
             speed = abs(x[IRD]) * ts
             n_corr = rstep / speed if speed > 0.0 else cfg[C_QUANT_MAX]
             R *= min(max(n_corr, 1.0), cfg[C_QUANT_MAX])
+            white = n_corr <= 1.0
         y = z[0] - x[IR]
         y_out[0] = y
         s_out[0] = _scalar_update(x, P, IR, y, R, freeze, K)
         if cfg[C_FADE_T] > 0.0:
             aux[A_FNIS] += (y * y / s_out[0] - aux[A_FNIS]) * min(ts / cfg[C_FADE_T], 1.0)
+        if white:
+            _learn_torque_noise(aux, cfg, y * y / s_out[0])
     if not math.isnan(z[1]):
         y = z[1] - x[IQ1]
         y_out[1] = y
@@ -1423,7 +1471,9 @@ def ekf_predict(x, P, u, ul, cfg, phys, qc, aux, buf):
     qb = 1.0 + (cfg[C_Q_BOOST] - 1.0) * boost_decay
     for i in range(n):
         q = qc[i] * ts
-        if i == IKW or i == IDW:
+        if i == IRD:
+            q = q * math.exp(aux[A_LTN])    # the torque noise learnt (_learn_torque_noise)
+        elif i == IKW or i == IDW:
             q = q * qb * contact
         elif i == IXW:
             # the wall's position is a constant: its random walk is only there to let the
@@ -1736,6 +1786,11 @@ class Estimator:
     def wall_changes(self) -> int:
         """Wall changes detected in contact so far."""
         return int(self.aux[A_CHANGES])
+
+    @property
+    def torque_noise(self) -> float:
+        """The torque noise in use [Nm/sqrt(Hz)] (``torque_noise_in_use``)."""
+        return torque_noise_in_use(self.config, self.aux)
 
     @property
     def nis_mean(self) -> float:

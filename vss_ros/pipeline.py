@@ -24,6 +24,7 @@ from vss_ros.ekf import (
     process_noise,
     run_batch,
     STATE_NAMES,
+    torque_noise_in_use,
 )
 from vss_ros.rig import Rig
 from vss_ros.svf import discretise, svf_run, SvfConfig
@@ -87,7 +88,8 @@ class EstimateResult:
 
     t (n,) [s]; x (n, 7) states (``STATE_NAMES``); var (n, 7) variances; innov (n, 5)
     innovations (r, q1, q2, r_dot, Kvsa); contact (n,) bool; svf (n, 4, 3); wall_starts (n,)
-    the count of wall (re)starts so far.
+    the count of wall (re)starts so far; torque_noise [Nm/sqrt(Hz)] the filter ran with at
+    the end (``torque_noise`` or more, ``ekf.torque_noise_in_use``).
     """
 
     t: np.ndarray
@@ -99,6 +101,7 @@ class EstimateResult:
     svf: np.ndarray
     cov_kw_dw: np.ndarray
     wall_starts: np.ndarray
+    torque_noise: float = math.nan
 
     def restarts(self) -> np.ndarray:
         """Times [s] at which the wall was learnt afresh: a contact found in the data, a
@@ -156,12 +159,12 @@ def estimate(rig: Rig, t: np.ndarray, y: np.ndarray, u_t: np.ndarray, u: np.ndar
     Z[missing] = np.nan
     first = int(np.flatnonzero(~missing)[0])
     x0, P0 = initial_state(Z[first], rig, config)
+    aux = new_aux(found=config.wall_rest_std == 0.0)
     X, Pd, Y, S, Cw, contact, starts = run_batch(x0, P0, np.ascontiguousarray(Z[first:]),
                                          np.ascontiguousarray(U[first:]),
                                          np.ascontiguousarray(UL[first:]),
                                          kernel_config(rig, config, svf), phys,
-                                         process_noise(config, rig),
-                                         new_aux(found=config.wall_rest_std == 0.0),
+                                         process_noise(config, rig), aux,
                                          new_history(rig), new_record(rig))
     pad = first
     if pad:
@@ -170,4 +173,4 @@ def estimate(rig: Rig, t: np.ndarray, y: np.ndarray, u_t: np.ndarray, u: np.ndar
         X, Pd, Y, S, Cw, contact, starts = map(_p, (X, Pd, Y, S, Cw, contact, starts))
     return EstimateResult(t=np.asarray(t), x=X, var=Pd, innov=Y, innov_var=S,
                           contact=contact > 0.5, svf=svf_states, cov_kw_dw=Cw,
-                          wall_starts=starts)
+                          wall_starts=starts, torque_noise=torque_noise_in_use(config, aux))

@@ -82,6 +82,9 @@ PARAMETERS = (
     Param('change_warmup', 's', 0.0, 1e3, 'in contact after a (re)start before the RMS is learnt'),
     Param('fading_nis', '-', 1.0, 1e6, 'fading: output innovations mean NIS above this ...'),
     Param('fading_time', 's', 0.0, 10.0, '... over this time constant widens Kw, Dw; 0: never'),
+    Param('torque_noise_learn_time', 's', 0.0, 1e4,
+          'torque_noise raised over this time where the output innovations say it is more '
+          '(never lowered below it); 0: torque_noise as given'),
     Param('wn', 'rad/s', 1.0, 1e4, 'SVF bandwidth Wn'),
     Param('svf_damping', '-', 0.05, 5.0, 'SVF damping ratio a'),
 )

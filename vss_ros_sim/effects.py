@@ -3,8 +3,10 @@
 An ``Effects`` value switches any number of effects on; ``parse_effect('backlash:width=0.01')``
 reads the command-line form. Two blocks exist beyond the catalogue: ``frame_damping``
 (parasitic damping at the output, the report's "frame damping") and
-``encoder_eccentricity`` (a harmonic error of the output encoder): the analysis has no block
-for the latter, so it must not name it with a catalogue cause.
+``encoder_eccentricity`` (a harmonic error of the output encoder), and
+``torque_disturbance`` (an unmodelled white torque at the output, what the estimator's
+``torque_noise`` assumes): the analysis has no block for the latter two, so it must not
+name them with a catalogue cause.
 """
 from __future__ import annotations
 
@@ -25,10 +27,11 @@ CATALOGUE = {
 EXTRA = {
     'frame_damping': ('frame_damping', 'damping', 'Nms/rad'),
     'encoder_eccentricity': ('eccentricity', 'amplitude', 'rad'),
+    'torque_disturbance': ('torque_disturbance', 'torque', 'Nm/sqrt(Hz)'),
 }
 (E_BACKLASH, E_COULOMB, E_DELAY, E_RB, E_LIMIT, E_HC, E_FRAME, E_ECC, E_ECC_HARM,
- E_KSTOP) = range(10)
-N_EFFECTS = 10
+ E_KSTOP, E_TDIST) = range(11)
+N_EFFECTS = 11
 
 
 class EffectError(ValueError):
@@ -49,6 +52,7 @@ class Effects:
     eccentricity: float = 0.0         # output encoder harmonic error amplitude [rad]
     eccentricity_harmonic: float = 8.0  # periods per revolution
     stop_stiffness: float = 5000.0    # stiffness of the bottomed-out spring [Nm/rad]
+    torque_disturbance: float = 0.0   # white torque at the output [Nm/sqrt(Hz)]
 
     def __post_init__(self) -> None:
         for f in fields(self):
@@ -65,7 +69,7 @@ class Effects:
         return np.array([self.backlash_width, self.coulomb_torque, self.sensor_delay,
                          self.belt_damping, self.spring_limit, self.hc_exponent,
                          self.frame_damping, self.eccentricity, self.eccentricity_harmonic,
-                         self.stop_stiffness])
+                         self.stop_stiffness, self.torque_disturbance])
 
     def active(self) -> dict[str, dict[str, float]]:
         """The switched-on effects as ``{name: {key: value}}`` (catalogue names and keys)."""

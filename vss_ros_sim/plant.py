@@ -44,6 +44,7 @@ from vss_ros_sim.effects import (
     E_KSTOP,
     E_LIMIT,
     E_RB,
+    E_TDIST,
     Effects,
 )
 
@@ -143,6 +144,14 @@ def mech_step(s, u, p, eff, wall, dt):
     s[S_Q1] = q1
     s[S_Q2] += d2
     _output_step(s, zero_deflection_stiffness(q1, p[P_K], p[P_L]), q2_old, p, eff, wall, dt)
+
+
+@njit(cache=True)
+def disturb(s, p, eff, dt, xi):
+    """The unmodelled white torque at the output (``torque_disturbance`` [Nm/sqrt(Hz)])
+    over ``dt`` [s]: a velocity impulse of ``sqrt(dt)`` its size over J, for a standard
+    normal ``xi`` (the spectral density the estimator's ``torque_noise`` assumes)."""
+    s[S_RD] += eff[E_TDIST] / p[P_J] * math.sqrt(dt) * xi
 
 
 @njit(cache=True)
@@ -280,8 +289,9 @@ def measure(s, hist, head, steps_delay, frac, eff, res, out):
 
 @njit(cache=True)
 def _closed_loop(n, sub, ts, delay_cmd, p, eff, wall, res, gains, q1ref, q2ref, q2refd, s,
-                 nhist, steps_delay, frac):
+                 nhist, steps_delay, frac, seed):
     dt = ts / sub
+    np.random.seed(seed)
     hist = np.full(nhist, s[S_R])
     head = 0
     Y = np.empty((n, 3))
@@ -305,6 +315,8 @@ def _closed_loop(n, sub, ts, delay_cmd, p, eff, wall, res, gains, q1ref, q2ref, 
             else:
                 ueff[0], ueff[1] = 0.0, 0.0
             mech_step(s, ueff, p, eff, wall[k], dt)
+            if eff[E_TDIST] > 0.0:
+                disturb(s, p, eff, dt, np.random.standard_normal())
             head = (head + 1) % nhist
             hist[head] = s[S_R]
     return Y, U, T
@@ -345,13 +357,14 @@ def simulate(rig: Rig, duration: float, *, kvsa_reference: float | np.ndarray = 
              wall: Wall | Sequence[tuple[float, Wall]] | None = None,
              profile: Profile | None = None,
              effects: Effects | None = None, substeps: int | None = None,
-             gains: ControllerGains | None = None) -> Recording:
+             gains: ControllerGains | None = None, seed: int | None = None) -> Recording:
     """Simulate the closed-loop rig for ``duration`` seconds.
 
     ``kvsa_reference`` [Nm/rad] is a number or one value per sample (stiffness steps).
     ``wall`` is one wall, or a schedule ``[(t_start [s], Wall), ...]`` (the first from 0 s):
     a wall that changes while in contact, moves away, or comes back different.
-    ``substeps`` defaults to a mechanics step of at most 0.25 ms.
+    ``substeps`` defaults to a mechanics step of at most 0.25 ms. ``seed``: of the
+    ``torque_disturbance`` (default: the profile's seed).
     """
     steps = [(0.0, wall or Wall())] if not isinstance(wall, (list, tuple)) else list(wall)
     if not steps or steps[0][0] != 0.0 or any(b[0] <= a[0] for a, b in zip(steps, steps[1:])):
@@ -383,7 +396,7 @@ def simulate(rig: Rig, duration: float, *, kvsa_reference: float | np.ndarray = 
         W[t >= t0 - 1e-12] = w.array(rig)
     Y, U, T = _closed_loop(n, sub, ts, rig.command_delay, p, eff, W, res, gains.array(),
                            q1ref, q2ref, np.ascontiguousarray(q2refd), s, nhist,
-                           steps_delay, frac)
+                           steps_delay, frac, profile.seed if seed is None else seed)
     meta = {'rig': rig.name, 'duration': duration, 'substeps': sub,
             'kvsa_reference': float(kref[0]) if np.all(kref == kref[0]) else 'schedule',
             'wall': [{'t': t0, 'stiffness': w.stiffness, 'damping': w.damping,
@@ -406,8 +419,9 @@ class Plant:
     """
 
     def __init__(self, rig: Rig, *, wall: Wall | None = None, effects: Effects | None = None,
-                 q1: float | None = None, substeps: int | None = None) -> None:
+                 q1: float | None = None, substeps: int | None = None, seed: int = 0) -> None:
         self.rig = rig
+        self.rng = np.random.default_rng(seed)     # the torque_disturbance's
         self.wall = wall or Wall()
         self.effects = effects or Effects()
         self.sub = substeps or max(1, int(math.ceil(rig.ts / 2.5e-4)))
@@ -434,6 +448,8 @@ class Plant:
         w = self.wall.array(self.rig)
         for j in range(self.sub):
             mech_step(self.s, commands[j], self.p, self.eff, w, self.dt)
+            if self.eff[E_TDIST] > 0.0:
+                disturb(self.s, self.p, self.eff, self.dt, self.rng.standard_normal())
             self.head = (self.head + 1) % self.hist.shape[0]
             self.hist[self.head] = self.s[S_R]
         self.time += self.rig.ts

@@ -449,7 +449,8 @@ class EstimatorNode(Node):
             level, message = DiagnosticStatus.OK, 'estimating'
         values = {'joint_states_rate': w['joint_states'], 'svf_rate': w['svf'],
                   'contact': self.est.contact if self.est.initialised else False,
-                  'nis_mean': f'{self.est.nis_mean:.3f}', **self.stats}
+                  'nis_mean': f'{self.est.nis_mean:.3f}',
+                  'torque_noise': f'{self.est.torque_noise:.4g}', **self.stats}
         if self.svf_source == 'topic':
             values['svf_wn'] = f'{self.svf_config.wn:g}'
             values['svf_damping'] = f'{self.svf_config.a:g}'

@@ -10,11 +10,16 @@ Prints per draw and in sum: the contact found in the data (missed, more than 0.5
 before the true contact), Kw at the end, the share of samples from 0.5 s after the contact
 whose 95 % interval holds the true Kw, and the draws where that share is below 90 %.
 
-Run: ``python benchmarks/unseen.py [--draws 120] [--duration 30] [--first 0] [--quiet]``.
+``--torque T``: the plant's output feels a white torque of T Nm/sqrt(Hz) as well
+(``torque_disturbance``; the estimator assumes 0.002).
+
+Run: ``python benchmarks/unseen.py [--draws 120] [--duration 30] [--first 0] [--torque 0]
+[--quiet]``.
 """
 from __future__ import annotations
 
 import argparse
+from dataclasses import replace
 from multiprocessing import Pool
 import os
 import time
@@ -24,6 +29,7 @@ import numpy as np
 from vss_ros.ekf import EstimatorConfig, IKW
 from vss_ros.pipeline import estimate
 from vss_ros.profiles import Profile
+from vss_ros_sim.effects import Effects
 from vss_ros_sim.plant import simulate, Wall
 from vss_ros_sim.scenarios import coverage, encoder_rig, PARASITIC
 
@@ -49,13 +55,13 @@ def draw(k: int) -> dict:
     return d
 
 
-def run(k: int, duration: float = 30.0) -> dict:
+def run(k: int, duration: float = 30.0, torque: float = 0.0) -> dict:
     d = draw(k)
     rig = encoder_rig(d['bits'], d['rate'])
     rest = rig.wall_rest + d['offset']
+    effects = replace(PARASITIC if d['parasitic'] else Effects(), torque_disturbance=torque)
     rec = simulate(rig, duration, kvsa_reference=d['kvsa'],
-                   wall=Wall(d['kw'], d['dw'], rest), profile=d['profile'],
-                   effects=PARASITIC if d['parasitic'] else None)
+                   wall=Wall(d['kw'], d['dw'], rest), profile=d['profile'], effects=effects)
     res = estimate(rig, rec.t, rec.y, rec.t, rec.u, EstimatorConfig(wall_rest_std=0.01))
     d['t_contact'] = rec.first_contact()
     found = res.first_contact()
@@ -72,12 +78,14 @@ def main() -> None:
     ap.add_argument('--draws', type=int, default=120)
     ap.add_argument('--first', type=int, default=0, help='the first draw')
     ap.add_argument('--duration', type=float, default=30.0, help='[s] per recording')
+    ap.add_argument('--torque', type=float, default=0.0,
+                    help="[Nm/sqrt(Hz)] the plant's unmodelled white torque at the output")
     ap.add_argument('--quiet', action='store_true', help='the sum only')
     args = ap.parse_args()
     t0 = time.time()
     ks = range(args.first, args.first + args.draws)
     with Pool(min(2, os.cpu_count() or 1)) as pool:
-        rows = pool.starmap(run, [(k, args.duration) for k in ks])
+        rows = pool.starmap(run, [(k, args.duration, args.torque) for k in ks])
     if not args.quiet:
         print(f'{"draw":>4s} {"rig":>12s} {"Kw":>7s} {"Dw":>6s} {"Kvsa":>5s} {"offset":>7s} '
               f'{"motion":>16s} par {"found":>7s} {"Kw err":>7s} {"+- sd":>6s} {"cover":>6s}')

@@ -7,7 +7,7 @@
     ul_instrument: true       # regress the update law on q2 rates (no errors-in-variables bias)
     belt_anticipation: true
     torque_noise: 0.002       # [Nm/sqrt(Hz)] the least; raised where the innovations say more
-    torque_noise_learn_time: 5.0  # [s] over which it is raised; 0: as given
+    torque_noise_learn_time: 1.0  # [s] over which it is raised; 0: as given
     kw_noise: 0.5             # [N/m/sqrt(s)]
     dw_noise: 0.05            # [N s/m/sqrt(s)]
     quantisation_aware: true

@@ -190,7 +190,7 @@ class EstimatorConfig:
     change_warmup: float = 2.0      # [s] in contact after a (re)start before it learns the RMS
     fading_nis: float = 3.0         # fading: the output innovations' mean NIS above this ...
     fading_time: float = 0.05       # ... over this time constant [s] widens Kw, Dw; 0: never
-    torque_noise_learn_time: float = 5.0  # [s]: torque_noise raised where the output
+    torque_noise_learn_time: float = 1.0  # [s]: torque_noise raised where the output
                                     # innovations say it is more (``_learn_torque_noise``);
                                     # 0: torque_noise as given
 
@@ -459,20 +459,25 @@ def _learn_torque_noise(aux, cfg, nis):
     ``torque_noise`` (covariance matching, as a stochastic approximation of E[NIS] = 1):
     the log of its variance factor moves by ``Ts / torque_noise_learn_time (NIS - 1)``
     per sample, the NIS clipped at TN_NIS_CLIP, the factor never below 1 (``torque_noise``
-    is the least the rig has) nor above TN_MAX. From the samples whose reading's variance
-    is not inflated only (``ekf_update``: the lever a step or more a sample, where
-    ``q^2 / 12`` is the error's; the inflated one is made to be on the safe side, and keeps
-    the NIS at 0.03-0.08 at 10 bit, 0.2-0.75 at 14 bit over the benchmarks' scenarios), and
-    on a settled wall (``change_warmup`` s in contact): a new or changed wall's innovations
-    are its misfit, not the rig's noise.
+    is the least the rig has) nor above TN_MAX. The NIS is the innovation's against the
+    prediction's variance and the reading's own, ``q^2 / 12`` (``ekf_update``), not the
+    inflated one: the inflation stands for how long the error persists (its information),
+    not for its size, and with it the NIS is 0.03 at 10 bit where the noise is right (0.9
+    without). Learnt on a settled wall only (``change_warmup`` s in contact): a new or
+    changed wall's innovations are its misfit, not the rig's noise.
 
     With more unmodelled torque than assumed the filter was sure of too little noise, and
     its fading read the innovations as a changing wall: a plant with 6 mNm/sqrt(Hz) for the
     default 2 (``benchmarks/noise_model.py``), 14 bit, 200 Hz, Kw ran away on two motions of
-    three (-100 %, Dw 9000 N s/m); at 400 Hz the wall was re-learnt 5 times in 60 s, Kw
-    covered 75 % of the time. The factor reached is less than the truth's (the drives' noise
-    the filter assumes and the plant lacks keeps the NIS down), so Kw's intervals are still
-    narrow (covered 88-93 %).
+    three (-100 %, Dw 9000 N s/m; now -0.04 %, covered 94 %); the walls of ``tracking.py
+    --false-changes`` with that torque re-learnt 113 times in 64 minutes (now 0); random rigs
+    (``benchmarks/unseen.py --torque 0.006``) Kw covered >= 90 % of the time on 73 and
+    74 of 120 (now 94 and 97; 112 with ``torque_noise`` 6 given). Learnt over 5 s instead
+    of 1: 81 of 120; with the inflated variance, from the samples it does not inflate: 75.
+    The quiet benchmarks' NIS so taken stays below 1 (0.5-0.6 at 14 bit, 0.9 at 10 bit),
+    and they are as they were but for the 10-bit Dw, whose point estimate moves within
+    its wide interval (benchmarks/accuracy.py, Kvsa 400: 2.63 [-4.6, 9.8] -> 6.18 [-1.6,
+    13.9] for 2; with the parasitic effects the factor rises there, to 3 mNm/sqrt(Hz)).
     """
     if cfg[C_TN_LEARN] <= 0.0 or aux[A_CONTACT] == 0.0 or aux[A_TC] <= cfg[C_CHG_WARM]:
         return
@@ -503,19 +508,17 @@ def ekf_update(x, P, z, cfg, phys, aux, y_out, s_out):
     # output encoder: quantisation-aware variance
     if not math.isnan(z[0]):
         R = rstep * rstep / 12.0
-        white = True            # the reading's error as white as its variance says
         if cfg[C_QUANT] > 0.0:
             speed = abs(x[IRD]) * ts
             n_corr = rstep / speed if speed > 0.0 else cfg[C_QUANT_MAX]
             R *= min(max(n_corr, 1.0), cfg[C_QUANT_MAX])
-            white = n_corr <= 1.0
         y = z[0] - x[IR]
         y_out[0] = y
         s_out[0] = _scalar_update(x, P, IR, y, R, freeze, K)
         if cfg[C_FADE_T] > 0.0:
             aux[A_FNIS] += (y * y / s_out[0] - aux[A_FNIS]) * min(ts / cfg[C_FADE_T], 1.0)
-        if white:
-            _learn_torque_noise(aux, cfg, y * y / s_out[0])
+        # against the reading's own variance: the inflation is its error's persistence
+        _learn_torque_noise(aux, cfg, y * y / (s_out[0] - R + rstep * rstep / 12.0))
     if not math.isnan(z[1]):
         y = z[1] - x[IQ1]
         y_out[1] = y

@@ -26,11 +26,12 @@ times that, Kw 1000, Dw 2, 60 s, the 14-bit rig at 400 and 200 Hz, the 12-bit on
 10-bit one (with the parasitic effects): the torque noise as given
 (``torque_noise_learn_time`` 0) against learnt from the innovations (the default). Columns:
 walls learnt afresh in the 60 s (the rig file's wall is exact here, so every one is a
-change detected where there was none),
-Kw's error at the end (worst), the least share of samples from 10 s on whose interval
-holds Kw, the same for Dw, and the torque noise the filter ended with.
+change detected where there was none), Kw's error at the end (worst), the least share of
+samples from 10 s on whose interval holds Kw, the same for Dw, and the torque noise the
+filter ended with (median).
 
-Run: ``python benchmarks/noise_model.py [--motions 3] [--duration 40]``.
+Run: ``python benchmarks/noise_model.py [--motions 3] [--duration 40]`` (``--duration``:
+part 1's recordings).
 """
 from __future__ import annotations
 
@@ -71,7 +72,7 @@ ROWS = [
 I_R, I_RD, I_C = (TRUTH_NAMES.index(n) for n in ('r', 'r_dot', 'contact'))
 
 
-def one(args: tuple) -> tuple[float, float, float, float]:
+def lean(args: tuple) -> tuple[float, float, float, float]:
     """Dw at the end, its sd, Dw coverage from 10 s, r lag [ms] of one row on one motion."""
     (_label, bits, reading, settings, effects), motion, duration = args
     told = encoder_rig(bits, 200.0)
@@ -118,14 +119,14 @@ def noisier(args: tuple) -> tuple[float, ...]:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument('--motions', type=int, default=3)
-    ap.add_argument('--duration', type=float, default=40.0, help='[s] per recording')
+    ap.add_argument('--duration', type=float, default=40.0, help="[s] per part 1's recording")
     a = ap.parse_args()
     start = time.time()
     jobs = [(row, m, a.duration) for row in ROWS for m in range(a.motions)]
     jobs2 = [(rig, times, learn, m) for rig in RIGS for times in TIMES for learn in LEARN
              for m in range(a.motions)]
     with Pool(min(os.cpu_count() or 1, len(jobs))) as pool:
-        out = np.array(pool.map(one, jobs)).reshape(len(ROWS), a.motions, 4)
+        out = np.array(pool.map(lean, jobs)).reshape(len(ROWS), a.motions, 4)
         out2 = np.array(pool.map(noisier, jobs2)).reshape(len(RIGS), len(TIMES), len(LEARN),
                                                           a.motions, 6)
     print(f'Dw {DW:g} N s/m on an unchanged wall (Kw 1000 N/m, Kvsa 400, 200 Hz), '

@@ -39,7 +39,10 @@ def test_every_sample_gets_an_estimate_at_400_hz_in_processes(tmp_path):
     joints = _stamps(bag, '/vsa/joint_states')
     est = {round(t * rate) for t in _stamps(bag, '/vsa/estimate')}
     first = min(est)
-    expected = [round(t * rate) for t in joints if round(t * rate) >= first][:-5]
+    # all but the last 50 ms: the graph's shutdown stops the recorder while the last
+    # samples are still on their way through the estimator (a CI run under load lost the
+    # estimates of 3 samples 5-8 from the end, none before)
+    expected = [round(t * rate) for t in joints if round(t * rate) >= first][:-20]
     missing = [k for k in expected if k not in est]
     assert len(expected) > 2000
     assert missing == [], f'{len(missing)} of {len(expected)} samples without an estimate'

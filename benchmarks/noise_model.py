@@ -72,13 +72,18 @@ ROWS = [
 I_R, I_RD, I_C = (TRUTH_NAMES.index(n) for n in ('r', 'r_dot', 'contact'))
 
 
+def _recording(rig, duration: float, motion: int, effects):
+    """The unchanged wall (Kw 1000 N/m, Dw 2) on random motion ``motion``, Kvsa 400."""
+    return simulate(rig, duration, kvsa_reference=400.0, wall=Wall(1000.0, DW),
+                    profile=Profile(kind='random', seed=3 + motion), effects=effects)
+
+
 def lean(args: tuple) -> tuple[float, float, float, float]:
     """Dw at the end, its sd, Dw coverage from 10 s, r lag [ms] of one row on one motion."""
     (_label, bits, reading, settings, effects), motion, duration = args
     told = encoder_rig(bits, 200.0)
     plant_rig = told if reading == 'quantised' else encoder_rig(24, 200.0)
-    rec = simulate(plant_rig, duration, kvsa_reference=400.0, wall=Wall(1000.0, DW),
-                   profile=Profile(kind='random', seed=3 + motion), effects=effects)
+    rec = _recording(plant_rig, duration, motion, effects)
     y = rec.y.copy()
     if reading == 'white':
         rng = np.random.default_rng(motion)
@@ -106,8 +111,7 @@ def noisier(args: tuple) -> tuple[float, ...]:
     rig = encoder_rig(bits, rate)
     torque = times * EstimatorConfig().torque_noise
     effects = replace(PARASITIC if parasitic else Effects(), torque_disturbance=torque)
-    rec = simulate(rig, 60.0, kvsa_reference=400.0, wall=Wall(1000.0, DW),
-                   profile=Profile(kind='random', seed=3 + motion), effects=effects)
+    rec = _recording(rig, 60.0, motion, effects)
     res = estimate(rig, rec.t, rec.y, rec.t, rec.u,
                    EstimatorConfig(torque_noise_learn_time=learn))
     late = rec.t >= 10.0

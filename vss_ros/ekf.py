@@ -454,10 +454,11 @@ def _project_state(x, P, j, bound):
 
 
 @njit(cache=True)
-def _learn_torque_noise(aux, cfg, nis):
+def _learn_torque_noise(aux, cfg, y, s):
     """Raise the torque noise where the output innovations say it is more than
     ``torque_noise`` (covariance matching, as a stochastic approximation of E[NIS] = 1):
-    the log of its variance factor moves by ``Ts / torque_noise_learn_time (NIS - 1)``
+    the log of its variance factor moves by ``Ts / torque_noise_learn_time (NIS - 1)``,
+    ``NIS = y^2 / s`` for the output innovation ``y`` and its variance ``s``,
     per sample, the NIS clipped at TN_NIS_CLIP, the factor never below 1 (``torque_noise``
     is the least the rig has) nor above TN_MAX. The NIS is the innovation's against the
     prediction's variance and the reading's own, ``q^2 / 12`` (``ekf_update``), not the
@@ -481,7 +482,7 @@ def _learn_torque_noise(aux, cfg, nis):
     """
     if cfg[C_TN_LEARN] <= 0.0 or aux[A_CONTACT] == 0.0 or aux[A_TC] <= cfg[C_CHG_WARM]:
         return
-    step = cfg[C_TS] / cfg[C_TN_LEARN] * (min(nis, TN_NIS_CLIP) - 1.0)
+    step = cfg[C_TS] / cfg[C_TN_LEARN] * (min(y * y / s, TN_NIS_CLIP) - 1.0)
     aux[A_LTN] = min(max(aux[A_LTN] + step, 0.0), TN_MAX)
 
 
@@ -507,7 +508,8 @@ def ekf_update(x, P, z, cfg, phys, aux, y_out, s_out):
     ts = cfg[C_TS]
     # output encoder: quantisation-aware variance
     if not math.isnan(z[0]):
-        R = rstep * rstep / 12.0
+        R0 = rstep * rstep / 12.0
+        R = R0
         if cfg[C_QUANT] > 0.0:
             speed = abs(x[IRD]) * ts
             n_corr = rstep / speed if speed > 0.0 else cfg[C_QUANT_MAX]
@@ -518,7 +520,7 @@ def ekf_update(x, P, z, cfg, phys, aux, y_out, s_out):
         if cfg[C_FADE_T] > 0.0:
             aux[A_FNIS] += (y * y / s_out[0] - aux[A_FNIS]) * min(ts / cfg[C_FADE_T], 1.0)
         # against the reading's own variance: the inflation is its error's persistence
-        _learn_torque_noise(aux, cfg, y * y / (s_out[0] - R + rstep * rstep / 12.0))
+        _learn_torque_noise(aux, cfg, y, s_out[0] - R + R0)
     if not math.isnan(z[1]):
         y = z[1] - x[IQ1]
         y_out[1] = y

@@ -1,8 +1,8 @@
 """The effect catalogue of the plant simulation (SPEC 4.1 names and parameter keys).
 
 An ``Effects`` value switches any number of effects on; ``parse_effect('backlash:width=0.01')``
-reads the command-line form. Two blocks exist beyond the catalogue: ``frame_damping``
-(parasitic damping at the output, the report's "frame damping") and
+reads the command-line form. Three blocks exist beyond the catalogue: ``frame_damping``
+(parasitic damping at the output, the report's "frame damping"),
 ``encoder_eccentricity`` (a harmonic error of the output encoder), and
 ``torque_disturbance`` (an unmodelled white torque at the output, what the estimator's
 ``torque_noise`` assumes): the analysis has no block for the latter two, so it must not

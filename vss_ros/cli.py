@@ -114,14 +114,21 @@ def cmd_replay(args) -> int:
         col = truth.get(name)
         return float(col[~np.isnan(col)][-1]) if col is not None else None
 
+    contact = result.first_contact()
     print(f'{data.path}: {data.t.shape[0]} samples ({data.t[-1] - data.t[0]:.1f} s), '
-          f'{data.missing} missing (predicted only), first contact at '
-          f'{result.first_contact() if result.first_contact() is not None else "never"} s')
+          f'{data.missing} missing (predicted only), first contact '
+          + (f'at {contact - data.t[0]:.2f} s' if contact is not None else 'never'))
     print('  ' + summary['kw'].line(_truth('kw')))
     print('  ' + summary['dw'].line(_truth('dw')))
     print('  ' + summary['kvsa'].line())
     print('  ' + summary['wall_rest'].line(_truth('wall_rest'))
           + ('' if cfg.wall_rest_std > 0.0 else "  (the rig file's, taken as exact)"))
+    if contact is None and cfg.wall_rest_std > 0.0:
+        print(f'  no contact found in the data: if the lever touched a wall, its torque stayed '
+              f"below contact_threshold ({cfg.contact_threshold:g}) times the free motion's "
+              f'RMS or contact_torque_min ({cfg.contact_torque_min:g} Nm): lower them in a '
+              'parameter file (as config/estimator.yaml) given with --estimator-params, or '
+              "take the rig file's wall place as exact (--wall-rest-std 0)")
     if result.torque_noise > cfg.torque_noise * 1.01:
         print(f'  torque noise raised to {result.torque_noise:.3g} Nm/sqrt(Hz) (torque_noise '
               f'{cfg.torque_noise:g}): the output innovations say the rig has more '

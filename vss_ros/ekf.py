@@ -181,8 +181,9 @@ class EstimatorConfig:
                                     # wall stays put, its first samples' errors do not
     contact_threshold: float = 6.0  # contact: wall torque above this many free-motion RMS
     contact_torque_min: float = 0.05  # ... and above this [Nm]
-    relearn_after: float = 0.5      # [s] out of contact (or no wall seen in contact) after
-                                    # which the next contact is a new wall
+    relearn_after: float = 0.5      # [s] out of contact after which the contact detector
+                                    # watches for a wall nearer than the known one; no wall
+                                    # seen in contact for this long: the wall is gone
     unilateral_wall: bool = True    # the wall force is clipped at zero (a string can't push)
     change_threshold: float = 4.0   # wall change: torque residual beyond this many RMS ...
     change_floor: float = 0.003     # ... (an RMS of at least this share of the wall torque)
@@ -795,8 +796,18 @@ def _watch_contact(x, P, ul, cfg, phys, aux, buf):
     row above ``contact_threshold`` times that RMS (and above ``contact_torque_min``) make
     a contact. Its rest position is then fitted to the last ``DETECT_WINDOW`` s as a hinge
     and fused with the rig file's prior; Kw, Dw restart from their prior widths with the
-    boost schedule (a new wall learns as fast as at a fresh start). After ``relearn_after``
-    s out of contact the next contact counts as a new wall.
+    boost schedule (a new wall learns as fast as at a fresh start).
+
+    A wall found is kept when the lever leaves it: the same object touched again goes on
+    being learnt. Before, after ``relearn_after`` s out of contact the next contact was a new
+    wall, so that a motion in and out of contact (the report's 0.5 Hz sine, the wall 1 mm off
+    a 10 mm prior; ``benchmarks/reference.py``) learnt the wall afresh every cycle: 30 times
+    in 60 s, Kw -2.2 % at 14 bit, -8.5 % at 10 bit at the end (now once: -0.04 %, -5.0 % +- 5 %
+    at 10 bit, where the periodic motion tells the place little). A different wall there shows
+    in the change detector (``_watch_change``), one further away as a wall not seen
+    (``_watch_absence``), and after ``relearn_after`` s away the detector watches for one
+    nearer: found where the kept one is not (its hinge fit more than 3 sd from the kept
+    place), it is a new wall.
     """
     L = phys[P_LEVER]
     ts = cfg[C_TS]
@@ -814,13 +825,16 @@ def _watch_contact(x, P, ul, cfg, phys, aux, buf):
     if aux[A_FOUND] > 0.0:
         if x[IR] * L - x[IXW] > 0.0:
             aux[A_OUT] = 0.0
-        else:
-            aux[A_OUT] += ts
-            if aux[A_OUT] > cfg[C_RELEARN]:
-                aux[A_FOUND] = 0.0
-                aux[A_ABOVE] = 0.0
-                aux[A_NBUF] = 0.0
-        return
+            return
+        aux[A_OUT] += ts
+        if aux[A_OUT] <= cfg[C_RELEARN]:
+            return
+        if aux[A_OUT] - ts <= cfg[C_RELEARN]:
+            # away from the wall: a known one is kept (the same object touched again; a
+            # different one there shows in the change detector, one further away as a wall
+            # not seen, _watch_absence), and the detector watches for one nearer
+            aux[A_ABOVE] = 0.0
+            aux[A_NBUF] = 0.0
     tw, rs = ul[5], ul[6]
     if math.isnan(tw) or math.isnan(rs):
         return
@@ -844,24 +858,30 @@ def _watch_contact(x, P, ul, cfg, phys, aux, buf):
     if not ((aux[A_ABOVE] >= DETECT_SAMPLES and aux[A_NFREE] >= nb // 2)
             or aux[A_ABOVE] >= nb):
         return
+    xh, sh, hkw, hdw, kink = _hinge_fit(buf, int(aux[A_NBUF]), int(aux[A_HEAD]), L,
+                                        cfg[C_RSTEP], thr)
+    # the SVF rounds the hinge (the filtered torque of a hinge lies above the hinge of the
+    # filtered angle), which moves the fitted wall nearer by up to the distance the lever
+    # travels in the filter's delay: that is the fit's width at least
+    sh = math.sqrt(sh * sh + (abs(ul[1]) * L * cfg[C_SVF_DELAY]) ** 2)
+    if aux[A_FOUND] > 0.0:
+        aux[A_OUT] = 0.0
+        aux[A_ABOVE] = 0.0
+        if abs(xh - x[IXW]) <= 3.0 * math.sqrt(sh * sh + P[IXW, IXW]):
+            return              # the known wall, met a little before its estimated place
     # where the wall is goes to ekf_step in x and P, which re-runs the window from the
     # contact and starts Kw, Dw there (_place_wall); this step's prediction is discarded
     aux[A_FOUND] = 1.0
     aux[A_OUT] = 0.0
     aux[A_TC] = 0.0
     aux[A_CONTACTS] += 1.0
+    aux[A_HKW], aux[A_HDW] = hkw, hdw
+    aux[A_XWFREE] = 0.0 if kink else 1.0
     for i in range(x.shape[0]):
         P[i, IXW] = 0.0
         P[IXW, i] = 0.0
     s0 = cfg[C_XW_STD]
     m0 = cfg[C_XW_PRIOR]
-    xh, sh, aux[A_HKW], aux[A_HDW], kink = _hinge_fit(buf, int(aux[A_NBUF]), int(aux[A_HEAD]),
-                                                     L, cfg[C_RSTEP], thr)
-    aux[A_XWFREE] = 0.0 if kink else 1.0
-    # the SVF rounds the hinge (the filtered torque of a hinge lies above the hinge of the
-    # filtered angle), which moves the fitted wall nearer by up to the distance the lever
-    # travels in the filter's delay: that is the fit's width at least
-    sh = math.sqrt(sh * sh + (abs(ul[1]) * L * cfg[C_SVF_DELAY]) ** 2)
     w = s0 * s0 / (s0 * s0 + sh * sh)
     x[IXW] = m0 + w * (xh - m0)
     P[IXW, IXW] = s0 * s0 * sh * sh / (s0 * s0 + sh * sh)

@@ -71,8 +71,8 @@ PARAMETERS = (
           'free-motion RMS'),
     Param('contact_torque_min', 'Nm', 0.0, 100.0, '... and this torque'),
     Param('relearn_after', 's', 0.0, 1e4,
-          'out of contact this long, or in contact with no wall seen, the next contact is '
-          'a new wall (learnt afresh)'),
+          'out of contact this long: the contact detector watches for a wall nearer than '
+          'the known one; in contact with no wall seen this long: the wall is gone'),
     Param('unilateral_wall', '-', None, None,
           'the wall force is clipped at zero (a spring on a string only pulls)'),
     Param('change_threshold', '-', 1.0, 1e3,

@@ -1,0 +1,138 @@
+"""The estimator on recordings it was not built with: ``vss_ros_sim.reference_plant``
+(SPEC 1 integrated by scipy, no code shared with ``plant``, ideal drives, written to a bag
+with rosbags directly, wall-clock stamps, no rig metadata), read back and replayed as
+``vss replay`` does.
+
+Scenarios: the report's (SPEC 3: the 0.5 Hz sine of q2, Kvsa 400 unless said) and issue 9's
+(a wall off the rig file's place, found in the data with a 10 mm prior; a stiffness step
+while in contact; Dw 500 with the pull-only clip active). Columns: Kw's error at the end,
+Dw at the end with its 95 % interval, the share of samples (from 10 s, or 0.5 s after a
+change, in contact) whose 95 % intervals hold Kw and Dw, and for a change the time from it
+until Kw stays within 2 %.
+
+Run: ``python benchmarks/reference.py`` (about two minutes on two cores).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from multiprocessing import Pool
+import os
+from pathlib import Path
+import tempfile
+import time
+
+import numpy as np
+
+from vss_ros.bag import read_recording
+from vss_ros.ekf import EstimatorConfig, IDW, IKW
+from vss_ros.replay import replay
+from vss_ros.rig import DEFAULT_RIG, load_rig
+from vss_ros_sim.reference_plant import (
+    read_rig_yaml,
+    ReferenceWall,
+    simulate_reference,
+    write_reference_bag,
+)
+
+XW0 = read_rig_yaml(DEFAULT_RIG)['wall_rest']
+
+
+@dataclass(frozen=True)
+class Case:
+    name: str
+    bits: int
+    rate: float
+    walls: tuple[ReferenceWall, ...]
+    kvsa: float = 400.0
+    wall_rest_std: float = 0.0
+    report: str = ''
+
+
+def _wall(kw: float, dw: float = 2.0, off: float = 0.0, t: float = 0.0) -> ReferenceWall:
+    return ReferenceWall(kw, dw, XW0 + off, t)
+
+
+CASES = [
+    Case('ideal 400 Hz, Kw 1000', 24, 400.0, (_wall(1000.0),), report='~0.5 %'),
+    Case('ideal 400 Hz, Kw 200', 24, 400.0, (_wall(200.0),), report='< 0.5 %'),
+    Case('10 bit 200 Hz, Kvsa 200', 10, 200.0, (_wall(1000.0),), 200.0, report='within 3 %'),
+    Case('10 bit 200 Hz, Kvsa 400', 10, 200.0, (_wall(1000.0),), report='-1 .. +3.5 %'),
+    Case('10 bit 200 Hz, Kvsa 800', 10, 200.0, (_wall(1000.0),), 800.0, report='within 3 %'),
+    Case('10 bit 200 Hz, Kw 200', 10, 200.0, (_wall(200.0),), report='2.5 %'),
+    Case('14 bit 400 Hz, Dw 2', 14, 400.0, (_wall(1000.0),), report='Dw good'),
+    Case('14 bit 400 Hz, Dw 50', 14, 400.0, (_wall(1000.0, 50.0),), report='Dw 2 %'),
+    Case('14 bit 400 Hz, Dw 500 (clip)', 14, 400.0, (_wall(1000.0, 500.0),),
+         report='Dw ~490'),
+    Case('10 bit, wall -5 mm (width 10 mm)', 10, 200.0, (_wall(1000.0, off=-0.005),),
+         wall_rest_std=0.01),
+    Case('10 bit, wall +1 mm (width 10 mm)', 10, 200.0, (_wall(1000.0, off=0.001),),
+         wall_rest_std=0.01),
+    Case('10 bit, wall +5 mm (width 10 mm)', 10, 200.0, (_wall(1000.0, off=0.005),),
+         wall_rest_std=0.01),
+    Case('14 bit, wall +1 mm (width 10 mm)', 14, 400.0, (_wall(1000.0, off=0.001),),
+         wall_rest_std=0.01),
+    Case('Kw 1000 -> 200 at 30 s, 10 bit', 10, 200.0, (_wall(1000.0), _wall(200.0, t=30.0))),
+    Case('Kw 200 -> 1000 at 30 s, 10 bit', 10, 200.0, (_wall(200.0), _wall(1000.0, t=30.0))),
+    Case('Kw 1000 -> 200 at 30 s, 14 bit', 14, 400.0, (_wall(1000.0), _wall(200.0, t=30.0))),
+]
+DURATION = 60.0
+
+
+def _coverage(x: np.ndarray, var: np.ndarray, truth: np.ndarray) -> float:
+    ok = np.isfinite(x) & np.isfinite(truth)
+    return float(np.mean(np.abs(x[ok] - truth[ok]) <= 1.96 * np.sqrt(np.maximum(var[ok], 0.0))))
+
+
+def run(case: Case) -> tuple:
+    """(Kw error %, Dw, Dw low, Dw high, Kw cover, Dw cover, time to 2 % or NaN, clip share)."""
+    yaml_rig = read_rig_yaml(DEFAULT_RIG)
+    rec = simulate_reference(yaml_rig, DURATION, list(case.walls), kvsa=case.kvsa,
+                             bits=case.bits, rate=case.rate)
+    rig = load_rig().replace(output_encoder_bits=case.bits, sample_rate=case.rate)
+    with tempfile.TemporaryDirectory() as tmp:
+        bag = Path(tmp) / 'ref'
+        write_reference_bag(bag, rec)
+        data = read_recording(bag, rig)
+    res = replay(data, rig, EstimatorConfig(wall_rest_std=case.wall_rest_std))
+    t = rec.t
+    kw_true = np.array([max((w for w in case.walls if w.t <= tk + 1e-12), key=lambda w: w.t)
+                        .stiffness for tk in t])
+    dw_true = np.array([max((w for w in case.walls if w.t <= tk + 1e-12), key=lambda w: w.t)
+                        .damping for tk in t])
+    rest = np.array([max((w for w in case.walls if w.t <= tk + 1e-12), key=lambda w: w.t)
+                     .rest for tk in t])
+    L = yaml_rig['lever_length']
+    delta = rec.state[:, 0] * L - rest
+    contact = delta > 0.0
+    change = max(w.t for w in case.walls)
+    late = (t >= (change + 0.5 if change > 0 else 10.0)) & contact
+    kc = _coverage(res.kw[late], res.var[late, IKW], kw_true[late])
+    dc = _coverage(res.dw[late], res.var[late, IDW], dw_true[late])
+    to2 = np.nan
+    if change > 0:
+        off = np.abs(res.kw - kw_true) > 0.02 * kw_true
+        after = np.flatnonzero(off & (t >= change))
+        to2 = (t[after[-1]] - change + 1.0 / case.rate) if after.size else 0.0
+    raw = kw_true * delta + dw_true * L * rec.state[:, 1]
+    clip = float(np.mean(raw[contact] < 0.0)) if contact.any() else 0.0
+    sd = np.sqrt(res.var[-1, IDW])
+    return (100.0 * (res.kw[-1] - kw_true[-1]) / kw_true[-1], res.dw[-1],
+            res.dw[-1] - 1.96 * sd, res.dw[-1] + 1.96 * sd, kc, dc, to2, clip)
+
+
+def main() -> None:
+    start = time.time()
+    with Pool(min(os.cpu_count() or 1, len(CASES))) as pool:
+        out = pool.map(run, CASES)
+    print('| scenario (reference plant, 0.5 Hz sine, 60 s) | report | Kw error | '
+          'Dw [95 %] | Kw covered | Dw covered | to 2 % | clip active |')
+    print('|---|---|---|---|---|---|---|---|')
+    for case, (ke, dw, lo, hi, kc, dc, to2, clip) in zip(CASES, out):
+        to2_s = '' if np.isnan(to2) else f'{to2:.2f} s'
+        print(f'| {case.name} | {case.report} | {ke:+.3f} % | {dw:.2f} [{lo:.1f}, {hi:.1f}] | '
+              f'{100 * kc:.1f} % | {100 * dc:.1f} % | {to2_s} | {100 * clip:.0f} % |')
+    print(f'\nWall time {time.time() - start:.0f} s.')
+
+
+if __name__ == '__main__':
+    main()

@@ -1,0 +1,65 @@
+"""Recordings the estimator was not built with: ``vss_ros_sim.reference_plant`` (SPEC 1
+integrated by scipy, no code shared with the project's plant, ideal drives, the bag written
+with rosbags directly, wall-clock stamps, no rig metadata), replayed with ``vss replay`` as a
+user would."""
+import json
+import os
+from pathlib import Path
+import subprocess
+import sys
+
+from vss_ros_sim.reference_plant import (
+    read_rig_yaml,
+    ReferenceWall,
+    simulate_reference,
+    write_reference_bag,
+)
+
+ROOT = Path(__file__).resolve().parent.parent
+RIG14 = ROOT / 'config/vsaut2_14bit.yaml'
+
+
+def _replay(bag: Path, *args: str) -> tuple[str, dict]:
+    out = bag.with_suffix('.json')
+    env = dict(os.environ, PYTHONPATH=str(ROOT))
+    proc = subprocess.run([sys.executable, '-m', 'vss_ros.cli', 'replay', str(bag), '--rig',
+                           str(RIG14), '--json', str(out), *args],
+                          capture_output=True, text=True, env=env, timeout=300)
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    return proc.stdout, json.loads(out.read_text())
+
+
+def _recording(tmp_path: Path, walls: list[ReferenceWall]) -> Path:
+    rig = read_rig_yaml(RIG14)
+    rec = simulate_reference(rig, 30.0, walls)
+    bag = tmp_path / 'reference'
+    write_reference_bag(bag, rec)
+    return bag
+
+
+def test_the_report_s_sine_on_an_independent_plant_gives_its_wall(tmp_path):
+    """SPEC 3's 14-bit / 400 Hz case on the 0.5 Hz sine: Kw within 0.5 %, Dw 2 within 5 %,
+    both intervals holding the truth (measured: Kw -0.04 %, Dw 2.00 [1.6, 2.4] over 60 s)."""
+    rest = read_rig_yaml(RIG14)['wall_rest']
+    stdout, est = _replay(_recording(tmp_path, [ReferenceWall(1000.0, 2.0, rest)]))
+    assert abs(est['kw']['value'] - 1000.0) < 5.0, stdout
+    assert est['kw']['low95'] <= 1000.0 <= est['kw']['high95'], stdout
+    assert abs(est['dw']['value'] - 2.0) < 0.1, stdout
+    assert est['dw']['low95'] <= 2.0 <= est['dw']['high95'], stdout
+    assert 'first contact at 0.' in stdout     # since the start, not the wall-clock stamp
+
+
+def test_a_wall_touched_again_and_again_is_learnt_once(tmp_path):
+    """The sine leaves the wall for a second every cycle. With its place unknown (a 10 mm
+    prior, the wall 1 mm off it) each return was taken for a new wall and learnt afresh: 30
+    restarts in 60 s, Kw -2.2 % at the end (-8.5 % at 10 bit). A known wall is kept over the
+    time away; a different one would show in the change detector."""
+    rest = read_rig_yaml(RIG14)['wall_rest'] + 0.001
+    stdout, est = _replay(_recording(tmp_path, [ReferenceWall(1000.0, 2.0, rest)]),
+                          '--wall-rest-std', '0.01')
+    assert stdout.count('wall learnt afresh at') == 1, stdout
+    line = next(ln for ln in stdout.splitlines() if 'wall learnt afresh at' in ln)
+    assert ',' not in line.split(' s (')[0], stdout       # once: at the first contact
+    assert abs(est['kw']['value'] - 1000.0) < 10.0, stdout
+    assert est['kw']['low95'] <= 1000.0 <= est['kw']['high95'], stdout
+    assert abs(est['wall_rest']['value'] - rest) < 2e-4, stdout

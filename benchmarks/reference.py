@@ -31,8 +31,10 @@ from vss_ros_sim.reference_plant import (
     read_rig_yaml,
     ReferenceWall,
     simulate_reference,
+    wall_at,
     write_reference_bag,
 )
+from vss_ros_sim.scenarios import coverage, time_to_2pc
 
 XW0 = read_rig_yaml(DEFAULT_RIG)['wall_rest']
 
@@ -78,11 +80,6 @@ CASES = [
 DURATION = 60.0
 
 
-def _coverage(x: np.ndarray, var: np.ndarray, truth: np.ndarray) -> float:
-    ok = np.isfinite(x) & np.isfinite(truth)
-    return float(np.mean(np.abs(x[ok] - truth[ok]) <= 1.96 * np.sqrt(np.maximum(var[ok], 0.0))))
-
-
 def run(case: Case) -> tuple:
     """(Kw error %, Dw, Dw low, Dw high, Kw cover, Dw cover, time to 2 % or NaN, clip share)."""
     yaml_rig = read_rig_yaml(DEFAULT_RIG)
@@ -95,29 +92,22 @@ def run(case: Case) -> tuple:
         data = read_recording(bag, rig)
     res = replay(data, rig, EstimatorConfig(wall_rest_std=case.wall_rest_std))
     t = rec.t
-    kw_true = np.array([max((w for w in case.walls if w.t <= tk + 1e-12), key=lambda w: w.t)
-                        .stiffness for tk in t])
-    dw_true = np.array([max((w for w in case.walls if w.t <= tk + 1e-12), key=lambda w: w.t)
-                        .damping for tk in t])
-    rest = np.array([max((w for w in case.walls if w.t <= tk + 1e-12), key=lambda w: w.t)
-                     .rest for tk in t])
-    L = yaml_rig['lever_length']
-    delta = rec.state[:, 0] * L - rest
+    walls = [wall_at(rec.walls, tk) for tk in t]
+    kw_true = np.array([w.stiffness for w in walls])
+    dw_true = np.array([w.damping for w in walls])
+    delta = rec.state[:, 0] * yaml_rig['lever_length'] - np.array([w.rest for w in walls])
     contact = delta > 0.0
-    change = max(w.t for w in case.walls)
+    change = rec.walls[-1].t
     late = (t >= (change + 0.5 if change > 0 else 10.0)) & contact
-    kc = _coverage(res.kw[late], res.var[late, IKW], kw_true[late])
-    dc = _coverage(res.dw[late], res.var[late, IDW], dw_true[late])
-    to2 = np.nan
-    if change > 0:
-        off = np.abs(res.kw - kw_true) > 0.02 * kw_true
-        after = np.flatnonzero(off & (t >= change))
-        to2 = (t[after[-1]] - change + 1.0 / case.rate) if after.size else 0.0
-    raw = kw_true * delta + dw_true * L * rec.state[:, 1]
+    kc = coverage(res.kw[late], res.var[late, IKW], kw_true[late])
+    dc = coverage(res.dw[late], res.var[late, IDW], dw_true[late])
+    after = t >= change
+    to2 = (time_to_2pc(t[after], res.kw[after], kw_true[-1], change, 1.0 / case.rate)
+           if change > 0 else np.nan)
+    raw = kw_true * delta + dw_true * yaml_rig['lever_length'] * rec.state[:, 1]
     clip = float(np.mean(raw[contact] < 0.0)) if contact.any() else 0.0
-    sd = np.sqrt(res.var[-1, IDW])
-    return (100.0 * (res.kw[-1] - kw_true[-1]) / kw_true[-1], res.dw[-1],
-            res.dw[-1] - 1.96 * sd, res.dw[-1] + 1.96 * sd, kc, dc, to2, clip)
+    dw, lo, hi = res.final('dw')
+    return (100.0 * (res.kw[-1] - kw_true[-1]) / kw_true[-1], dw, lo, hi, kc, dc, to2, clip)
 
 
 def main() -> None:

@@ -1,8 +1,24 @@
-"""Test setup: DDS stays on this machine (SPEC 6) with a domain of its own per run."""
+"""Test setup: DDS stays on this machine (SPEC 6) with a domain of its own per run; the
+``vss`` command as a user runs it."""
 import os
+from pathlib import Path
 import random
+import subprocess
+import sys
 
 # Set before rclpy is imported anywhere: discovery on loopback only, private domain.
 os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
 os.environ.setdefault('ROS_DOMAIN_ID', str(random.Random(os.getpid()).randint(1, 100)))
 os.environ.pop('ROS_STATIC_PEERS', None)
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def vss(*args, check=True):
+    """Run ``vss ARGS`` in a subprocess from this checkout; ``check``: exit status 0."""
+    env = dict(os.environ, PYTHONPATH=str(ROOT))
+    proc = subprocess.run([sys.executable, '-m', 'vss_ros.cli', *map(str, args)],
+                          capture_output=True, text=True, env=env, timeout=300)
+    if check:
+        assert proc.returncode == 0, proc.stdout + proc.stderr
+    return proc

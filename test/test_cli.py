@@ -5,19 +5,11 @@ from pathlib import Path
 import subprocess
 import sys
 
+from conftest import vss
 import numpy as np
 import pytest
 
 ROOT = Path(__file__).resolve().parent.parent
-
-
-def vss(*args, check=True):
-    env = dict(os.environ, PYTHONPATH=str(ROOT))
-    proc = subprocess.run([sys.executable, '-m', 'vss_ros.cli', *map(str, args)],
-                          capture_output=True, text=True, env=env, timeout=300)
-    if check:
-        assert proc.returncode == 0, proc.stdout + proc.stderr
-    return proc
 
 
 def test_simulate_then_replay_recovers_the_wall(tmp_path):

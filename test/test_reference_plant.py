@@ -3,10 +3,9 @@ integrated by scipy, no code shared with the project's plant, ideal drives, the 
 with rosbags directly, wall-clock stamps, no rig metadata), replayed with ``vss replay`` as a
 user would."""
 import json
-import os
 from pathlib import Path
-import subprocess
-import sys
+
+from conftest import vss
 
 from vss_ros_sim.reference_plant import (
     read_rig_yaml,
@@ -15,18 +14,13 @@ from vss_ros_sim.reference_plant import (
     write_reference_bag,
 )
 
-ROOT = Path(__file__).resolve().parent.parent
-RIG14 = ROOT / 'config/vsaut2_14bit.yaml'
+RIG14 = Path(__file__).resolve().parent.parent / 'config/vsaut2_14bit.yaml'
 
 
 def _replay(bag: Path, *args: str) -> tuple[str, dict]:
     out = bag.with_suffix('.json')
-    env = dict(os.environ, PYTHONPATH=str(ROOT))
-    proc = subprocess.run([sys.executable, '-m', 'vss_ros.cli', 'replay', str(bag), '--rig',
-                           str(RIG14), '--json', str(out), *args],
-                          capture_output=True, text=True, env=env, timeout=300)
-    assert proc.returncode == 0, proc.stdout + proc.stderr
-    return proc.stdout, json.loads(out.read_text())
+    stdout = vss('replay', bag, '--rig', RIG14, '--json', out, *args).stdout
+    return stdout, json.loads(out.read_text())
 
 
 def _recording(tmp_path: Path, walls: list[ReferenceWall]) -> Path:

@@ -50,6 +50,15 @@ class ReferenceRecording:
     walls: list[ReferenceWall] = field(default_factory=list)
 
 
+def wall_at(walls: list[ReferenceWall], t: float) -> ReferenceWall:
+    """The wall in effect at time ``t`` [s] (``walls`` sorted by their start)."""
+    current = walls[0]
+    for wl in walls:
+        if wl.t <= t + 1e-12:
+            current = wl
+    return current
+
+
 def read_rig_yaml(path: str | Path) -> dict[str, float]:
     """The ``rig.`` keys of a rig file (SPEC 1.5) as a plain dict."""
     doc = yaml.safe_load(Path(path).read_text())
@@ -105,13 +114,6 @@ def simulate_reference(rig: dict, t_end: float, walls: list[ReferenceWall], *,
     x = np.array([q2_mean - amp * len(frequencies), 0.0, q1, q2_mean - amp * len(frequencies)])
     node = [x[3]]
 
-    def wall_at(tt: float) -> ReferenceWall:
-        current = walls[0]
-        for wl in walls:
-            if wl.t <= tt + 1e-12:
-                current = wl
-        return current
-
     def rhs(_tt, s, v1, v2, wl):
         r, rd, q1_, q2 = s
         k0 = 2.0 * k * lp * lp * ((lp - q1_) / q1_) ** 2
@@ -139,7 +141,7 @@ def simulate_reference(rig: dict, t_end: float, walls: list[ReferenceWall], *,
             j = int(math.floor((0.5 * (a + b) - delay) / ts + 1e-9))
             v = u[j] if j >= 0 else np.zeros(2)
             sol = solve_ivp(rhs, (a, b), x, method='DOP853', rtol=1e-10, atol=1e-13,
-                            args=(v[0], v[1], wall_at(0.5 * (a + b))))
+                            args=(v[0], v[1], wall_at(walls, 0.5 * (a + b))))
             x = sol.y[:, -1]
         state[i + 1] = x
     readings = np.stack([steps[c] * np.floor(state[:, idx] / steps[c] + 0.5)

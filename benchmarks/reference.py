@@ -5,16 +5,17 @@ with rosbags directly, wall-clock stamps, no rig metadata), read back and replay
 
 Scenarios: the report's (SPEC 3: the 0.5 Hz sine of q2, Kvsa 400 unless said) and issue 9's
 (a wall off the rig file's place, found in the data with a 10 mm prior; a stiffness step
-while in contact; Dw 500 with the pull-only clip active). Columns: Kw's error at the end,
+while in contact; Dw 500 with the pull-only clip active); then issue 9's again on a slower
+multi-sine from rest, mostly a few mm in the wall. Columns: Kw's error at the end,
 Dw at the end with its 95 % interval, the share of samples (from 10 s, or 0.5 s after a
 change, in contact) whose 95 % intervals hold Kw and Dw, and for a change the time from it
 until Kw stays within 2 %.
 
-Run: ``python benchmarks/reference.py`` (about two minutes on two cores).
+Run: ``python benchmarks/reference.py`` (about three minutes on two cores).
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from multiprocessing import Pool
 import os
 from pathlib import Path
@@ -48,6 +49,7 @@ class Case:
     kvsa: float = 400.0
     wall_rest_std: float = 0.0
     report: str = ''
+    frequencies: tuple[float, ...] = (0.5,)     # [Hz] of q2's sweep (the report's sine)
 
 
 def _wall(kw: float, dw: float = 2.0, off: float = 0.0, t: float = 0.0) -> ReferenceWall:
@@ -77,6 +79,23 @@ CASES = [
     Case('Kw 200 -> 1000 at 30 s, 10 bit', 10, 200.0, (_wall(200.0), _wall(1000.0, t=30.0))),
     Case('Kw 1000 -> 200 at 30 s, 14 bit', 14, 400.0, (_wall(1000.0), _wall(200.0, t=30.0))),
 ]
+# a slower motion, shallower in the wall, from rest: five cosines (incommensurate, 0.17-1.37
+# Hz) over the same range of q2
+MULTI = (0.17, 0.31, 0.53, 0.89, 1.37)
+CASES += [replace(c, name=f'multi-sine: {c.name}', frequencies=MULTI, report='') for c in (
+    Case('10 bit, wall -5 mm (width 10 mm)', 10, 200.0, (_wall(1000.0, off=-0.005),),
+         wall_rest_std=0.01),
+    Case('10 bit, wall -1 mm (width 10 mm)', 10, 200.0, (_wall(1000.0, off=-0.001),),
+         wall_rest_std=0.01),
+    Case('10 bit, wall +1 mm (width 10 mm)', 10, 200.0, (_wall(1000.0, off=0.001),),
+         wall_rest_std=0.01),
+    Case('10 bit, wall +5 mm (width 10 mm)', 10, 200.0, (_wall(1000.0, off=0.005),),
+         wall_rest_std=0.01),
+    Case('Kw 1000 -> 200 at 30 s, 10 bit', 10, 200.0, (_wall(1000.0), _wall(200.0, t=30.0))),
+    Case('Kw 200 -> 1000 at 30 s, 10 bit', 10, 200.0, (_wall(200.0), _wall(1000.0, t=30.0))),
+    Case('Kw 1000 -> 200 at 30 s, 14 bit', 14, 400.0, (_wall(1000.0), _wall(200.0, t=30.0))),
+    Case('14 bit 400 Hz, Dw 500 (clip)', 14, 400.0, (_wall(1000.0, 500.0),)),
+)]
 DURATION = 60.0
 
 
@@ -84,7 +103,7 @@ def run(case: Case) -> tuple:
     """(Kw error %, Dw, Dw low, Dw high, Kw cover, Dw cover, time to 2 % or NaN, clip share)."""
     yaml_rig = read_rig_yaml(DEFAULT_RIG)
     rec = simulate_reference(yaml_rig, DURATION, list(case.walls), kvsa=case.kvsa,
-                             bits=case.bits, rate=case.rate)
+                             frequencies=case.frequencies, bits=case.bits, rate=case.rate)
     rig = load_rig().replace(output_encoder_bits=case.bits, sample_rate=case.rate)
     with tempfile.TemporaryDirectory() as tmp:
         bag = Path(tmp) / 'ref'
@@ -114,7 +133,7 @@ def main() -> None:
     start = time.time()
     with Pool(min(os.cpu_count() or 1, len(CASES))) as pool:
         out = pool.map(run, CASES)
-    print('| scenario (reference plant, 0.5 Hz sine, 60 s) | report | Kw error | '
+    print('| scenario (reference plant, 60 s; the 0.5 Hz sine unless said) | report | Kw error | '
           'Dw [95 %] | Kw covered | Dw covered | to 2 % | clip active |')
     print('|---|---|---|---|---|---|---|---|')
     for case, (ke, dw, lo, hi, kc, dc, to2, clip) in zip(CASES, out):

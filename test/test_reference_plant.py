@@ -57,3 +57,26 @@ def test_a_wall_touched_again_and_again_is_learnt_once(tmp_path):
     assert abs(est['kw']['value'] - 1000.0) < 10.0, stdout
     assert est['kw']['low95'] <= 1000.0 <= est['kw']['high95'], stdout
     assert abs(est['wall_rest']['value'] - rest) < 2e-4, stdout
+
+
+def test_a_recording_that_starts_at_rest_by_the_wall_finds_it(tmp_path):
+    """10 bit, the place unknown (a 10 mm prior, the wall 5 mm nearer), a slow multi-sine
+    from rest that is in contact 0.2 s in. A lever at rest reads a frozen quantisation
+    error (-0.63 Nm of wall torque here); learnt as the free motion's noise it set the
+    contact threshold at 3.8 Nm, above the wall's 2 Nm: no contact in 60 s. The frozen
+    error's bound is now added to the threshold, not learnt as noise (measured over three
+    such motions: Kw -0.8 to -1.5 % at 60 s, covered)."""
+    rig_file = Path(__file__).resolve().parent.parent / 'config/vsaut2.yaml'
+    rig = read_rig_yaml(rig_file)
+    rec = simulate_reference(rig, 30.0, [ReferenceWall(1000.0, 2.0, rig['wall_rest'] - 0.005)],
+                             frequencies=(0.17, 0.31, 0.53, 0.89, 1.37))
+    bag = tmp_path / 'reference'
+    write_reference_bag(bag, rec)
+    out = bag.with_suffix('.json')
+    stdout = vss('replay', bag, '--rig', rig_file, '--json', out,
+                 '--wall-rest-std', '0.01').stdout
+    est = json.loads(out.read_text())
+    assert 'first contact at 0.' in stdout, stdout
+    assert abs(est['kw']['value'] - 1000.0) < 40.0, stdout
+    assert est['kw']['low95'] <= 1000.0 <= est['kw']['high95'], stdout
+    assert abs(est['wall_rest']['value'] - (rig['wall_rest'] - 0.005)) < 1e-3, stdout

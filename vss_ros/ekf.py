@@ -180,6 +180,7 @@ class EstimatorConfig:
                                     # found, decaying as the boosts do (schedule_tau): the
                                     # wall stays put, its first samples' errors do not
     contact_threshold: float = 6.0  # contact: wall torque above this many free-motion RMS
+                                    # (on top of a frozen quantisation error's bound)
     contact_torque_min: float = 0.05  # ... and above this [Nm]
     relearn_after: float = 0.5      # [s] out of contact after which the contact detector
                                     # watches for a wall nearer than the known one; no wall
@@ -669,12 +670,14 @@ def _newest_torque(buf, nbuf, head, L, xc, c, a, b):
 
 
 @njit(cache=True)
-def _hinge_fit(buf, nbuf, head, L, rstep, thr):
+def _hinge_fit(buf, nbuf, head, L, rstep, thr, ncorr):
     """The wall from the detector's history: the least-squares hinge of ``_hinge_sse`` (the
     wall's spring and damper starting at ``xw0``), over a grid of ``xw0``. ``head``: the
     ring slot written next, ``thr`` [Nm] the torque the contact was found above. Returns
     (xw0 [m], its std [m], the fit's Kw [N/m] and Dw [N s/m], whether the window has a
-    kink); the std is a quarter of the width of the region within 2 sigma of the best fit.
+    kink); the std is a quarter of the width of the region within 2 sigma of the best fit,
+    ``ncorr`` samples counted as one (the SVF's output is correlated over its delay: with
+    each sample counted, a 12-bit contact found early was fitted 4.2 mm short with +-1.3 mm).
 
     The hinge is fitted to a free motion without torque of its own, unless that wall does
     not make the contact the detector found (its torque on the samples found above ``thr``
@@ -704,7 +707,7 @@ def _hinge_fit(buf, nbuf, head, L, rstep, thr):
             sse = sse_f
     first, last = best, best
     for g in range(ng):
-        if sse[g] <= sse[best] + 4.0 * sigma2:
+        if sse[g] <= sse[best] + 4.0 * sigma2 * ncorr:
             first = min(first, g)
             last = max(last, g)
     std = 0.25 * (hi - lo) * (last - first + 1) / (ng - 1)
@@ -766,6 +769,38 @@ def _learn_free_noise(aux, tw):
 
 
 @njit(cache=True)
+def _frozen_torque(x, ul, cfg, phys):
+    """The SVF wall torque's error [Nm] a quantised output reading can hold for as long as
+    the lever stays within a step: the spring's stiffness times half a step of the output
+    encoder while the lever crosses less than one step in the SVF's delay, averaged down
+    with the steps it crosses in it beyond. A lever at rest reads ``K e`` with ``e`` its
+    (one, frozen) quantisation error, up to ``K q / 2`` (1.2 Nm at 10 bit, Kvsa 400): not
+    noise to learn a threshold from, a bound to add to it."""
+    ke = max(x[IK], 0.0)
+    if cfg[C_BELT] > 0.0:
+        ke = ke * phys[P_KB] / (ke + phys[P_KB])
+    q = cfg[C_RSTEP]
+    crossed = abs(ul[1]) * cfg[C_SVF_DELAY] / q if q > 0.0 else 1.0
+    return 0.5 * ke * q / max(crossed, 1.0)
+
+
+@njit(cache=True)
+def _beyond_frozen(tw, frozen):
+    """The wall torque ``tw`` [Nm] beyond what a frozen quantisation error explains
+    (``_frozen_torque``), with its sign: what the free-motion noise is learnt from."""
+    return math.copysign(max(abs(tw) - frozen, 0.0), tw)
+
+
+@njit(cache=True)
+def _contact_level(cfg, ms, frozen):
+    """The wall torque [Nm] above which a sample counts towards a contact:
+    ``contact_threshold`` RMS of the free-motion noise beyond the frozen quantisation
+    error (``ms`` its mean square), at least ``contact_torque_min``, on top of that
+    error's bound ``frozen``."""
+    return frozen + max(cfg[C_DET_K] * math.sqrt(ms), cfg[C_DET_MIN])
+
+
+@njit(cache=True)
 def _free_ms(aux):
     """The free-motion wall torque's mean square [Nm^2] the contact thresholds are set by:
     the one over the samples below the threshold, or, where that is more than four times
@@ -793,10 +828,12 @@ def _watch_contact(x, P, ul, cfg, phys, aux, buf):
 
     Until a contact is found the filter runs without a wall. The wall torque measured
     through the SVF, ``T_w``, is compared with its free-motion RMS; ``DETECT_SAMPLES`` in a
-    row above ``contact_threshold`` times that RMS (and above ``contact_torque_min``) make
-    a contact. Its rest position is then fitted to the last ``DETECT_WINDOW`` s as a hinge
-    and fused with the rig file's prior; Kw, Dw restart from their prior widths with the
-    boost schedule (a new wall learns as fast as at a fresh start).
+    row above ``contact_threshold`` times that RMS (and above ``contact_torque_min``) on
+    top of the frozen quantisation error's bound (``_frozen_torque``; the RMS is learnt
+    from what lies beyond it) make a contact. Its rest position is then fitted to the last
+    ``DETECT_WINDOW`` s as a hinge and fused with the rig file's prior; Kw, Dw restart from
+    their prior widths with the boost schedule (a new wall learns as fast as at a fresh
+    start).
 
     A wall found is kept when the lever leaves it: the same object touched again goes on
     being learnt. Before, after ``relearn_after`` s out of contact the next contact was a new
@@ -844,7 +881,8 @@ def _watch_contact(x, P, ul, cfg, phys, aux, buf):
     aux[A_NBUF] = min(aux[A_NBUF] + 1.0, nb)
     # the negative half is consulted once a whole window went by without a contact
     ms = _free_ms(aux) if aux[A_NFREE] >= nb else aux[A_MS]
-    thr = max(cfg[C_DET_K] * math.sqrt(ms), cfg[C_DET_MIN])
+    frozen = _frozen_torque(x, ul, cfg, phys)
+    thr = _contact_level(cfg, ms, frozen)
     if tw > thr:
         aux[A_ABOVE] += 1.0
     else:
@@ -852,14 +890,16 @@ def _watch_contact(x, P, ul, cfg, phys, aux, buf):
         # learning would climb with a slowly rising contact torque and never be crossed
         aux[A_ABOVE] = 0.0
         if aux[A_NFREE] < nb:
-            _learn_free_noise(aux, tw)
+            _learn_free_noise(aux, _beyond_frozen(tw, frozen))
     # a contact needs some free motion to judge the noise by, or a whole window in touch
     # (a recording that starts in contact)
     if not ((aux[A_ABOVE] >= DETECT_SAMPLES and aux[A_NFREE] >= nb // 2)
             or aux[A_ABOVE] >= nb):
         return
+    # the fit is judged by the torque beyond the frozen quantisation error
     xh, sh, hkw, hdw, kink = _hinge_fit(buf, int(aux[A_NBUF]), int(aux[A_HEAD]), L,
-                                        cfg[C_RSTEP], thr)
+                                        cfg[C_RSTEP], thr - frozen,
+                                        max(cfg[C_SVF_DELAY] / ts, 1.0))
     # the SVF rounds the hinge (the filtered torque of a hinge lies above the hinge of the
     # filtered angle), which moves the fitted wall nearer by up to the distance the lever
     # travels in the filter's delay: that is the fit's width at least
@@ -1123,14 +1163,17 @@ def _watch_return(ul, cfg, phys, aux, xw):
     """A gone wall at the rig file's (exact) place is back when the wall torque measured
     through the SVF exceeds ``contact_threshold`` times its RMS while the wall was not seen
     (and ``contact_torque_min``) with r beyond the wall, ``DETECT_SAMPLES`` in a row: it is
-    then learnt afresh from the sample it most likely came at (``_rerun_changed``)."""
+    then learnt afresh from the sample it most likely came at (``_rerun_changed``). Unlike
+    the contact detector's (``_watch_contact``) the level has no frozen quantisation term:
+    the lever is beyond the wall's known place, and with it a 200 N/m wall back at 31 s at
+    10 bit was found at 31.77 s instead of 31.2 s."""
     tw, rs = ul[5], ul[6]
     if math.isnan(tw):
         return
     if aux[A_NFREE] < 0.5 * DETECT_WINDOW / cfg[C_TS]:
         _learn_free_noise(aux, tw)  # no free motion seen before: its noise learnt here first
         return
-    level = max(cfg[C_DET_K] * math.sqrt(_free_ms(aux)), cfg[C_DET_MIN])
+    level = _contact_level(cfg, _free_ms(aux), 0.0)
     if rs * phys[P_LEVER] <= xw or tw <= level:
         aux[A_SEEN] = 0.0
         if abs(tw) <= level:                # slow, gated: a returning wall never enters
@@ -1537,8 +1580,11 @@ def _place_wall(x, P, aux, xw, pxw, cfg):
         P[IXW, i] = 0.0
     P[IXW, IXW] = pxw
     x[IXW] = xw
-    x[IKW] = aux[A_HKW]
-    x[IDW] = aux[A_HDW]
+    # within two prior widths: a fit on the few samples beyond a quantised kink can be as
+    # steep as they like (60 000 N/m for 1000, 10 bit, the wall 2 mm in: a start 20 prior
+    # widths off that the data never pulled back)
+    x[IKW] = min(aux[A_HKW], cfg[C_KW0] + 2.0 * cfg[C_KW0_STD])
+    x[IDW] = min(aux[A_HDW], cfg[C_DW0] + 2.0 * cfg[C_DW0_STD])
 
 
 @njit(cache=True)

@@ -68,7 +68,7 @@ PARAMETERS = (
           'random walk of the wall position just after a contact (decays: schedule_tau)'),
     Param('contact_threshold', '-', 1.0, 1e3,
           'contact (or a gone wall back) when the wall torque exceeds this many '
-          'free-motion RMS'),
+          'free-motion RMS on top of the frozen quantisation error of a lever at rest'),
     Param('contact_torque_min', 'Nm', 0.0, 100.0, '... and this torque'),
     Param('relearn_after', 's', 0.0, 1e4,
           'out of contact this long: the contact detector watches for a wall nearer than '

@@ -80,3 +80,24 @@ def test_a_recording_that_starts_at_rest_by_the_wall_finds_it(tmp_path):
     assert abs(est['kw']['value'] - 1000.0) < 40.0, stdout
     assert est['kw']['low95'] <= 1000.0 <= est['kw']['high95'], stdout
     assert abs(est['wall_rest']['value'] - (rig['wall_rest'] - 0.005)) < 1e-3, stdout
+
+
+def test_a_softer_wall_met_only_a_few_mm_deep_at_10_bit_is_found(tmp_path):
+    """1000 -> 200 N/m at 30 s under the slow multi-sine (contacts mostly 1-5 mm deep, less
+    than a few steps of r at 10 bit): the two walls' torques differ by 1-2 RMS of the
+    change test's residual, which the run test never called; Kw drifted to 538 +- 36 at
+    60 s for 200, no restart. The residual averaged over a second is now a test of its own,
+    and a wall learnt afresh that is weak is not taken as gone while the lever has not
+    been deep enough to tell (measured: Kw +3.8 % at 60 s)."""
+    rig_file = Path(__file__).resolve().parent.parent / 'config/vsaut2.yaml'
+    rig = read_rig_yaml(rig_file)
+    walls = [ReferenceWall(1000.0, 2.0, rig['wall_rest']),
+             ReferenceWall(200.0, 2.0, rig['wall_rest'], 30.0)]
+    rec = simulate_reference(rig, 60.0, walls, frequencies=(0.17, 0.31, 0.53, 0.89, 1.37))
+    bag = tmp_path / 'reference'
+    write_reference_bag(bag, rec)
+    out = bag.with_suffix('.json')
+    stdout = vss('replay', bag, '--rig', rig_file, '--json', out).stdout
+    est = json.loads(out.read_text())
+    assert abs(est['kw']['value'] - 200.0) < 30.0, stdout
+    assert est['kw']['low95'] <= 200.0 <= est['kw']['high95'], stdout

@@ -479,14 +479,17 @@ def test_more_unmodelled_torque_than_assumed_is_learnt_not_taken_for_a_changing_
     14 bit, 200 Hz): the output innovations say so (NIS about 2.5), the filter raises its
     torque noise, and the wall stays one wall, learnt honestly. With the torque noise as
     given the filter was sure of too little noise, its fading read the innovations as a
-    changing wall, and at 35 s Kw ran away (11200 N/m, then 250 for 1000; Dw 9000)."""
+    changing wall, and at 35 s Kw ran away (11200 N/m, then 250 for 1000; Dw 9000); since
+    the change test's average and the weak wall kept (stop 27) it no longer runs away but
+    ends sure of the wrong wall (994.7 [991.1, 998.3], covered 73 % of the time)."""
     rig = encoder_rig(14, 200.0)
     rec = simulate(rig, 60.0, kvsa_reference=400.0, wall=Wall(1000.0, 2.0),
                    profile=Profile(kind='random', seed=3),
                    effects=Effects(torque_disturbance=0.006))
     fixed = estimate(rig, rec.t, rec.y, rec.t, rec.u,
                      EstimatorConfig(torque_noise_learn_time=0.0))
-    assert abs(fixed.kw[-1] - 1000.0) > 100.0
+    _, lo, hi = fixed.final('kw')
+    assert not lo <= 1000.0 <= hi, (lo, hi)
     res = estimate(rig, rec.t, rec.y, rec.t, rec.u, EstimatorConfig())
     kw, lo, hi = res.final('kw')
     assert abs(kw - 1000.0) < 5.0 and lo <= 1000.0 <= hi, (kw, lo, hi)

@@ -98,12 +98,17 @@ N_CFG = 43
 # learnt from the first sample, not held till Kw is known); the samples since this fading
 # episode began; 1 while the wall is one learnt afresh from kw0, dw0 (``_restart_wall``);
 # the log of the factor on the torque noise's variance learnt from the innovations
-# (``_learn_torque_noise``)
+# (``_learn_torque_noise``); the change detector's averages over the last CHANGE_WINDOW s
+# in contact: of the samples' independent shares, of the residual [Nm] and of the wall
+# torque [Nm] so weighted, and of the estimate's share of its variance [Nm^2], and the
+# samples in a row that average was beyond its bound (``_mean_residual_z``); the deepest the
+# lever went into this wall [m] since it was learnt afresh (``_watch_absence``)
 (A_TC, A_NIS, A_NNIS, A_CONTACT, A_FOUND, A_MS, A_NFREE, A_ABOVE, A_OUT, A_HEAD, A_NBUF,
  A_CONTACTS, A_EVAR, A_NE, A_RUN, A_CHANGES, A_REWIND, A_HHEAD, A_HFILL,
  A_FNIS, A_ABSENT, A_FADED, A_SEEN, A_HKW, A_HDW, A_V1, A_V2, A_VSET, A_NNEG,
- A_MSN, A_Q1CELL, A_XWFREE, A_FADEN, A_RELEARNT, A_LTN) = range(35)
-N_AUX = 35
+ A_MSN, A_Q1CELL, A_XWFREE, A_FADEN, A_RELEARNT, A_LTN, A_CW, A_CM, A_CQ, A_CT,
+ A_CRUN, A_DMAX) = range(41)
+N_AUX = 41
 DETECT_WINDOW = 0.5     # [s] of (r, T_w) history the contact detector fits its hinge to
 FADE_CHANGE = math.log(100.0)  # a fading episode widening Kw's variance this much: a change
 SUBSTEP_DAMPING = 0.15  # largest h (Dvsa + Dw L^2) / J of a sub-step in contact
@@ -111,6 +116,8 @@ MAX_SUBSTEPS = 64       # ... reached with at most this many sub-steps
 CHANGE_CANDIDATES = 32   # most change points tried when a change is detected
 FADE_MAX = 4.0          # largest fading factor (variance multiplier) of one step
 CHANGE_HOLD = 0.75      # a change test's run goes on while beyond this share of its bound
+CHANGE_WINDOW = 1.0     # [s] in contact the change test's residual is also averaged over
+CHANGE_Z_MEAN = 4.0     # ... a change when that average is beyond this many of its sd
 FADE_GATE = 0.5         # [s] in contact a wall re-learnt at a change is not faded for (_fade)
 FADE_GAP = 0.25         # [s] time constant a fading episode's widening is forgotten with
 DETECT_SAMPLES = 4      # samples above the threshold in a row that make a contact
@@ -736,6 +743,8 @@ def _restart_wall(x, P, cfg, aux):
     aux[A_RUN] = 0.0
     aux[A_ABSENT] = 0.0
     aux[A_SEEN] = 0.0
+    _reset_mean(aux)
+    aux[A_DMAX] = 0.0
 
 
 @njit(cache=True)
@@ -954,6 +963,7 @@ def _watch_change(x, P, ul, cfg, phys, aux):
         aux[A_NE] = 0.0
         aux[A_EVAR] = 0.0
         aux[A_RUN] = 0.0
+        _reset_mean(aux)
         return
     L = phys[P_LEVER]
     rs, rd = ul[6], ul[1]
@@ -976,12 +986,29 @@ def _watch_change(x, P, ul, cfg, phys, aux):
     var_p = (g1 * g1 * P[IKW, IKW] + g2 * g2 * P[IDW, IDW] + g3 * g3 * P[IXW, IXW]
              + 2.0 * (g1 * g2 * P[IKW, IDW] + g1 * g3 * P[IKW, IXW] + g2 * g3 * P[IDW, IXW]))
     sd = max(math.sqrt(aux[A_EVAR] + max(var_p, 0.0)), cfg[C_CHG_FLOOR] * abs(t_hat))
+    # the average is for changes the run test cannot see: it calls one only where the run
+    # test has not (beyond its bound for twice change_time: a change the run test sees is
+    # learnt from the run's change point), not while a run is on nor from a sample beyond
+    # the run test's bound, not within change_warmup of a (re)start (a Dw 500 wall re-learnt
+    # called a change 3-16 sd out every 0.1-0.3 s while it settled) and not from samples
+    # where the clip is on (the SVF's rounding of the clipped force is no change)
+    zm = _mean_residual_z(e, rd, var_p, t_hat, cfg, aux)
+    aux[A_CRUN] = aux[A_CRUN] + 1.0 if zm > CHANGE_Z_MEAN else 0.0
+    if (aux[A_CRUN] * cfg[C_TS] >= 2.0 * cfg[C_CHG_T] and aux[A_RUN] == 0.0
+            and abs(e) <= cfg[C_CHG_Z] * sd
+            and aux[A_TC] >= max(cfg[C_CHG_WARM], CHANGE_WINDOW)):
+        _reset_mean(aux)
+        _count_change(aux)
+        _request_change_rerun(aux, cfg, CHANGE_WINDOW / cfg[C_TS])
+        return
     z = cfg[C_CHG_Z]
     held = e * aux[A_RUN] > 0.0 and abs(e) > CHANGE_HOLD * z * sd
     if abs(e) <= z * sd and not held:
         aux[A_RUN] = 0.0
-        # slow, gated update: a change's own residual never enters
-        aux[A_EVAR] += (e * e - aux[A_EVAR]) * cfg[C_TS] / 5.0
+        # slow, gated update: a change's own residual never enters (nor one whose average
+        # over the window is half-way to a change)
+        if zm <= 0.5 * CHANGE_Z_MEAN:
+            aux[A_EVAR] += (e * e - aux[A_EVAR]) * cfg[C_TS] / 5.0
         return
     if e * aux[A_RUN] < 0.0:
         aux[A_RUN] = 0.0
@@ -1013,6 +1040,54 @@ def _watch_change(x, P, ul, cfg, phys, aux):
     # quantised innovations do not make a calibrated likelihood)
     _count_change(aux)
     _request_change_rerun(aux, cfg, abs(aux[A_RUN]))
+
+
+@njit(cache=True)
+def _reset_mean(aux):
+    """The change test's averages (``_mean_residual_z``) start again."""
+    aux[A_CW] = 0.0
+    aux[A_CM] = 0.0
+    aux[A_CQ] = 0.0
+    aux[A_CT] = 0.0
+    aux[A_CRUN] = 0.0
+
+
+@njit(cache=True)
+def _mean_residual_z(e, rd, var_p, t_hat, cfg, aux):
+    """The change test's second half: the torque residual ``e`` [Nm] averaged over the last
+    ``CHANGE_WINDOW`` s in contact (exponentially), in standard deviations of that average
+    (0 until the window holds one independent sample). Its variance: the learnt noise
+    (``A_EVAR``) over the independent samples in the window, and the estimate's own
+    uncertainty ``var_p`` [Nm^2] (the same for every sample, not averaged down), and at
+    least ``change_floor`` of the average wall torque ``t_hat`` [Nm] (the model's own error,
+    as in the run test: a settled Dw 500 wall at 14 bit left an average of 0.035 Nm, 3-4
+    sd); a sample where the wall torque is 0 (clipped) weighs nothing. The
+    reading's quantisation error stays while the lever is within a step: a sample is taken
+    as correlated with its neighbours over the SVF's delay or the time the lever (at ``rd``
+    [rad/s]) takes to cross a step of the output encoder, whichever is longer, and weighted
+    by the share of an independent sample it is (a lever at rest, which reads one error for
+    as long as it rests, next to nothing). A softer wall met a few mm deep at 10 bit leaves
+    a residual of 1-2 RMS of the noise on every sample, which the run test (4 RMS for
+    ``change_time``) never sees; averaged over a second it stands 4-6 sd out (a 1000 ->
+    200 N/m step on a slow multi-sine, ``benchmarks/reference.py``; before the step within
+    0.6 sd), once the residual's noise is not learnt from it: beyond half of
+    ``CHANGE_Z_MEAN`` the noise is not updated (with it, its RMS rose from 0.38 to 0.55 Nm
+    after the step and the average stayed within 3.7 sd)."""
+    a = cfg[C_TS] / CHANGE_WINDOW
+    tq = CHANGE_WINDOW
+    if abs(rd) * CHANGE_WINDOW > cfg[C_RSTEP]:
+        tq = min(max(cfg[C_SVF_DELAY], cfg[C_RSTEP] / abs(rd)), CHANGE_WINDOW)
+    w = cfg[C_TS] / tq if t_hat != 0.0 else 0.0
+    aux[A_CW] += a * (w - aux[A_CW])
+    aux[A_CM] += a * (w * e - aux[A_CM])
+    aux[A_CT] += a * (w * abs(t_hat) - aux[A_CT])
+    aux[A_CQ] += a * (max(var_p, 0.0) - aux[A_CQ])
+    n = aux[A_CW] / a               # independent samples in the window
+    if n < 1.0:
+        return 0.0
+    m = aux[A_CM] / aux[A_CW]
+    sd = max(math.sqrt(aux[A_EVAR] / n + aux[A_CQ]), cfg[C_CHG_FLOOR] * aux[A_CT] / aux[A_CW])
+    return abs(m) / max(sd, 1e-300)
 
 
 @njit(cache=True)
@@ -1146,7 +1221,8 @@ def _watch_absence(x, P, ul, cfg, phys, aux):
     sd = math.sqrt(max(P[IDW, IDW], 0.0))
     L = phys[P_LEVER]
     delta = x[IR] * L - x[IXW]
-    bound = L * (abs(delta) * (max(x[IKW], 0.0) + 2.0 * sk)
+    aux[A_DMAX] = max(aux[A_DMAX], abs(delta))
+    bound = L * (aux[A_DMAX] * (max(x[IKW], 0.0) + 2.0 * sk)
                  + L * abs(x[IRD]) * (max(x[IDW], 0.0) + 2.0 * sd))
     if x[IKW] > 3.0 * sk or x[IDW] > 3.0 * sd or bound >= math.sqrt(aux[A_EVAR]):
         aux[A_ABSENT] = 0.0

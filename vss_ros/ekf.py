@@ -953,7 +953,9 @@ def _watch_change(x, P, ul, cfg, phys, aux):
     torque's noise there), which dipped inside it every few samples; undetected, Kw drifted
     from 1000 to 794 +- 22 N/m in 4 s for a true 200 (2 of 40 random motions). With the
     hold: 4 -> 1 of 80 softer-wall steps uncounted (that one re-learnt by fading), false
-    changes 4 -> 6 in 64 minutes of unchanging walls; at 0.5: 0 of 80, but 10.
+    changes 4 -> 6 in 64 minutes of unchanging walls; at 0.5: 0 of 80, but 10. A change
+    too small for the run test on every sample (a softer wall met a few mm deep at 10 bit)
+    shows in the residual averaged over ``CHANGE_WINDOW`` s (``_mean_residual_z``).
     """
     if cfg[C_CHG_T] <= 0.0 or aux[A_CONTACT] == 0.0 or math.isnan(ul[5]):
         aux[A_RUN] = 0.0
@@ -997,6 +999,8 @@ def _watch_change(x, P, ul, cfg, phys, aux):
     if (aux[A_CRUN] * cfg[C_TS] >= 2.0 * cfg[C_CHG_T] and aux[A_RUN] == 0.0
             and abs(e) <= cfg[C_CHG_Z] * sd
             and aux[A_TC] >= max(cfg[C_CHG_WARM], CHANGE_WINDOW)):
+        # the change lies somewhere in the window, mostly before the record: the wall is
+        # learnt afresh from the record's oldest sample
         _reset_mean(aux)
         _count_change(aux)
         _request_change_rerun(aux, cfg, CHANGE_WINDOW / cfg[C_TS])
@@ -1210,7 +1214,11 @@ def _watch_absence(x, P, ul, cfg, phys, aux):
     process noise's pace (Kw 116 +- 12 after 29 s; with the change point found by
     likelihood, four of nine motions ended with no interval holding the truth). At 2 sd a
     fresh Kw decaying towards 0 after the wall went (Kw 13 +- 7 at 20 mm) flickered as
-    seen and the wall never went before the next came."""
+    seen and the wall never went before the next came. The torque the interval allows is
+    taken at the deepest the lever went into this wall since it was learnt afresh
+    (``A_DMAX``), not at the current depth: a weak wall learnt afresh and met only 1-3 mm
+    deep (200 N/m at 10 bit, Kw 240 +- 124) is below the noise there whatever it is, and
+    was taken for gone within 0.5 s and never found again."""
     if aux[A_ABSENT] < 0.0:
         if cfg[C_XW_STD] == 0.0:
             _watch_return(ul, cfg, phys, aux, x[IXW])
@@ -1242,7 +1250,7 @@ def _watch_return(ul, cfg, phys, aux, xw):
     then learnt afresh from the sample it most likely came at (``_rerun_changed``). Unlike
     the contact detector's (``_watch_contact``) the level has no frozen quantisation term:
     the lever is beyond the wall's known place, and with it a 200 N/m wall back at 31 s at
-    10 bit was found at 31.77 s instead of 31.2 s."""
+    10 bit was found at 31.77 s instead of before 31.4 s."""
     tw, rs = ul[5], ul[6]
     if math.isnan(tw):
         return

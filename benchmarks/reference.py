@@ -56,6 +56,18 @@ def _wall(kw: float, dw: float = 2.0, off: float = 0.0, t: float = 0.0) -> Refer
     return ReferenceWall(kw, dw, XW0 + off, t)
 
 
+def _offsets(bits: int, rate: float, offsets: tuple[float, ...]) -> list[Case]:
+    """A 1000 N/m wall ``offsets`` [m] off the rig file's place, found with a 10 mm prior."""
+    return [Case(f'{bits} bit, wall {1e3 * off:+.0f} mm (width 10 mm)', bits, rate,
+                 (_wall(1000.0, off=off),), wall_rest_std=0.01) for off in offsets]
+
+
+def _step(k0: float, k1: float, bits: int, rate: float) -> Case:
+    """Kw ``k0`` -> ``k1`` [N/m] at 30 s."""
+    return Case(f'Kw {k0:.0f} -> {k1:.0f} at 30 s, {bits} bit', bits, rate,
+                (_wall(k0), _wall(k1, t=30.0)))
+
+
 CASES = [
     Case('ideal 400 Hz, Kw 1000', 24, 400.0, (_wall(1000.0),), report='~0.5 %'),
     Case('ideal 400 Hz, Kw 200', 24, 400.0, (_wall(200.0),), report='< 0.5 %'),
@@ -67,33 +79,20 @@ CASES = [
     Case('14 bit 400 Hz, Dw 50', 14, 400.0, (_wall(1000.0, 50.0),), report='Dw 2 %'),
     Case('14 bit 400 Hz, Dw 500 (clip)', 14, 400.0, (_wall(1000.0, 500.0),),
          report='Dw ~490'),
-    Case('10 bit, wall -5 mm (width 10 mm)', 10, 200.0, (_wall(1000.0, off=-0.005),),
-         wall_rest_std=0.01),
-    Case('10 bit, wall +1 mm (width 10 mm)', 10, 200.0, (_wall(1000.0, off=0.001),),
-         wall_rest_std=0.01),
-    Case('10 bit, wall +5 mm (width 10 mm)', 10, 200.0, (_wall(1000.0, off=0.005),),
-         wall_rest_std=0.01),
-    Case('14 bit, wall +1 mm (width 10 mm)', 14, 400.0, (_wall(1000.0, off=0.001),),
-         wall_rest_std=0.01),
-    Case('Kw 1000 -> 200 at 30 s, 10 bit', 10, 200.0, (_wall(1000.0), _wall(200.0, t=30.0))),
-    Case('Kw 200 -> 1000 at 30 s, 10 bit', 10, 200.0, (_wall(200.0), _wall(1000.0, t=30.0))),
-    Case('Kw 1000 -> 200 at 30 s, 14 bit', 14, 400.0, (_wall(1000.0), _wall(200.0, t=30.0))),
+    *_offsets(10, 200.0, (-0.005, 0.001, 0.005)),
+    *_offsets(14, 400.0, (0.001,)),
+    _step(1000.0, 200.0, 10, 200.0),
+    _step(200.0, 1000.0, 10, 200.0),
+    _step(1000.0, 200.0, 14, 400.0),
 ]
 # a slower motion, shallower in the wall, from rest: five cosines (incommensurate, 0.17-1.37
 # Hz) over the same range of q2
 MULTI = (0.17, 0.31, 0.53, 0.89, 1.37)
 CASES += [replace(c, name=f'multi-sine: {c.name}', frequencies=MULTI, report='') for c in (
-    Case('10 bit, wall -5 mm (width 10 mm)', 10, 200.0, (_wall(1000.0, off=-0.005),),
-         wall_rest_std=0.01),
-    Case('10 bit, wall -1 mm (width 10 mm)', 10, 200.0, (_wall(1000.0, off=-0.001),),
-         wall_rest_std=0.01),
-    Case('10 bit, wall +1 mm (width 10 mm)', 10, 200.0, (_wall(1000.0, off=0.001),),
-         wall_rest_std=0.01),
-    Case('10 bit, wall +5 mm (width 10 mm)', 10, 200.0, (_wall(1000.0, off=0.005),),
-         wall_rest_std=0.01),
-    Case('Kw 1000 -> 200 at 30 s, 10 bit', 10, 200.0, (_wall(1000.0), _wall(200.0, t=30.0))),
-    Case('Kw 200 -> 1000 at 30 s, 10 bit', 10, 200.0, (_wall(200.0), _wall(1000.0, t=30.0))),
-    Case('Kw 1000 -> 200 at 30 s, 14 bit', 14, 400.0, (_wall(1000.0), _wall(200.0, t=30.0))),
+    *_offsets(10, 200.0, (-0.005, -0.001, 0.001, 0.005)),
+    _step(1000.0, 200.0, 10, 200.0),
+    _step(200.0, 1000.0, 10, 200.0),
+    _step(1000.0, 200.0, 14, 400.0),
     Case('14 bit 400 Hz, Dw 500 (clip)', 14, 400.0, (_wall(1000.0, 500.0),)),
 )]
 DURATION = 60.0

@@ -363,17 +363,35 @@ def test_off_centre_homing_is_repeated_until_centred(link):
     assert abs(bench.bridge.session.last_r) <= 0.02
 
 
+def _wait_through_a_stall(bench, cond, timeout, what):
+    """``bench.wait``, unless this test process stalled meanwhile (a loaded CI machine: the
+    bridge sent no command for half the watchdog, the device tripped it): then the bridge
+    must re-home on its own (the lever, driven at full rate till the trip, may be far from
+    home) and the condition is waited for again. Seen once: a 52 ms stall 0.1 s into the
+    saturated command, still homing 3 s later."""
+    stalls = bench.stats.host_stalls
+    try:
+        bench.wait(cond, timeout, what)
+    except AssertionError:
+        if bench.stats.host_stalls == stalls:
+            raise
+        bench.ready()
+        bench.wait(cond, timeout, what)
+
+
 def test_absurd_nan_inf_setpoints_are_clamped_or_refused(link):
     dev, _proxy, bench = link()
     bench.ready()
     bench.command = (0.0, 1e6)
     bench.wait(lambda: bench.stats.clamped > 10, 3.0, 'host clamping')
-    bench.wait(lambda: bench.stats.saturated > 10, 3.0, 'device saturation bit')
+    _wait_through_a_stall(bench, lambda: bench.stats.saturated > 10, 3.0,
+                          'device saturation bit')
     if dev.core is not None:
         assert dev.core.setpoint[1] == dev.core.opt.max_rate2    # clamped, not wrapped
     bench.command = (0.0, -1e6)
     n = bench.stats.saturated
-    bench.wait(lambda: bench.stats.saturated > n + 10, 3.0, 'negative clamp')
+    _wait_through_a_stall(bench, lambda: bench.stats.saturated > n + 10, 3.0,
+                          'negative clamp')
     if dev.core is not None:
         assert dev.core.setpoint[1] == -dev.core.opt.max_rate2
     for bad in (math.nan, math.inf, -math.inf):

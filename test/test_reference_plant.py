@@ -17,15 +17,20 @@ from vss_ros_sim.reference_plant import (
 RIG14 = Path(__file__).resolve().parent.parent / 'config/vsaut2_14bit.yaml'
 
 
-def _replay(bag: Path, *args: str) -> tuple[str, dict]:
+RIG10 = RIG14.parent / 'vsaut2.yaml'
+MULTI = (0.17, 0.31, 0.53, 0.89, 1.37)     # [Hz] a slow multi-sine from rest
+
+
+def _replay(bag: Path, *args: str, rig_file: Path = RIG14) -> tuple[str, dict]:
     out = bag.with_suffix('.json')
-    stdout = vss('replay', bag, '--rig', RIG14, '--json', out, *args).stdout
+    stdout = vss('replay', bag, '--rig', rig_file, '--json', out, *args).stdout
     return stdout, json.loads(out.read_text())
 
 
-def _recording(tmp_path: Path, walls: list[ReferenceWall]) -> Path:
-    rig = read_rig_yaml(RIG14)
-    rec = simulate_reference(rig, 30.0, walls)
+def _recording(tmp_path: Path, walls: list[ReferenceWall], rig_file: Path = RIG14,
+               t_end: float = 30.0, frequencies: tuple[float, ...] = (0.5,)) -> Path:
+    rig = read_rig_yaml(rig_file)
+    rec = simulate_reference(rig, t_end, walls, frequencies=frequencies)
     bag = tmp_path / 'reference'
     write_reference_bag(bag, rec)
     return bag
@@ -66,20 +71,13 @@ def test_a_recording_that_starts_at_rest_by_the_wall_finds_it(tmp_path):
     contact threshold at 3.8 Nm, above the wall's 2 Nm: no contact in 60 s. The frozen
     error's bound is now added to the threshold, not learnt as noise (measured over three
     such motions: Kw -0.8 to -1.5 % at 60 s, covered)."""
-    rig_file = Path(__file__).resolve().parent.parent / 'config/vsaut2.yaml'
-    rig = read_rig_yaml(rig_file)
-    rec = simulate_reference(rig, 30.0, [ReferenceWall(1000.0, 2.0, rig['wall_rest'] - 0.005)],
-                             frequencies=(0.17, 0.31, 0.53, 0.89, 1.37))
-    bag = tmp_path / 'reference'
-    write_reference_bag(bag, rec)
-    out = bag.with_suffix('.json')
-    stdout = vss('replay', bag, '--rig', rig_file, '--json', out,
-                 '--wall-rest-std', '0.01').stdout
-    est = json.loads(out.read_text())
+    rest = read_rig_yaml(RIG10)['wall_rest'] - 0.005
+    bag = _recording(tmp_path, [ReferenceWall(1000.0, 2.0, rest)], RIG10, frequencies=MULTI)
+    stdout, est = _replay(bag, '--wall-rest-std', '0.01', rig_file=RIG10)
     assert 'first contact at 0.' in stdout, stdout
     assert abs(est['kw']['value'] - 1000.0) < 40.0, stdout
     assert est['kw']['low95'] <= 1000.0 <= est['kw']['high95'], stdout
-    assert abs(est['wall_rest']['value'] - (rig['wall_rest'] - 0.005)) < 1e-3, stdout
+    assert abs(est['wall_rest']['value'] - rest) < 1e-3, stdout
 
 
 def test_a_softer_wall_met_only_a_few_mm_deep_at_10_bit_is_found(tmp_path):
@@ -89,15 +87,9 @@ def test_a_softer_wall_met_only_a_few_mm_deep_at_10_bit_is_found(tmp_path):
     60 s for 200, no restart. The residual averaged over a second is now a test of its own,
     and a wall learnt afresh that is weak is not taken as gone while the lever has not
     been deep enough to tell (measured: Kw +3.8 % at 60 s)."""
-    rig_file = Path(__file__).resolve().parent.parent / 'config/vsaut2.yaml'
-    rig = read_rig_yaml(rig_file)
-    walls = [ReferenceWall(1000.0, 2.0, rig['wall_rest']),
-             ReferenceWall(200.0, 2.0, rig['wall_rest'], 30.0)]
-    rec = simulate_reference(rig, 60.0, walls, frequencies=(0.17, 0.31, 0.53, 0.89, 1.37))
-    bag = tmp_path / 'reference'
-    write_reference_bag(bag, rec)
-    out = bag.with_suffix('.json')
-    stdout = vss('replay', bag, '--rig', rig_file, '--json', out).stdout
-    est = json.loads(out.read_text())
+    rest = read_rig_yaml(RIG10)['wall_rest']
+    walls = [ReferenceWall(1000.0, 2.0, rest), ReferenceWall(200.0, 2.0, rest, 30.0)]
+    bag = _recording(tmp_path, walls, RIG10, 60.0, MULTI)
+    stdout, est = _replay(bag, rig_file=RIG10)
     assert abs(est['kw']['value'] - 200.0) < 30.0, stdout
     assert est['kw']['low95'] <= 200.0 <= est['kw']['high95'], stdout

@@ -788,9 +788,15 @@ def _frozen_torque(x, ul, cfg, phys):
     ke = max(x[IK], 0.0)
     if cfg[C_BELT] > 0.0:
         ke = ke * phys[P_KB] / (ke + phys[P_KB])
+    return 0.5 * ke * cfg[C_RSTEP] / max(_steps_crossed(ul[1], cfg), 1.0)
+
+
+@njit(cache=True)
+def _steps_crossed(rd, cfg):
+    """Output encoder steps the lever crosses in the SVF's delay at ``rd`` [rad/s]: below
+    one, a sample's quantisation error stays over more than the filter's memory."""
     q = cfg[C_RSTEP]
-    crossed = abs(ul[1]) * cfg[C_SVF_DELAY] / q if q > 0.0 else 1.0
-    return 0.5 * ke * q / max(crossed, 1.0)
+    return abs(rd) * cfg[C_SVF_DELAY] / q if q > 0.0 else 1.0
 
 
 @njit(cache=True)
@@ -1078,9 +1084,10 @@ def _mean_residual_z(e, rd, var_p, t_hat, cfg, aux):
     ``CHANGE_Z_MEAN`` the noise is not updated (with it, its RMS rose from 0.38 to 0.55 Nm
     after the step and the average stayed within 3.7 sd)."""
     a = cfg[C_TS] / CHANGE_WINDOW
+    crossed = _steps_crossed(rd, cfg)
     tq = CHANGE_WINDOW
-    if abs(rd) * CHANGE_WINDOW > cfg[C_RSTEP]:
-        tq = min(max(cfg[C_SVF_DELAY], cfg[C_RSTEP] / abs(rd)), CHANGE_WINDOW)
+    if crossed * CHANGE_WINDOW > cfg[C_SVF_DELAY]:
+        tq = min(cfg[C_SVF_DELAY] / min(crossed, 1.0), CHANGE_WINDOW)
     w = cfg[C_TS] / tq if t_hat != 0.0 else 0.0
     aux[A_CW] += a * (w - aux[A_CW])
     aux[A_CM] += a * (w * e - aux[A_CM])

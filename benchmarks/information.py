@@ -18,17 +18,24 @@ filter does not know the plant that well (the belt's and the frame's damping are
 its model) and works with the reading as noise of that variance, inflated where the lever
 is slow.
 
-Run: ``python benchmarks/information.py [--bits 10]``.
+``--reference``: the same for ``reference.py``'s 10-bit cases on the independent plant (the
+report's sine, and the multi-sine with two more motions: its five frequencies moved), the
+reading there exact at 24 bit as well.
+
+Run: ``python benchmarks/information.py [--bits 10 | --reference]`` (the second about 12
+minutes on two cores).
 """
 from __future__ import annotations
 
 import argparse
+from dataclasses import replace
 import math
 from multiprocessing import Pool
 import os
 import time
 
 import numpy as np
+import reference
 from tracking import Case, cases, recording
 
 from vss_ros.pipeline import estimate
@@ -36,6 +43,8 @@ from vss_ros_sim.plant import Wall
 
 MOTIONS = range(9)          # the motions: tracking.py's own and its --seeds 8
 STEPS = (2.0, 0.5, 1e-5)    # finite-difference half steps: Kw [N/m], Dw [N s/m], place [m]
+# reference.py's multi-sine and the same with its frequencies moved [Hz]
+MULTI_MOTIONS = (reference.MULTI, (0.13, 0.29, 0.47, 0.71, 1.19), (0.19, 0.37, 0.61, 0.97, 1.53))
 
 
 def _with_wall(c: Case, theta: np.ndarray):
@@ -96,6 +105,69 @@ def job(args: tuple[Case, int, float]) -> tuple[float, float, float]:
     return kw_sd(F[:2, :2]) / c.kw, unknown, filter_error(c, s, t_end)
 
 
+def reference_job(args: tuple[reference.Case, float]) -> tuple[float, float, float]:
+    """``job`` for a ``reference.py`` case, its last wall the one the target is about."""
+    c, t_end = args
+    last = c.walls[-1]
+    offset = len(c.walls) == 1
+    n_par = 3 if offset else 2
+    cols = []
+    for i in range(n_par):
+        r = []
+        for sign in (1.0, -1.0):
+            th = np.array([last.stiffness, last.damping, last.rest][:n_par])
+            th[i] += sign * STEPS[i]
+            wall = replace(last, stiffness=th[0], damping=th[1],
+                           rest=th[2] if offset else last.rest)
+            rec = reference.simulated(c, c.walls[:-1] + (wall,), bits=24)
+            r.append(rec.readings[:, 0])
+        cols.append((r[0] - r[1]) / (2.0 * STEPS[i]))
+    J = np.array(cols).T
+    m = (rec.t >= last.t) & (rec.t < t_end)
+    F = J[m].T @ J[m] / ((2.0 * math.pi / 2 ** c.bits) ** 2 / 12.0)
+    rec, res = reference.replayed(c)
+    k = min(int(round(t_end * c.rate)), rec.t.size - 1)
+    unknown = kw_sd(F) / last.stiffness if offset else math.nan
+    return (kw_sd(F[:2, :2]) / last.stiffness, unknown,
+            (res.kw[k] - last.stiffness) / last.stiffness)
+
+
+def reference_rows() -> list[tuple[str, float, float, list]]:
+    """reference.py's 10-bit offsets (1 % at the end) and stiffness steps (2 % 2 s after):
+    (name, from [s], to [s], target, jobs: one per motion)."""
+    rows = []
+    for c in reference.CASES:
+        if c.bits != 10 or not ('wall' in c.name or 'Kw' in c.name and '->' in c.name):
+            continue
+        motions = MULTI_MOTIONS if c.frequencies == reference.MULTI else (c.frequencies,)
+        t_from, t_end, tol = ((c.walls[-1].t, c.walls[-1].t + 2.0, 0.02) if len(c.walls) > 1
+                              else (0.0, reference.DURATION, 0.01))
+        rows.append((c.name, t_from, t_end, tol,
+                     [(replace(c, frequencies=f), t_end) for f in motions]))
+    return rows
+
+
+def tracking_rows(bits: int) -> list[tuple[str, float, float, list]]:
+    """tracking.py's offsets and stiffness steps on the 200 Hz rig, as ``reference_rows``."""
+    rows = []
+    for c in cases(bits):
+        if c.rig.sample_rate != 200.0:
+            continue
+        if isinstance(c.walls, list) and 'Kw' in c.name and 'fresh' not in c.name:
+            span = (c.t_change, c.t_change + 2.0, 0.02)     # within 2 % 2 s after
+        elif c.name.startswith('wall'):
+            span = (0.0, 60.0, 0.01)                        # within 1 % at the end
+        else:
+            continue
+        rows.append((c.name, *span, [(c, s, span[1]) for s in MOTIONS]))
+    return rows
+
+
+def any_job(args: tuple) -> tuple[float, float, float]:
+    """``job`` or ``reference_job``, by the case's kind."""
+    return reference_job(args) if isinstance(args[0], reference.Case) else job(args)
+
+
 def within(sd: float, tol: float) -> float:
     """Chance that a Gaussian error of sd ``sd`` is within ``tol``."""
     return math.erf(tol / (sd * math.sqrt(2.0)))
@@ -104,37 +176,36 @@ def within(sd: float, tol: float) -> float:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument('--bits', type=int, default=10, help='output encoder bits (200 Hz rig)')
+    ap.add_argument('--reference', action='store_true',
+                    help="reference.py's 10-bit cases on the independent plant instead")
     args = ap.parse_args()
-    rows = []
-    for c in cases(args.bits):
-        if c.rig.sample_rate != 200.0:
-            continue
-        if isinstance(c.walls, list) and 'Kw' in c.name and 'fresh' not in c.name:
-            rows.append((c, c.t_change + 2.0, 0.02))          # within 2 % 2 s after
-        elif c.name.startswith('wall'):
-            rows.append((c, 60.0, 0.01))                      # within 1 % at the end
     t_start = time.time()
+    rows = reference_rows() if args.reference else tracking_rows(args.bits)
     with Pool(min(os.cpu_count() or 1, 4)) as pool:
-        out = pool.map(job, [(c, s, t_end) for c, t_end, _ in rows for s in MOTIONS])
-    print(f'{"scenario":40s} {"target":>16s} | {"bound sd: place known":>22s} '
+        flat = pool.map(any_job, [j for *_, jobs in rows for j in jobs])
+    out = []
+    for *_, jobs in rows:
+        out.append(np.array(flat[:len(jobs)]))
+        flat = flat[len(jobs):]
+    bits = 10 if args.reference else args.bits
+    print(f'{"scenario":48s} {"target":>16s} | {"bound sd: place known":>22s} '
           f'{"unknown":>17s} {"P(target)":>9s} | {"filter RMS":>10s} {"within":>6s}')
-    for i, (c, t_end, tol) in enumerate(rows):
-        res = np.array(out[i * len(MOTIONS):(i + 1) * len(MOTIONS)])
+    for (name, t_from, t_end, tol, _), res in zip(rows, out):
         known, unknown, err = res[:, 0], res[:, 1], res[:, 2]
         sd = unknown if np.all(np.isfinite(unknown)) else known
         p = np.mean([within(s, tol) for s in sd])
         unk = (f'{100 * np.median(unknown):.2f} [{100 * unknown.min():.2f}, '
                f'{100 * unknown.max():.2f}]' if np.all(np.isfinite(unknown)) else '-')
-        target = f'{100 * tol:.0f} % at {t_end - c.t_change:.0f} s'
-        print(f'{c.name:40s} {target:>16s} | {100 * np.median(known):9.2f} '
+        target = f'{100 * tol:.0f} % at {t_end - t_from:.0f} s'
+        print(f'{name:48s} {target:>16s} | {100 * np.median(known):9.2f} '
               f'[{100 * known.min():.2f}, {100 * known.max():.2f}] % {unk:>17s} '
               f'{100 * p:8.0f}% | {100 * math.sqrt(np.mean(err ** 2)):9.2f}% '
               f'{int(np.sum(np.abs(err) <= tol)):3d}/{len(err)}')
-    print(f'bound sd: median [min, max] over the {len(MOTIONS)} motions of the Cramer-Rao sd '
+    print(f'bound sd: median [min, max] over the motions of the Cramer-Rao sd '
           'of Kw (relative) with the reading as white noise of q^2/12, the rest known (place '
           'known: Kw and Dw unknown; unknown: the place too). P(target): the mean chance that '
           'an error of that sd is within the target. Filter: its Kw error at the same time '
-          f'(RMS; how many within). {args.bits} bit, 200 Hz. Wall time '
+          f'(RMS; how many within). {bits} bit, 200 Hz. Wall time '
           f'{time.time() - t_start:.1f} s.')
 
 

@@ -26,10 +26,12 @@ import numpy as np
 
 from vss_ros.bag import read_recording
 from vss_ros.ekf import EstimatorConfig, IDW, IKW
+from vss_ros.pipeline import EstimateResult
 from vss_ros.replay import replay
 from vss_ros.rig import DEFAULT_RIG, load_rig
 from vss_ros_sim.reference_plant import (
     read_rig_yaml,
+    ReferenceRecording,
     ReferenceWall,
     simulate_reference,
     wall_at,
@@ -98,17 +100,29 @@ CASES += [replace(c, name=f'multi-sine: {c.name}', frequencies=MULTI, report='')
 DURATION = 60.0
 
 
-def run(case: Case) -> tuple:
-    """(Kw error %, Dw, Dw low, Dw high, Kw cover, Dw cover, time to 2 % or NaN, clip share)."""
-    yaml_rig = read_rig_yaml(DEFAULT_RIG)
-    rec = simulate_reference(yaml_rig, DURATION, list(case.walls), kvsa=case.kvsa,
-                             frequencies=case.frequencies, bits=case.bits, rate=case.rate)
+def simulated(case: Case, walls: tuple[ReferenceWall, ...] | None = None,
+              bits: int | None = None) -> ReferenceRecording:
+    """The case's recording (``walls``, ``bits``: others than the case's)."""
+    return simulate_reference(read_rig_yaml(DEFAULT_RIG), DURATION, list(walls or case.walls),
+                              kvsa=case.kvsa, frequencies=case.frequencies,
+                              bits=bits or case.bits, rate=case.rate)
+
+
+def replayed(case: Case) -> tuple[ReferenceRecording, EstimateResult]:
+    """The case's recording, and its replay as ``vss replay`` does it (through a bag)."""
+    rec = simulated(case)
     rig = load_rig().replace(output_encoder_bits=case.bits, sample_rate=case.rate)
     with tempfile.TemporaryDirectory() as tmp:
         bag = Path(tmp) / 'ref'
         write_reference_bag(bag, rec)
         data = read_recording(bag, rig)
-    res = replay(data, rig, EstimatorConfig(wall_rest_std=case.wall_rest_std))
+    return rec, replay(data, rig, EstimatorConfig(wall_rest_std=case.wall_rest_std))
+
+
+def run(case: Case) -> tuple:
+    """(Kw error %, Dw, Dw low, Dw high, Kw cover, Dw cover, time to 2 % or NaN, clip share)."""
+    yaml_rig = read_rig_yaml(DEFAULT_RIG)
+    rec, res = replayed(case)
     t = rec.t
     walls = [wall_at(rec.walls, tk) for tk in t]
     kw_true = np.array([w.stiffness for w in walls])

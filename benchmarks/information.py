@@ -58,29 +58,36 @@ def _with_wall(c: Case, theta: np.ndarray):
     return moved(c.walls)
 
 
-def sensitivity(c: Case, seed_offset: int, n_par: int) -> tuple[np.ndarray, np.ndarray]:
-    """Times [s] and the exact output reading's derivatives [rad per unit] by the wall's
-    first ``n_par`` parameters (Kw, Dw, place), one column each."""
-    fine = c.rig.replace(output_encoder_bits=24)
-    theta = np.array([c.kw, c.dw, 0.0][:n_par])
+def information(reading, theta: np.ndarray, t_from: float, t_end: float,
+                step: float) -> np.ndarray:
+    """The Fisher information over [t_from, t_end) [s] of an output reading quantised in
+    ``step`` [rad] on the wall parameters ``theta`` (Kw, Dw[, place]): ``reading(theta)``
+    gives the exact reading (times [s], r [rad]), its derivatives are taken by central
+    differences (half steps STEPS), its error as white noise of ``step^2 / 12``."""
     cols = []
-    for i in range(n_par):
+    for i in range(len(theta)):
         r = []
         for sign in (1.0, -1.0):
-            th = theta.copy()
+            th = np.array(theta, dtype=float)
             th[i] += sign * STEPS[i]
-            rec = recording(c, seed_offset, _with_wall(c, th), fine)
-            r.append(rec.y[:, 0])
+            t, ri = reading(th)
+            r.append(ri)
         cols.append((r[0] - r[1]) / (2.0 * STEPS[i]))
-    return rec.t, np.array(cols).T
+    J = np.array(cols).T
+    m = (t >= t_from) & (t < t_end)
+    return J[m].T @ J[m] / (step ** 2 / 12.0)
 
 
 def fisher(c: Case, seed_offset: int, t_end: float, n_par: int) -> np.ndarray:
     """The reading's Fisher information over [t_change, t_end) on the wall's first
-    ``n_par`` parameters (Kw, Dw, place)."""
-    t, J = sensitivity(c, seed_offset, n_par)
-    m = (t >= c.t_change) & (t < t_end)
-    return J[m].T @ J[m] / (c.rig.r_resolution ** 2 / 12.0)
+    ``n_par`` parameters (Kw, Dw, place offset), the plant simulated at 24 bit."""
+    fine = c.rig.replace(output_encoder_bits=24)
+
+    def reading(th: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        rec = recording(c, seed_offset, _with_wall(c, th), fine)
+        return rec.t, rec.y[:, 0]
+    return information(reading, np.array([c.kw, c.dw, 0.0][:n_par]), c.t_change, t_end,
+                       c.rig.r_resolution)
 
 
 def kw_sd(F: np.ndarray) -> float:
@@ -111,20 +118,14 @@ def reference_job(args: tuple[reference.Case, float]) -> tuple[float, float, flo
     last = c.walls[-1]
     offset = len(c.walls) == 1
     n_par = 3 if offset else 2
-    cols = []
-    for i in range(n_par):
-        r = []
-        for sign in (1.0, -1.0):
-            th = np.array([last.stiffness, last.damping, last.rest][:n_par])
-            th[i] += sign * STEPS[i]
-            wall = replace(last, stiffness=th[0], damping=th[1],
-                           rest=th[2] if offset else last.rest)
-            rec = reference.simulated(c, c.walls[:-1] + (wall,), bits=24)
-            r.append(rec.readings[:, 0])
-        cols.append((r[0] - r[1]) / (2.0 * STEPS[i]))
-    J = np.array(cols).T
-    m = (rec.t >= last.t) & (rec.t < t_end)
-    F = J[m].T @ J[m] / ((2.0 * math.pi / 2 ** c.bits) ** 2 / 12.0)
+
+    def reading(th: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        wall = replace(last, stiffness=th[0], damping=th[1],
+                       rest=th[2] if offset else last.rest)
+        rec = reference.simulated(c, c.walls[:-1] + (wall,), bits=24)
+        return rec.t, rec.readings[:, 0]
+    F = information(reading, np.array([last.stiffness, last.damping, last.rest][:n_par]),
+                    last.t, t_end, 2.0 * math.pi / 2 ** c.bits)
     rec, res = reference.replayed(c)
     k = min(int(round(t_end * c.rate)), rec.t.size - 1)
     unknown = kw_sd(F) / last.stiffness if offset else math.nan

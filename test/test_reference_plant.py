@@ -19,6 +19,7 @@ RIG14 = Path(__file__).resolve().parent.parent / 'config/vsaut2_14bit.yaml'
 
 RIG10 = RIG14.parent / 'vsaut2.yaml'
 MULTI = (0.17, 0.31, 0.53, 0.89, 1.37)     # [Hz] a slow multi-sine from rest
+MULTI2 = (0.13, 0.29, 0.47, 0.71, 1.19)    # [Hz] ... and another
 
 
 def _replay(bag: Path, *args: str, rig_file: Path = RIG14) -> tuple[str, dict]:
@@ -93,3 +94,18 @@ def test_a_softer_wall_met_only_a_few_mm_deep_at_10_bit_is_found(tmp_path):
     stdout, est = _replay(bag, rig_file=RIG10)
     assert abs(est['kw']['value'] - 200.0) < 30.0, stdout
     assert est['kw']['low95'] <= 200.0 <= est['kw']['high95'], stdout
+
+
+def test_a_shallow_wall_learnt_slowly_is_learnt_again_about_its_estimate(tmp_path):
+    """10 bit, the place unknown (a 10 mm prior, the wall 5 mm beyond it), the second slow
+    multi-sine: contacts 1-4 mm deep, the first one's window without a kink (the place
+    starts at the prior), Kw known to a third only 5 s later. Linearised about the contact's
+    fit all the way, the filter ended at 664 +- 118 N/m for 1000, its interval beside the
+    truth for most of the minute; that contact is now run again about the estimate once Kw
+    is known (``ekf._relinearise``; measured: 770 +- 193 N/m, the place 14.5 mm for 15)."""
+    rest = read_rig_yaml(RIG10)['wall_rest'] + 0.005
+    bag = _recording(tmp_path, [ReferenceWall(1000.0, 2.0, rest)], RIG10, 60.0, MULTI2)
+    stdout, est = _replay(bag, '--wall-rest-std', '0.01', rig_file=RIG10)
+    assert est['kw']['low95'] <= 1000.0 <= est['kw']['high95'], stdout
+    assert est['kw']['high95'] - est['kw']['low95'] < 1000.0, stdout
+    assert abs(est['wall_rest']['value'] - rest) < 1e-3, stdout

@@ -102,13 +102,16 @@ N_CFG = 43
 # in contact: of the samples' independent shares, of the residual [Nm] and of the wall
 # torque [Nm] so weighted, and of the estimate's share of its variance [Nm^2], and the
 # samples in a row that average was beyond its bound (``_mean_residual_z``); the deepest the
-# lever went into this wall [m] since it was learnt afresh (``_watch_absence``)
+# lever went into this wall [m] since it was learnt afresh (``_watch_absence``); the samples
+# stepped, the one the last found contact's re-run began at, that contact's second pass
+# (``_relinearise``: -1 none, 0 waiting for Kw to be known, 2 due) and the place's variance
+# [m^2] and its ``A_XWFREE`` at the contact
 (A_TC, A_NIS, A_NNIS, A_CONTACT, A_FOUND, A_MS, A_NFREE, A_ABOVE, A_OUT, A_HEAD, A_NBUF,
  A_CONTACTS, A_EVAR, A_NE, A_RUN, A_CHANGES, A_REWIND, A_HHEAD, A_HFILL,
  A_FNIS, A_ABSENT, A_FADED, A_SEEN, A_HKW, A_HDW, A_V1, A_V2, A_VSET, A_NNEG,
  A_MSN, A_Q1CELL, A_XWFREE, A_FADEN, A_RELEARNT, A_LTN, A_CW, A_CM, A_CQ, A_CT,
- A_CRUN, A_DMAX) = range(41)
-N_AUX = 41
+ A_CRUN, A_DMAX, A_NSAMP, A_CSAMP, A_PASS, A_PXW, A_KINKLESS) = range(46)
+N_AUX = 46
 DETECT_WINDOW = 0.5     # [s] of (r, T_w) history the contact detector fits its hinge to
 FADE_CHANGE = math.log(100.0)  # a fading episode widening Kw's variance this much: a change
 SUBSTEP_DAMPING = 0.15  # largest h (Dvsa + Dw L^2) / J of a sub-step in contact
@@ -136,6 +139,8 @@ FRESH_RATE_STD = 0.5    # [rad/s] the lever's rate at a fresh start (and a wall'
 PLACE_HOLD_Z = 3.0
 # ``_pair_update``'s gain masks: the place's alone; all three wall states'
 FREEZE_PLACE, FREEZE_WALL = 1, 2
+RELIN_AFTER = 1.0       # [s] a found contact's Kw took to be known before its second pass
+RELIN_SPAN = 10.0       # [s] of samples recorded for it (a contact longer ago: no second pass)
 XW_WALK_TIME = 1.0      # [s] in contact over which the wall place's random walk decays
 TN_NIS_CLIP = 4.0       # ``_learn_torque_noise``: the NIS of one sample counted at most
 TN_MAX = math.log(1e4)  # ... and the torque noise's variance raised at most 1e4 times
@@ -311,6 +316,7 @@ def new_aux(found: bool = False) -> np.ndarray:
     aux = np.zeros(N_AUX)
     aux[A_FOUND] = 1.0 if found else 0.0
     aux[A_Q1CELL] = math.nan
+    aux[A_PASS] = -1.0
     return aux
 
 
@@ -328,10 +334,12 @@ N_REC = R_P + N_STATES * N_STATES
 
 
 def new_record(rig: Rig) -> np.ndarray:
-    """The filter's record of its last samples (inputs and priors), as long as the contact
-    detector's window and a little more: a contact found in the data re-runs the filter
-    from the sample the contact began, with the wall in the model."""
-    return np.zeros((new_history(rig).shape[0] + 16, N_REC))
+    """The filter's record of its last samples (inputs and priors), RELIN_SPAN s of them (and
+    at least the contact detector's window and a little more): a contact found in the data
+    re-runs the filter from the sample the contact began, with the wall in the model, and
+    again once its Kw is known (``_relinearise``)."""
+    n = max(new_history(rig).shape[0] + 16, int(math.ceil(RELIN_SPAN * rig.sample_rate)))
+    return np.zeros((n, N_REC))
 
 
 def process_noise(cfg: EstimatorConfig, rig: Rig) -> np.ndarray:
@@ -510,6 +518,8 @@ def ekf_update(x, P, z, cfg, phys, aux, y_out, s_out):
     else:
         freeze = 0
         aux[A_XWFREE] = 0.0     # Kw known: from here the place is the data's, and held
+        if aux[A_PASS] == 0.0:
+            aux[A_PASS] = 2.0   # ... and a slow contact is run again about it
     for i in range(5):
         y_out[i] = np.nan
         s_out[i] = np.nan
@@ -731,6 +741,7 @@ def _restart_wall(x, P, cfg, aux):
     cleared, the boost schedule restarted (``A_RELEARNT``: not faded at first, ``_fade``)."""
     aux[A_FOUND] = 1.0
     aux[A_RELEARNT] = 1.0
+    aux[A_PASS] = -1.0
     x[IKW] = cfg[C_KW0]
     x[IDW] = cfg[C_DW0]
     for j in (IKW, IDW):
@@ -1717,6 +1728,14 @@ def _rerun(x, P, rec, h, back, restart_at, cfg, phys, qc, aux, buf):
 
 
 @njit(cache=True)
+def _reach(aux, buf):
+    """The recorded samples a detection's re-run may go back over: the contact detector's
+    window and a little more (the record is longer for ``_relinearise``; a change searched
+    over more of it cost 32 re-runs of as many samples)."""
+    return min(int(aux[A_HFILL]), buf.shape[0] + 16)
+
+
+@njit(cache=True)
 def _rerun_changed(x, P, rec, h, back_run, cfg, phys, qc, aux, buf):
     """A changed (or vanished) wall, or a gone one back, detected ``back_run`` samples after
     the change (a run of samples and the SVF's delay): re-run the samples since the change
@@ -1731,7 +1750,7 @@ def _rerun_changed(x, P, rec, h, back_run, cfg, phys, qc, aux, buf):
     Dw 18-23 and 17-21 s to 2 %; on the step itself: Dw 2-3 and 3.7 s)."""
     nr = rec.shape[0]
     d = int(math.ceil(cfg[C_SVF_DELAY] / cfg[C_TS]))
-    fill = int(aux[A_HFILL])
+    fill = _reach(aux, buf)
     hi = min(back_run + 2 * d, fill - 1)
     lo = max(min(back_run - d, hi), 0)
     stride = max(1, (hi - lo + CHANGE_CANDIDATES) // CHANGE_CANDIDATES)
@@ -1785,6 +1804,40 @@ def _drive(u, cfg, aux, out):
 
 
 @njit(cache=True)
+def _relinearise(x, P, rec, h, cfg, phys, qc, aux, buf):
+    """A found contact's second pass: once its Kw is known to a third (``PLACE_HOLD_Z``),
+    if that took more than RELIN_AFTER s, the samples since the contact are run again from
+    the same prior (the wall learnt afresh at the prior widths, the place at the contact's
+    width) but linearised about the estimate at hand instead of the contact's hinge fit.
+
+    The wall force ``Kw (r L - xw0)`` is a product of two unknowns, and the trade between
+    them that P carries is built from the linearisation about the estimates of the moment.
+    A contact learnt slowly was linearised for seconds about a Kw and a place far from the
+    truth, and its covariance kept the wrong trade: on the independent plant's second
+    multi-sine (10 bit, a wall 5 mm beyond the rig file's place, contacts 1-4 mm deep, the
+    window of the contact without a kink so the place started at the prior's 10 +- 10 mm)
+    Kw was known to a third 5 s after the contact, at 535 +- 176 N/m, and ended at 664 +- 118
+    N/m for 1000 (covered 11 % of the time); with the second pass 770 +- 193 (covered 98 %),
+    the same wall 1 mm beyond it -2.7 -> +1.5 %. A contact learnt quickly gets none: at the
+    release (0.03-0.3 s after the contact on the random rigs of ``benchmarks/unseen.py``)
+    the estimate is no better a point than the hinge fit (a second pass there moved the
+    share of time covered both ways: 0 / 19 / 77 / 89 -> 25 / 68 / 95 / 100 % on four draws,
+    100 / 100 / 100 -> 70 / 87 / 95 % on three others)."""
+    aux[A_PASS] = -1.0
+    back = int(aux[A_NSAMP] - 1.0 - aux[A_CSAMP])      # samples back to the contact
+    if back >= int(aux[A_HFILL]) - 1 or back * cfg[C_TS] < RELIN_AFTER:
+        return
+    nis, nnis = aux[A_NIS], aux[A_NNIS]
+    kw, dw, xw = x[IKW], x[IDW], x[IXW]
+    _restore(x, P, rec, (h - back) % rec.shape[0])
+    aux[A_HKW], aux[A_HDW] = kw, dw
+    _place_wall(x, P, aux, xw, aux[A_PXW], cfg)
+    aux[A_XWFREE] = aux[A_KINKLESS]         # the place as free (or held) as at the contact
+    _rerun(x, P, rec, h, back, -1, cfg, phys, qc, aux, buf)
+    aux[A_NIS], aux[A_NNIS] = nis, nnis
+
+
+@njit(cache=True)
 def ekf_step(x, P, z, u_cmd, ul, cfg, phys, qc, aux, buf, rec, y_out, s_out, x_post, P_post):
     """One sample: record it, correct with ``z`` (NaN: missing), write the posterior to
     ``x_post``/``P_post``, predict to the next sample.
@@ -1815,15 +1868,18 @@ def ekf_step(x, P, z, u_cmd, ul, cfg, phys, qc, aux, buf, rec, y_out, s_out, x_p
             rec[h, R_P + i * n + j] = P[i, j]
     aux[A_HHEAD] = (h + 1) % nr
     aux[A_HFILL] = min(aux[A_HFILL] + 1.0, nr)
+    aux[A_NSAMP] += 1.0
     ekf_update(x, P, z, cfg, phys, aux, y_out, s_out)
     x_post[:] = x
     P_post[:, :] = P
     ekf_predict(x, P, u, ul, cfg, phys, qc, aux, buf)
     rewind = aux[A_REWIND]
     if rewind == 0.0:
+        if aux[A_PASS] == 2.0:
+            _relinearise(x, P, rec, h, cfg, phys, qc, aux, buf)
         return
     aux[A_REWIND] = 0.0
-    fill = int(aux[A_HFILL])
+    fill = _reach(aux, buf)
     nis, nnis = aux[A_NIS], aux[A_NNIS]
     if rewind < 0.0:              # a changed wall: back to where it most likely changed
         _rerun_changed(x, P, rec, h, min(int(-rewind), fill - 1), cfg, phys, qc, aux, buf)
@@ -1837,6 +1893,10 @@ def ekf_step(x, P, z, u_cmd, ul, cfg, phys, qc, aux, buf, rec, y_out, s_out, x_p
             back += 1
         _restore(x, P, rec, (h - back) % nr)
         _place_wall(x, P, aux, xw, pxw, cfg)
+        aux[A_CSAMP] = aux[A_NSAMP] - 1.0 - back
+        aux[A_PXW] = pxw
+        aux[A_KINKLESS] = aux[A_XWFREE]
+        aux[A_PASS] = 0.0
         _rerun(x, P, rec, h, back, -1, cfg, phys, qc, aux, buf)
     aux[A_NIS], aux[A_NNIS] = nis, nnis      # the window's innovations count once
 

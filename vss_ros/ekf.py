@@ -1667,9 +1667,10 @@ def ekf_predict(x, P, u, ul, cfg, phys, qc, aux, buf):
 
 
 @njit(cache=True)
-def _place_wall(x, P, aux, xw, pxw, cfg):
+def _place_wall(x, P, aux, xw, pxw, kw, dw, cfg):
     """The wall as the detector found it, on a state from before the contact: learnt afresh
-    at the prior widths, but linearised about the hinge fit's Kw, Dw instead of kw0, dw0.
+    at the prior widths, but linearised about ``kw``, ``dw`` (the hinge fit's Kw, Dw; the
+    estimate's in ``_relinearise``) instead of kw0, dw0.
     At Kw ~ 0 the wall position has no effect in the linearised model, so the first samples
     moved xw0, Kw and Dw along the wrong lines: at 14 bit a +1 mm wall ran to xw0 14 mm with
     Dw 74 in the first 0.1 s and Kw's interval lay beside the truth for 10 s. The means are
@@ -1685,8 +1686,8 @@ def _place_wall(x, P, aux, xw, pxw, cfg):
     # within two prior widths: a fit on the few samples beyond a quantised kink can be as
     # steep as they like (60 000 N/m for 1000, 10 bit, the wall 2 mm in: a start 20 prior
     # widths off that the data never pulled back)
-    x[IKW] = min(aux[A_HKW], cfg[C_KW0] + 2.0 * cfg[C_KW0_STD])
-    x[IDW] = min(aux[A_HDW], cfg[C_DW0] + 2.0 * cfg[C_DW0_STD])
+    x[IKW] = min(kw, cfg[C_KW0] + 2.0 * cfg[C_KW0_STD])
+    x[IDW] = min(dw, cfg[C_DW0] + 2.0 * cfg[C_DW0_STD])
 
 
 @njit(cache=True)
@@ -1830,8 +1831,7 @@ def _relinearise(x, P, rec, h, cfg, phys, qc, aux, buf):
     nis, nnis = aux[A_NIS], aux[A_NNIS]
     kw, dw, xw = x[IKW], x[IDW], x[IXW]
     _restore(x, P, rec, (h - back) % rec.shape[0])
-    aux[A_HKW], aux[A_HDW] = kw, dw
-    _place_wall(x, P, aux, xw, aux[A_PXW], cfg)
+    _place_wall(x, P, aux, xw, aux[A_PXW], kw, dw, cfg)
     aux[A_XWFREE] = aux[A_KINKLESS]         # the place as free (or held) as at the contact
     _rerun(x, P, rec, h, back, -1, cfg, phys, qc, aux, buf)
     aux[A_NIS], aux[A_NNIS] = nis, nnis
@@ -1892,7 +1892,7 @@ def ekf_step(x, P, z, u_cmd, ul, cfg, phys, qc, aux, buf, rec, y_out, s_out, x_p
                 break
             back += 1
         _restore(x, P, rec, (h - back) % nr)
-        _place_wall(x, P, aux, xw, pxw, cfg)
+        _place_wall(x, P, aux, xw, pxw, aux[A_HKW], aux[A_HDW], cfg)
         aux[A_CSAMP] = aux[A_NSAMP] - 1.0 - back
         aux[A_PXW] = pxw
         aux[A_KINKLESS] = aux[A_XWFREE]

@@ -6,7 +6,9 @@ import json
 from pathlib import Path
 
 from conftest import vss
+import numpy as np
 
+from vss_ros.pipeline import Z95
 from vss_ros_sim.reference_plant import (
     read_rig_yaml,
     ReferenceWall,
@@ -87,13 +89,21 @@ def test_a_softer_wall_met_only_a_few_mm_deep_at_10_bit_is_found(tmp_path):
     change test's residual, which the run test never called; Kw drifted to 538 +- 36 at
     60 s for 200, no restart. The residual averaged over a second is now a test of its own,
     and a wall learnt afresh that is weak is not taken as gone while the lever has not
-    been deep enough to tell (measured: Kw +3.8 % at 60 s)."""
+    been deep enough to tell. Until a test is sure, the interval says what the averaged
+    residual says: before, Kw 994 +- 53 N/m until the change was called 3.7 s after the
+    step (the interval held 200 on 31 % of the in-contact samples from 30.5 to 35 s, all
+    after the call); now 463 +- 190 at 31.5 s (measured: 83 %, Kw +8.5 % at 60 s)."""
     rest = read_rig_yaml(RIG10)['wall_rest']
     walls = [ReferenceWall(1000.0, 2.0, rest), ReferenceWall(200.0, 2.0, rest, 30.0)]
     bag = _recording(tmp_path, walls, RIG10, 60.0, MULTI)
-    stdout, est = _replay(bag, rig_file=RIG10)
+    csv = tmp_path / 'estimates.csv'
+    stdout, est = _replay(bag, '--csv', csv, rig_file=RIG10)
     assert abs(est['kw']['value'] - 200.0) < 30.0, stdout
     assert est['kw']['low95'] <= 200.0 <= est['kw']['high95'], stdout
+    rows = np.genfromtxt(csv, delimiter=',', names=True)
+    after = (rows['t_rel'] >= 30.5) & (rows['t_rel'] < 35.0) & (rows['contact'] > 0.5)
+    held = np.abs(rows['kw'][after] - 200.0) <= Z95 * np.sqrt(rows['var_kw'][after])
+    assert after.sum() > 100 and held.mean() > 0.7, (after.sum(), held.mean())
 
 
 def test_a_shallow_wall_learnt_slowly_is_learnt_again_about_its_estimate(tmp_path):

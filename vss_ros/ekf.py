@@ -105,13 +105,16 @@ N_CFG = 43
 # lever went into this wall [m] since it was learnt afresh (``_watch_absence``); the samples
 # stepped, the one the last found contact's re-run began at, that contact's second pass
 # (``_relinearise``: -1 none, 0 waiting for Kw to be known, 2 due) and the place's variance
-# [m^2] and its ``A_XWFREE`` at the contact
+# [m^2] and its ``A_XWFREE`` at the contact; the samples in a row the averaged residual was
+# beyond CHANGE_Z_WIDEN of its sd, the time [s] in contact it was within it before, and
+# that quiet time when the excursion began (``_hold_implied_kw``)
 (A_TC, A_NIS, A_NNIS, A_CONTACT, A_FOUND, A_MS, A_NFREE, A_ABOVE, A_OUT, A_HEAD, A_NBUF,
  A_CONTACTS, A_EVAR, A_NE, A_RUN, A_CHANGES, A_REWIND, A_HHEAD, A_HFILL,
  A_FNIS, A_ABSENT, A_FADED, A_SEEN, A_HKW, A_HDW, A_V1, A_V2, A_VSET, A_NNEG,
  A_MSN, A_Q1CELL, A_XWFREE, A_FADEN, A_RELEARNT, A_LTN, A_CW, A_CM, A_CQ, A_CT,
- A_CRUN, A_DMAX, A_NSAMP, A_CSAMP, A_PASS, A_PXW, A_KINKLESS) = range(46)
-N_AUX = 46
+ A_CRUN, A_DMAX, A_NSAMP, A_CSAMP, A_PASS, A_PXW, A_KINKLESS, A_WIDE, A_QUIET,
+ A_QBEFORE) = range(49)
+N_AUX = 49
 DETECT_WINDOW = 0.5     # [s] of (r, T_w) history the contact detector fits its hinge to
 FADE_CHANGE = math.log(100.0)  # a fading episode widening Kw's variance this much: a change
 SUBSTEP_DAMPING = 0.15  # largest h (Dvsa + Dw L^2) / J of a sub-step in contact
@@ -121,6 +124,10 @@ FADE_MAX = 4.0          # largest fading factor (variance multiplier) of one ste
 CHANGE_HOLD = 0.75      # a change test's run goes on while beyond this share of its bound
 CHANGE_WINDOW = 1.0     # [s] in contact the change test's residual is also averaged over
 CHANGE_Z_MEAN = 4.0     # ... a change when that average is beyond this many of its sd
+CHANGE_Z_WIDEN = 2.0    # ... Kw's interval held to the Kw it implies beyond this many
+CHANGE_WIDEN_MIN = 0.05  # ... and beyond this share of the wall torque
+QUIET_BEFORE = 2.0      # ... after it was within CHANGE_Z_WIDEN for this long [s] in contact
+Z95 = 1.959963984540054  # two-sided 95 % quantile of the normal distribution
 FADE_GATE = 0.5         # [s] in contact a wall re-learnt at a change is not faded for (_fade)
 FADE_GAP = 0.25         # [s] time constant a fading episode's widening is forgotten with
 DETECT_SAMPLES = 4      # samples above the threshold in a row that make a contact
@@ -972,7 +979,8 @@ def _watch_change(x, P, ul, cfg, phys, aux):
     hold: 4 -> 1 of 80 softer-wall steps uncounted (that one re-learnt by fading), false
     changes 4 -> 6 in 64 minutes of unchanging walls; at 0.5: 0 of 80, but 10. A change
     too small for the run test on every sample (a softer wall met a few mm deep at 10 bit)
-    shows in the residual averaged over ``CHANGE_WINDOW`` s (``_mean_residual_z``).
+    shows in the residual averaged over ``CHANGE_WINDOW`` s (``_mean_residual_z``); until
+    that average is sure, Kw's interval is held to the Kw it implies (``_hold_implied_kw``).
     """
     if cfg[C_CHG_T] <= 0.0 or aux[A_CONTACT] == 0.0 or math.isnan(ul[5]):
         aux[A_RUN] = 0.0
@@ -1012,6 +1020,7 @@ def _watch_change(x, P, ul, cfg, phys, aux):
     # called a change 3-16 sd out every 0.1-0.3 s while it settled) and not from samples
     # where the clip is on (the SVF's rounding of the clipped force is no change)
     zm = _mean_residual_z(e, rd, var_p, t_hat, cfg, aux)
+    _hold_implied_kw(x, P, zm, aux[A_RUN] == 0.0 and abs(e) <= cfg[C_CHG_Z] * sd, cfg, aux)
     aux[A_CRUN] = aux[A_CRUN] + 1.0 if zm > CHANGE_Z_MEAN else 0.0
     if (aux[A_CRUN] * cfg[C_TS] >= 2.0 * cfg[C_CHG_T] and aux[A_RUN] == 0.0
             and abs(e) <= cfg[C_CHG_Z] * sd
@@ -1071,6 +1080,61 @@ def _reset_mean(aux):
     aux[A_CQ] = 0.0
     aux[A_CT] = 0.0
     aux[A_CRUN] = 0.0
+    aux[A_WIDE] = 0.0
+    aux[A_QUIET] = 0.0
+    aux[A_QBEFORE] = 0.0
+
+
+@njit(cache=True)
+def _hold_implied_kw(x, P, zm, quiet, cfg, aux):
+    """While the averaged residual stands beyond CHANGE_Z_WIDEN sd (``zm``) for twice
+    ``change_time`` and the change tests have not called a change (``quiet``: no run of the
+    run test on, this sample within its bound), Kw's 95 % interval is held wide enough to
+    hold the Kw that average implies, ``Kw (1 + m / T)`` with ``m`` the averaged residual and
+    ``T`` the averaged wall torque: the interval says what the residual says before a test
+    is sure (never wider than the prior). Not for an average within CHANGE_WIDEN_MIN of the
+    wall torque: that is the model's own error (a settled Dw 500 wall at 14 bit leaves 1.2-2
+    % with the average 2-3.7 sd out; widened from there, Kw wandered from -0.04 to -0.46 %
+    at 60 s on 2 of 9 motions). Only after the average was within CHANGE_Z_WIDEN for
+    QUIET_BEFORE s in contact: a changed wall is a fit that was good and went bad, a
+    model's own error is there from the start (on the bundled recordings it leaves an
+    average of 25-40 % of the wall torque at 3-4 sd for seconds on end, and without this
+    condition the extended estimator of ``vss analyze`` went from 999 / 999 / 1001 to 1005
+    / 998 / 989 N/m; with it, as before). The average's own spread keeps the estimate's
+    share it had before (``_mean_residual_z``, ``A_WIDE``): the width so added is the
+    symptom, not knowledge."""
+    if aux[A_TC] < max(cfg[C_CHG_WARM], CHANGE_WINDOW):
+        aux[A_WIDE] = 0.0
+        aux[A_QUIET] = 0.0
+        return
+    if zm <= CHANGE_Z_WIDEN:
+        aux[A_WIDE] = 0.0
+        aux[A_QUIET] += cfg[C_TS]
+        return
+    if aux[A_WIDE] == 0.0:
+        aux[A_QBEFORE] = aux[A_QUIET]
+        aux[A_QUIET] = 0.0
+    aux[A_WIDE] += 1.0
+    if not quiet or _widening(cfg, aux) == 0.0:
+        return
+    m, tbar = aux[A_CM] / aux[A_CW], aux[A_CT] / aux[A_CW]
+    if abs(m) <= CHANGE_WIDEN_MIN * tbar:
+        return
+    sd = min(max(x[IKW], 0.0) * abs(m) / max(tbar, 1e-300) / Z95, cfg[C_KW0_STD])
+    sf = sd / math.sqrt(max(P[IKW, IKW], 1e-300))
+    if sf > 1.0:
+        for i in range(P.shape[0]):
+            P[i, IKW] *= sf
+            P[IKW, i] *= sf
+
+
+@njit(cache=True)
+def _widening(cfg, aux):
+    """1.0 while the averaged residual has stood beyond CHANGE_Z_WIDEN of its sd for twice
+    ``change_time`` (``_hold_implied_kw`` may hold Kw's interval wide; the average's spread
+    keeps the estimate's share from before)."""
+    return 1.0 if (aux[A_WIDE] * cfg[C_TS] >= 2.0 * cfg[C_CHG_T]
+                   and aux[A_QBEFORE] >= QUIET_BEFORE) else 0.0
 
 
 @njit(cache=True)
@@ -1103,7 +1167,8 @@ def _mean_residual_z(e, rd, var_p, t_hat, cfg, aux):
     aux[A_CW] += a * (w - aux[A_CW])
     aux[A_CM] += a * (w * e - aux[A_CM])
     aux[A_CT] += a * (w * abs(t_hat) - aux[A_CT])
-    aux[A_CQ] += a * (max(var_p, 0.0) - aux[A_CQ])
+    if _widening(cfg, aux) == 0.0:
+        aux[A_CQ] += a * (max(var_p, 0.0) - aux[A_CQ])
     n = aux[A_CW] / a               # independent samples in the window
     if n < 1.0:
         return 0.0

@@ -25,12 +25,11 @@ from vss_ros.ekf import (
     run_batch,
     STATE_NAMES,
     torque_noise_in_use,
+    Z95,
 )
 from vss_ros.rig import Rig
 from vss_ros.svf import discretise, svf_run, SvfConfig
 from vss_ros.update_law import N_UL, wall_torque_rate
-
-Z95 = 1.959963984540054
 
 
 def command_shift(rig: Rig) -> float:

@@ -407,14 +407,21 @@ def test_absurd_nan_inf_setpoints_are_clamped_or_refused(link):
 
 
 def test_stale_commands_send_zero_and_keep_the_device_enabled(link):
+    """Once the host's commands go stale the bridge sends zero velocity and the device stays
+    enabled. A stall of this process in the stale window (counted by the bridge as a host
+    stall) lets the device's watchdog trip as it should: then the window is tried once more
+    (seen once on a loaded CI machine: one stall, one trip, 84 commands sent)."""
     dev, _proxy, bench = link()
-    bench.ready()
-    bench.command = (0.0, 0.5)
-    time.sleep(0.5)
-    assert dev.core is None or dev.core.setpoint[1] != 0
-    trips = bench.stats.watchdog_trips
-    bench.command = None
-    time.sleep(0.5)
+    for attempt in range(2):
+        bench.ready()
+        bench.command = (0.0, 0.5)
+        time.sleep(0.5)
+        assert dev.core is None or dev.core.setpoint[1] != 0
+        trips, stalls = bench.stats.watchdog_trips, bench.stats.host_stalls
+        bench.command = None
+        time.sleep(0.5)
+        if bench.stats.host_stalls == stalls:
+            break
     if dev.core is not None:
         assert dev.core.setpoint == (0, 0) and dev.core.enabled and not dev.core.latched
     status = bench.bridge.session.last_sample.status

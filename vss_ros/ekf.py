@@ -104,7 +104,7 @@ N_CFG = 43
 # samples in a row that average was beyond its bound (``_mean_residual_z``); the deepest the
 # lever went into this wall [m] since it was learnt afresh (``_watch_absence``); the samples
 # stepped, the one the last found contact's re-run began at, that contact's second pass
-# (``_relinearise``: -1 none, 0 waiting for Kw to be known, 2 due) and the place's variance
+# (``_relinearise``: -1 none, 0 waiting for Kw to be known, 1 due) and the place's variance
 # [m^2] and its ``A_XWFREE`` at the contact; the samples in a row the averaged residual was
 # beyond CHANGE_Z_WIDEN of its sd, the time [s] in contact it was within it before, and
 # that quiet time when the excursion began (``_hold_implied_kw``)
@@ -526,7 +526,7 @@ def ekf_update(x, P, z, cfg, phys, aux, y_out, s_out):
         freeze = 0
         aux[A_XWFREE] = 0.0     # Kw known: from here the place is the data's, and held
         if aux[A_PASS] == 0.0:
-            aux[A_PASS] = 2.0   # ... and a slow contact is run again about it
+            aux[A_PASS] = 1.0   # ... and a slow contact is run again about it
     for i in range(5):
         y_out[i] = np.nan
         s_out[i] = np.nan
@@ -1893,13 +1893,11 @@ def _relinearise(x, P, rec, h, cfg, phys, qc, aux, buf):
     back = int(aux[A_NSAMP] - 1.0 - aux[A_CSAMP])      # samples back to the contact
     if back >= int(aux[A_HFILL]) - 1 or back * cfg[C_TS] < RELIN_AFTER:
         return
-    nis, nnis = aux[A_NIS], aux[A_NNIS]
     kw, dw, xw = x[IKW], x[IDW], x[IXW]
     _restore(x, P, rec, (h - back) % rec.shape[0])
     _place_wall(x, P, aux, xw, aux[A_PXW], kw, dw, cfg)
     aux[A_XWFREE] = aux[A_KINKLESS]         # the place as free (or held) as at the contact
     _rerun(x, P, rec, h, back, -1, cfg, phys, qc, aux, buf)
-    aux[A_NIS], aux[A_NNIS] = nis, nnis
 
 
 @njit(cache=True)
@@ -1939,14 +1937,14 @@ def ekf_step(x, P, z, u_cmd, ul, cfg, phys, qc, aux, buf, rec, y_out, s_out, x_p
     P_post[:, :] = P
     ekf_predict(x, P, u, ul, cfg, phys, qc, aux, buf)
     rewind = aux[A_REWIND]
-    if rewind == 0.0:
-        if aux[A_PASS] == 2.0:
-            _relinearise(x, P, rec, h, cfg, phys, qc, aux, buf)
+    if rewind == 0.0 and aux[A_PASS] != 1.0:
         return
     aux[A_REWIND] = 0.0
     fill = _reach(aux, buf)
     nis, nnis = aux[A_NIS], aux[A_NNIS]
-    if rewind < 0.0:              # a changed wall: back to where it most likely changed
+    if rewind == 0.0:             # a slow contact's second pass
+        _relinearise(x, P, rec, h, cfg, phys, qc, aux, buf)
+    elif rewind < 0.0:            # a changed wall: back to where it most likely changed
         _rerun_changed(x, P, rec, h, min(int(-rewind), fill - 1), cfg, phys, qc, aux, buf)
     else:                         # a contact: back to the estimate's r first beyond it
         xw, pxw = x[IXW], P[IXW, IXW]

@@ -363,20 +363,26 @@ def test_off_centre_homing_is_repeated_until_centred(link):
     assert abs(bench.bridge.session.last_r) <= 0.02
 
 
-def _wait_through_a_stall(bench, cond, timeout, what):
-    """``bench.wait``, unless this test process stalled meanwhile (a loaded CI machine: the
-    bridge sent no command for half the watchdog, the device tripped it): then the bridge
-    must re-home on its own (the lever, driven at full rate till the trip, may be far from
-    home) and the condition is waited for again. Seen once: a 52 ms stall 0.1 s into the
-    saturated command, still homing 3 s later."""
+def _through_a_stall(bench, attempt):
+    """``attempt()`` (it asserts), and once more if it failed while this test process
+    stalled (a loaded CI machine: the bridge sent no command for half the watchdog, the
+    device tripped it, as it should): then the bridge must re-home on its own (the lever,
+    driven at full rate till the trip, may be far from home) before the second try. Seen
+    twice: a 52 ms stall 0.1 s into the saturated command, still homing 3 s later; one
+    stall and one trip in the stale-command window."""
     stalls = bench.stats.host_stalls
     try:
-        bench.wait(cond, timeout, what)
+        attempt()
     except AssertionError:
         if bench.stats.host_stalls == stalls:
             raise
         bench.ready()
-        bench.wait(cond, timeout, what)
+        attempt()
+
+
+def _wait_through_a_stall(bench, cond, timeout, what):
+    """``bench.wait``, tried again after a stall of this process (``_through_a_stall``)."""
+    _through_a_stall(bench, lambda: bench.wait(cond, timeout, what))
 
 
 def test_absurd_nan_inf_setpoints_are_clamped_or_refused(link):
@@ -408,20 +414,20 @@ def test_absurd_nan_inf_setpoints_are_clamped_or_refused(link):
 
 def test_stale_commands_send_zero_and_keep_the_device_enabled(link):
     """Once the host's commands go stale the bridge sends zero velocity and the device stays
-    enabled. A stall of this process in the stale window (counted by the bridge as a host
-    stall) lets the device's watchdog trip as it should: then the window is tried once more
-    (seen once on a loaded CI machine: one stall, one trip, 84 commands sent)."""
+    enabled (tried again after a stall of this process, ``_through_a_stall``)."""
     dev, _proxy, bench = link()
-    for attempt in range(2):
-        bench.ready()
-        bench.command = (0.0, 0.5)
-        time.sleep(0.5)
-        assert dev.core is None or dev.core.setpoint[1] != 0
-        trips, stalls = bench.stats.watchdog_trips, bench.stats.host_stalls
-        bench.command = None
-        time.sleep(0.5)
-        if bench.stats.host_stalls == stalls:
-            break
+    bench.ready()
+    _through_a_stall(bench, lambda: _stale_window(dev, bench))
+
+
+def _stale_window(dev, bench):
+    """A moving command, then none for 0.5 s: zero velocity sent, the device enabled."""
+    bench.command = (0.0, 0.5)
+    time.sleep(0.5)
+    assert dev.core is None or dev.core.setpoint[1] != 0
+    trips = bench.stats.watchdog_trips
+    bench.command = None
+    time.sleep(0.5)
     if dev.core is not None:
         assert dev.core.setpoint == (0, 0) and dev.core.enabled and not dev.core.latched
     status = bench.bridge.session.last_sample.status

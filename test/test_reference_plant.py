@@ -41,7 +41,8 @@ def _recording(tmp_path: Path, walls: list[ReferenceWall], rig_file: Path = RIG1
 
 def test_the_report_s_sine_on_an_independent_plant_gives_its_wall(tmp_path):
     """SPEC 3's 14-bit / 400 Hz case on the 0.5 Hz sine: Kw within 0.5 %, Dw 2 within 5 %,
-    both intervals holding the truth (measured: Kw -0.04 %, Dw 2.00 [1.6, 2.4] over 60 s)."""
+    both intervals holding the truth (measured: Kw -0.04 %, Dw 2.00 [0.0, 4.0] over 60 s: the
+    noise-free sine's readings repeat every period, and the interval counts them once)."""
     rest = read_rig_yaml(RIG14)['wall_rest']
     stdout, est = _replay(_recording(tmp_path, [ReferenceWall(1000.0, 2.0, rest)]))
     assert abs(est['kw']['value'] - 1000.0) < 5.0, stdout
@@ -49,6 +50,29 @@ def test_the_report_s_sine_on_an_independent_plant_gives_its_wall(tmp_path):
     assert abs(est['dw']['value'] - 2.0) < 0.1, stdout
     assert est['dw']['low95'] <= 2.0 <= est['dw']['high95'], stdout
     assert 'first contact at 0.' in stdout     # since the start, not the wall-clock stamp
+
+
+def test_a_recording_that_repeats_itself_bit_for_bit_is_not_taken_for_new_information(tmp_path):
+    """The report's sine at 14 bit / 400 Hz is 800 samples a period on a noise-free plant:
+    from its second period on the readings repeat the first bit for bit, the same
+    quantisation errors again. Each period taken as new information, the wall 1 mm beyond a
+    10 mm prior read Dw 2.76 [2.29, 3.23] N s/m for 2 at 30 s (2.72 [2.35, 3.10] at 60 s;
+    the wall 1 mm nearer: Kw 1003.0 +- 1.3 N/m, 2.3 sd off). The filter still passes over
+    the copies (its estimate is as it was); the interval it gives out counts them once
+    (``ekf._repeats``, ``ekf._repeated_wall``). At 0.5037 Hz nothing repeats in whole samples:
+    the readings dither and the interval is the filter's own, narrow and holding the truth."""
+    rest = read_rig_yaml(RIG14)['wall_rest'] + 0.001
+    est = {}
+    for f in (0.5, 0.5037):
+        (tmp_path / str(f)).mkdir()
+        bag = _recording(tmp_path / str(f), [ReferenceWall(1000.0, 2.0, rest)],
+                         frequencies=(f,))
+        stdout, est[f] = _replay(bag, '--wall-rest-std', '0.01')
+        for name, truth in (('kw', 1000.0), ('dw', 2.0)):
+            assert est[f][name]['low95'] <= truth <= est[f][name]['high95'], (f, stdout)
+    width = {f: e['dw']['high95'] - e['dw']['low95'] for f, e in est.items()}
+    assert width[0.5] > 3.0 * width[0.5037], width
+    assert abs(est[0.5]['dw']['value'] - 2.0) < 1.0 and abs(est[0.5037]['dw']['value'] - 2.0) < 0.3
 
 
 def test_a_wall_touched_again_and_again_is_learnt_once(tmp_path):

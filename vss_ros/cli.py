@@ -133,6 +133,11 @@ def cmd_replay(args) -> int:
         print(f'  torque noise raised to {result.torque_noise:.3g} Nm/sqrt(Hz) (torque_noise '
               f'{cfg.torque_noise:g}): the output innovations say the rig has more '
               'unmodelled torque')
+    since = result.repeating_since()
+    if since is not None:
+        print(f'  the readings repeat earlier periods bit for bit from {since - data.t[0]:.2f} s '
+              f'on ({result.repeats[-1]:.0f} at the end: a noise-free rig or an exactly '
+              'periodic motion): the wall intervals count the copies once')
     starts = result.restarts()
     if starts.size:
         print(f'  wall learnt afresh at {", ".join(f"{t - data.t[0]:.2f}" for t in starts[:10])}'

@@ -28,6 +28,9 @@ Deviations from the report, each measured in ``benchmarks/accuracy.py``:
   noise: ``q1_error`` is a considered state (Schmidt: its variance carried, its mean held at
   zero, ``_q1_cell``), so Kvsa's reading and with it Kw and Dw keep the scale uncertainty
   a parked pivot leaves them.
+- readings that repeat earlier periods bit for bit (a rig quieter than an encoder step on a
+  motion periodic in whole samples: a simulation) hold the same errors again: the interval
+  given out for the wall counts the copies once (``_repeats``, ``_repeated_wall``).
 - the torque noise is the least the rig has: raised where the output innovations say it is
   more (``_learn_torque_noise``), so a rig with more unmodelled torque than assumed does
   not read it as a changing wall.
@@ -79,8 +82,8 @@ WALL_STATES = (IKW, IDW, IXW)
  C_IV, C_PLAY, C_FRICTION, C_RB, C_LIMIT, C_KSTOP, C_EXPONENT, C_XW_STD, C_DET_K, C_DET_MIN,
  C_RELEARN, C_KW0_STD, C_DW0_STD, C_XW_PRIOR, C_UNILATERAL, C_SVF_DELAY, C_CHG_Z,
  C_CHG_T, C_CHG_WARM, C_CHG_FLOOR, C_KW0, C_DW0, C_FADE_NIS, C_FADE_T, C_DRIVE_DECAY,
- C_DRIVE_TAU, C_TN_LEARN) = range(43)
-N_CFG = 43
+ C_DRIVE_TAU, C_TN_LEARN, C_REP_EVERY) = range(44)
+N_CFG = 44
 # aux vector: time in contact [s], NIS sum, NIS count, contact flag of last predict, wall
 # found (contact detected in the data), free-motion mean square of the wall torque [Nm^2],
 # free samples seen, samples above the threshold in a row, time out of contact [s], ring
@@ -107,14 +110,16 @@ N_CFG = 43
 # (``_relinearise``: -1 none, 0 waiting for Kw to be known, 1 due) and the place's variance
 # [m^2] and its ``A_XWFREE`` at the contact; the samples in a row the averaged residual was
 # beyond CHANGE_Z_WIDEN of its sd, the time [s] in contact it was within it before, and
-# that quiet time when the excursion began (``_hold_implied_kw``)
+# that quiet time when the excursion began (``_hold_implied_kw``); the period [samples] the
+# readings repeat exactly with (0: none found) and the samples since it was last searched
+# for (``_repeats``)
 (A_TC, A_NIS, A_NNIS, A_CONTACT, A_FOUND, A_MS, A_NFREE, A_ABOVE, A_OUT, A_HEAD, A_NBUF,
  A_CONTACTS, A_EVAR, A_NE, A_RUN, A_CHANGES, A_REWIND, A_HHEAD, A_HFILL,
  A_FNIS, A_ABSENT, A_FADED, A_SEEN, A_HKW, A_HDW, A_V1, A_V2, A_VSET, A_NNEG,
  A_MSN, A_Q1CELL, A_XWFREE, A_FADEN, A_RELEARNT, A_LTN, A_CW, A_CM, A_CQ, A_CT,
  A_CRUN, A_DMAX, A_NSAMP, A_CSAMP, A_PASS, A_PXW, A_KINKLESS, A_WIDE, A_QUIET,
- A_QBEFORE) = range(49)
-N_AUX = 49
+ A_QBEFORE, A_PERIOD, A_PSEARCH) = range(51)
+N_AUX = 51
 DETECT_WINDOW = 0.5     # [s] of (r, T_w) history the contact detector fits its hinge to
 FADE_CHANGE = math.log(100.0)  # a fading episode widening Kw's variance this much: a change
 SUBSTEP_DAMPING = 0.15  # largest h (Dvsa + Dw L^2) / J of a sub-step in contact
@@ -151,6 +156,8 @@ RELIN_SPAN = 10.0       # [s] of samples recorded for it (a contact longer ago: 
 XW_WALK_TIME = 1.0      # [s] in contact over which the wall place's random walk decays
 TN_NIS_CLIP = 4.0       # ``_learn_torque_noise``: the NIS of one sample counted at most
 TN_MAX = math.log(1e4)  # ... and the torque noise's variance raised at most 1e4 times
+REPEAT_WINDOW = 16      # samples in a row whose readings must repeat for a period to be found
+REPEAT_SEARCH = 0.25    # [s] between searches for it
 
 
 class ConfigError(ValueError):
@@ -304,6 +311,7 @@ def kernel_config(rig: Rig, cfg: EstimatorConfig, svf: SvfConfig | None = None) 
     c[C_FADE_NIS] = cfg.fading_nis
     c[C_FADE_T] = cfg.fading_time
     c[C_TN_LEARN] = cfg.torque_noise_learn_time
+    c[C_REP_EVERY] = max(1.0, round(REPEAT_SEARCH / rig.ts))
     # the drives' lag (``_drive``, ``ekf_predict``): its time constant and the velocity
     # error's decay over one sample (0: no lag)
     tau = rig.drive_time_constant
@@ -332,10 +340,11 @@ def new_history(rig: Rig) -> np.ndarray:
     return np.zeros((max(8, int(round(DETECT_WINDOW * rig.sample_rate))), 3))
 
 
-# a sample's record for the re-run: z (4), u (4: setpoints, velocity errors), ul (N_UL), prior x,
-# prior P
+# a sample's record for the re-run: z (4), u (4: setpoints, velocity errors), ul (N_UL), the
+# earlier periods its readings repeat (``_repeats``), prior x, prior P
 R_Z, R_U, R_UL = 0, 4, 8
-R_X = R_UL + N_UL
+R_REP = R_UL + N_UL
+R_X = R_REP + 1
 R_P = R_X + N_STATES
 N_REC = R_P + N_STATES * N_STATES
 
@@ -1766,6 +1775,76 @@ def _restore(x, P, rec, k):
 
 
 @njit(cache=True)
+def _same_readings(rec, a, b):
+    """Whether ring slots ``a`` and ``b`` recorded the same r, q1, q2 bit for bit (a missing
+    reading is never the same)."""
+    for i in range(3):
+        if not rec[a, R_Z + i] == rec[b, R_Z + i]:
+            return False
+    return True
+
+
+@njit(cache=True)
+def _repeats(rec, h, cfg, aux):
+    """The earlier periods the readings of ring slot ``h`` (this sample) repeat bit for bit.
+
+    A recording whose motion is periodic in whole samples on a rig quieter than a step of
+    its encoders (a simulated plant, a well-servoed sine) reads the same counts every period:
+    the same quantisation errors again, not new ones. Taken as new, 30 periods of the
+    report's 0.5 Hz sine at 14 bit / 400 Hz (the place unknown, the wall 1 mm nearer than
+    the prior) put the place 18 um (3 sd) off and Kw's interval held the truth 48 % of the
+    time; the wall 1 mm further read Dw 2.72 [2.35, 3.10] for 2 (at 0.5037 Hz: Kw covered
+    100 %, Dw 2.10 [1.72, 2.47]). The period is searched for every
+    REPEAT_SEARCH s (the last REPEAT_WINDOW samples, the lever moving, found again that many
+    samples back), then followed sample by sample until a reading differs."""
+    nr = rec.shape[0]
+    fill = int(aux[A_HFILL])
+    p = int(aux[A_PERIOD])
+    if p > 0:
+        k = (h - p) % nr
+        if p < fill and _same_readings(rec, h, k):
+            return rec[k, R_REP] + 1.0
+        aux[A_PERIOD] = 0.0
+        aux[A_PSEARCH] = 0.0
+        return 0.0
+    aux[A_PSEARCH] += 1.0
+    if aux[A_PSEARCH] < cfg[C_REP_EVERY]:
+        return 0.0
+    aux[A_PSEARCH] = 0.0
+    w = REPEAT_WINDOW
+    moving = False      # a lever at rest repeats its reading: ``n_corr``'s share
+    for b in range(1, min(w, fill)):
+        if rec[(h - b) % nr, R_Z] != rec[h, R_Z]:
+            moving = True
+            break
+    if not moving:
+        return 0.0
+    for p in range(w, fill - w + 1):
+        b = 0
+        while b < w and _same_readings(rec, (h - b) % nr, (h - b - p) % nr):
+            b += 1
+        if b == w:
+            aux[A_PERIOD] = p
+            return rec[(h - p) % nr, R_REP] + 1.0
+    return 0.0
+
+
+@njit(cache=True)
+def _repeated_wall(P, m):
+    """The covariance given out for a sample whose readings repeat ``m`` earlier periods bit
+    for bit (``_repeats``): N = m + 1 copies of one period's likelihood have its maximum (the
+    estimate, which the filter's passes over the copies iterate towards) and N times its
+    information (the filter's P, which stays the filter's own): the wall states' variances
+    N times the filter's, their covariances with the other states sqrt(N) times."""
+    g = math.sqrt(m + 1.0)
+    n = P.shape[0]
+    for i in WALL_STATES:
+        for j in range(n):
+            P[i, j] *= g
+            P[j, i] *= g
+
+
+@njit(cache=True)
 def _rerun(x, P, rec, h, back, restart_at, cfg, phys, qc, aux, buf):
     """Run the recorded samples from ``back`` samples ago up to this one (ring slot ``h``)
     again from ``x``, ``P``; the wall is learnt afresh (``_restart_wall``) at ``restart_at``
@@ -1932,9 +2011,13 @@ def ekf_step(x, P, z, u_cmd, ul, cfg, phys, qc, aux, buf, rec, y_out, s_out, x_p
     aux[A_HHEAD] = (h + 1) % nr
     aux[A_HFILL] = min(aux[A_HFILL] + 1.0, nr)
     aux[A_NSAMP] += 1.0
+    m = _repeats(rec, h, cfg, aux)
+    rec[h, R_REP] = m
     ekf_update(x, P, z, cfg, phys, aux, y_out, s_out)
     x_post[:] = x
     P_post[:, :] = P
+    if m > 0.0:
+        _repeated_wall(P_post, m)
     ekf_predict(x, P, u, ul, cfg, phys, qc, aux, buf)
     rewind = aux[A_REWIND]
     if rewind == 0.0 and aux[A_PASS] != 1.0:
@@ -1971,8 +2054,9 @@ def run_batch(x0, P0, Z, U, UL, cfg, phys, qc, aux, buf, rec):
     ``Z`` (n, 4) measurements at t(k) (NaN rows: sample missing, predict only), ``U`` (n, 2)
     commands in effect from t(k) to t(k+1), ``UL`` (n, 5) update-law inputs. Returns the
     posterior states (n, 7), their covariance diagonals (n, 7), innovations (n, 5), the
-    Kw/Dw covariance (n,), the contact flags (n,) and the count of wall (re)starts so far
-    (n,: contacts found, changes detected). ``aux``, ``buf`` and ``rec`` (``new_aux``,
+    Kw/Dw covariance (n,), the contact flags (n,), the count of wall (re)starts so far
+    (n,: contacts found, changes detected) and the earlier periods each sample's readings
+    repeat bit for bit (n,: ``_repeats``). ``aux``, ``buf`` and ``rec`` (``new_aux``,
     ``new_history``, ``new_record``) are updated in place.
     """
     n = Z.shape[0]
@@ -1985,6 +2069,7 @@ def run_batch(x0, P0, Z, U, UL, cfg, phys, qc, aux, buf, rec):
     Cw = np.empty(n)
     contact = np.empty(n)
     starts = np.empty(n)
+    repeats = np.empty(n)
     y = np.empty(5)
     s = np.empty(5)
     xp = np.empty(N_STATES)
@@ -1999,7 +2084,8 @@ def run_batch(x0, P0, Z, U, UL, cfg, phys, qc, aux, buf, rec):
         Y[kk] = y
         S[kk] = s
         starts[kk] = aux[A_CONTACTS]
-    return X, Pd, Y, S, Cw, contact, starts
+        repeats[kk] = rec[(int(aux[A_HHEAD]) - 1) % rec.shape[0], R_REP]
+    return X, Pd, Y, S, Cw, contact, starts, repeats
 
 
 class Estimator:
@@ -2071,6 +2157,12 @@ class Estimator:
     def wall_changes(self) -> int:
         """Wall changes detected in contact so far."""
         return int(self.aux[A_CHANGES])
+
+    @property
+    def periods_repeated(self) -> int:
+        """The earlier periods the last sample's readings repeat bit for bit (``_repeats``:
+        the wall's interval counts them once)."""
+        return int(self.rec[(int(self.aux[A_HHEAD]) - 1) % self.rec.shape[0], R_REP])
 
     @property
     def torque_noise(self) -> float:

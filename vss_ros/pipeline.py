@@ -88,7 +88,8 @@ class EstimateResult:
     t (n,) [s]; x (n, 7) states (``STATE_NAMES``); var (n, 7) variances; innov (n, 5)
     innovations (r, q1, q2, r_dot, Kvsa); contact (n,) bool; svf (n, 4, 3); wall_starts (n,)
     the count of wall (re)starts so far; torque_noise [Nm/sqrt(Hz)] the filter ran with at
-    the end (``torque_noise`` or more, ``ekf.torque_noise_in_use``).
+    the end (``torque_noise`` or more, ``ekf.torque_noise_in_use``); repeats (n,) the earlier
+    periods each sample's readings repeat bit for bit (``ekf._repeats``).
     """
 
     t: np.ndarray
@@ -101,6 +102,7 @@ class EstimateResult:
     cov_kw_dw: np.ndarray
     wall_starts: np.ndarray
     torque_noise: float = math.nan
+    repeats: np.ndarray | None = None
 
     def restarts(self) -> np.ndarray:
         """Times [s] at which the wall was learnt afresh: a contact found in the data, a
@@ -121,6 +123,14 @@ class EstimateResult:
         i = STATE_NAMES.index(name)
         v, sd = self.x[-1, i], math.sqrt(max(self.var[-1, i], 0.0))
         return float(v), float(v - Z95 * sd), float(v + Z95 * sd)
+
+    def repeating_since(self) -> float | None:
+        """The time [s] from which the readings repeat earlier periods bit for bit up to the
+        end (None: the last sample is no repeat)."""
+        if self.repeats is None or not self.repeats[-1] > 0.0:
+            return None
+        fresh = np.flatnonzero(~(self.repeats > 0.0))
+        return float(self.t[fresh[-1] + 1 if fresh.size else 0])
 
     def first_contact(self) -> float | None:
         idx = np.flatnonzero(self.contact)
@@ -159,7 +169,7 @@ def estimate(rig: Rig, t: np.ndarray, y: np.ndarray, u_t: np.ndarray, u: np.ndar
     first = int(np.flatnonzero(~missing)[0])
     x0, P0 = initial_state(Z[first], rig, config)
     aux = new_aux(found=config.wall_rest_std == 0.0)
-    X, Pd, Y, S, Cw, contact, starts = run_batch(x0, P0, np.ascontiguousarray(Z[first:]),
+    X, Pd, Y, S, Cw, contact, starts, repeats = run_batch(x0, P0, np.ascontiguousarray(Z[first:]),
                                          np.ascontiguousarray(U[first:]),
                                          np.ascontiguousarray(UL[first:]),
                                          kernel_config(rig, config, svf), phys,
@@ -169,7 +179,9 @@ def estimate(rig: Rig, t: np.ndarray, y: np.ndarray, u_t: np.ndarray, u: np.ndar
     if pad:
         def _p(a):
             return np.concatenate([np.full((pad,) + a.shape[1:], np.nan), a])
-        X, Pd, Y, S, Cw, contact, starts = map(_p, (X, Pd, Y, S, Cw, contact, starts))
+        X, Pd, Y, S, Cw, contact, starts, repeats = map(
+            _p, (X, Pd, Y, S, Cw, contact, starts, repeats))
     return EstimateResult(t=np.asarray(t), x=X, var=Pd, innov=Y, innov_var=S,
                           contact=contact > 0.5, svf=svf_states, cov_kw_dw=Cw,
-                          wall_starts=starts, torque_noise=torque_noise_in_use(config, aux))
+                          wall_starts=starts, torque_noise=torque_noise_in_use(config, aux),
+                          repeats=repeats)

@@ -463,6 +463,7 @@ class EstimatorNode(Node):
             values['dw_std'] = f'{math.sqrt(max(self.last_var[IDW], 0.0)):.3f}'
             values['wall_rest'] = f'{self.last_x[IXW]:.5f}'
             values['wall_starts'] = self.est.wall_starts
+            values['periods_repeated'] = self.est.periods_repeated
             values['wall_changes'] = self.est.wall_changes
         arr = DiagnosticArray()
         arr.header.stamp = self.get_clock().now().to_msg()

@@ -100,7 +100,7 @@ def run_graph(args) -> int:
     import rclpy
 
     from vss_ros.bag import read_recording
-    from vss_ros.ekf import IKW, N_STATES
+    from vss_ros.ekf import IKW, N_STATES, Z95
     from vss_ros.nodes.common import make_executor
     from vss_ros.nodes.controller_node import ControllerNode
     from vss_ros.nodes.estimator_node import EstimatorNode
@@ -185,7 +185,7 @@ def run_graph(args) -> int:
                 kw, var = e[-1][1 + IKW], e[-1][1 + N_STATES + IKW]
                 # the truth at that sample (a wall changed live shows here), else the set one
                 truth = monitor.truth.get(round(e[-1][0], 6), (args.wall_stiffness,))[0]
-                print(f'  t = {t_sim:5.1f} s   Kw = {kw:8.1f} +- {1.96 * np.sqrt(var):6.1f} N/m '
+                print(f'  t = {t_sim:5.1f} s   Kw = {kw:8.1f} +- {Z95 * np.sqrt(var):6.1f} N/m '
                       f'(truth {truth:g})', flush=True)
                 next_print += 1.0
             if t_sim >= args.duration:

@@ -184,3 +184,33 @@ def test_pivot_error_is_kept_while_parked_and_drawn_anew_once_the_pivot_moves():
                         [3.0 * step / RIG.ts, 0.0], [np.nan] * 7)
         assert P[IQE, IQE] == pytest.approx(fresh, rel=0.05)
         assert abs(P[IQE, IK]) < 0.5 * math.sqrt(P[IQE, IQE] * P[IK, IK])
+
+
+def test_readings_that_repeat_bit_for_bit_are_counted_once_in_the_wall_interval():
+    """A motion periodic in whole samples on a rig quieter than an encoder step reads the
+    same counts every period (``ekf._repeats``): found at a search (every 0.25 s), each
+    period on counts one more repeat, the first reading that differs ends them; the wall
+    variances given out are the filter's times (repeats + 1), the filter's own unchanged."""
+    est = Estimator(RIG, EstimatorConfig(kw0=700.0, dw0=3.0))
+    period, step = 40, RIG.r_resolution          # 5 Hz at 200 Hz
+
+    def read(v, q):
+        return q * round(v / q)
+
+    def sample(k, bump=0.0):
+        phase = 2.0 * math.pi * (k % period) / period
+        r = read(0.02 + 0.015 * math.sin(phase), step) + bump   # r L < xw0: free
+        q2 = read(0.021 + 1e-3 * math.cos(phase), RIG.q2_resolution)
+        x, P = est.step([r, 0.019, q2, np.nan], [0.0, 0.1], [1.0, 0.5, 0.5, 0.5, 0.5, 0.0, 0.02])
+        return est.periods_repeated, P
+
+    m = [sample(k)[0] for k in range(600)]
+    assert m[:period] == [0] * period
+    assert all(m[k] == m[k - period] + 1 for k in range(200, 600)), m
+    rep, P = sample(600)
+    assert rep == m[560] + 1 >= 10
+    # out of contact the filter's Kw variance is its prior's: given out (repeats + 1) times
+    assert P[IKW, IKW] == pytest.approx((rep + 1) * EstimatorConfig().kw0_std ** 2)
+    assert est.P[IKW, IKW] == pytest.approx(EstimatorConfig().kw0_std ** 2)
+    assert sample(601, bump=step)[0] == 0        # one count off: not the same data
+    assert [sample(k)[0] for k in range(602, 602 + period)] == [0] * period

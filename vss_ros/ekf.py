@@ -156,6 +156,7 @@ RELIN_SPAN = 10.0       # [s] of samples recorded for it (a contact longer ago: 
 XW_WALK_TIME = 1.0      # [s] in contact over which the wall place's random walk decays
 TN_NIS_CLIP = 4.0       # ``_learn_torque_noise``: the NIS of one sample counted at most
 TN_MAX = math.log(1e4)  # ... and the torque noise's variance raised at most 1e4 times
+QUANT_CAP_RATE = 200.0  # [Hz] ``quantisation_max_inflation`` counts samples of this rate
 REPEAT_WINDOW = 16      # samples in a row whose readings must repeat for a period to be found
 REPEAT_SEARCH = 0.25    # [s] between searches for it
 
@@ -184,7 +185,7 @@ class EstimatorConfig:
     svf_velocity_noise: float = math.inf  # std of the SVF r_dot measurement [rad/s]; inf: unused
     use_kvsa_measurement: bool = True
     quantisation_aware: bool = True
-    quantisation_max_inflation: float = 200.0
+    quantisation_max_inflation: float = 200.0  # its cap, in samples at 200 Hz (a time: 1 s)
     schedule_tau: float = 2.0       # [s] in contact over which boosts decay to 1
     alpha_boost: float = 1.0        # alpha multiplier at first contact
     q_boost: float = 100.0          # Kw/Dw process-noise multiplier at first contact
@@ -279,7 +280,9 @@ def kernel_config(rig: Rig, cfg: EstimatorConfig, svf: SvfConfig | None = None) 
     c[C_Q1STEP] = rig.q1_resolution
     c[C_Q2STEP] = rig.q2_resolution
     c[C_QUANT] = 1.0 if cfg.quantisation_aware else 0.0
-    c[C_QUANT_MAX] = cfg.quantisation_max_inflation
+    # the cap is a time: as many samples of the report's rate (QUANT_CAP_RATE), so the same
+    # recording sampled faster is not read as one whose errors persist for less time
+    c[C_QUANT_MAX] = cfg.quantisation_max_inflation * max(1.0, rig.sample_rate / QUANT_CAP_RATE)
     c[C_R_RDOT] = cfg.svf_velocity_noise
     c[C_USE_KVSA] = 1.0 if cfg.use_kvsa_measurement else 0.0
     c[C_TAU] = cfg.schedule_tau

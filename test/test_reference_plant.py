@@ -143,3 +143,22 @@ def test_a_shallow_wall_learnt_slowly_is_learnt_again_about_its_estimate(tmp_pat
     assert est['kw']['low95'] <= 1000.0 <= est['kw']['high95'], stdout
     assert est['kw']['high95'] - est['kw']['low95'] < 1000.0, stdout
     assert abs(est['wall_rest']['value'] - rest) < 1e-3, stdout
+
+
+def test_a_slow_shallow_wall_sampled_at_1_khz_is_as_honest_as_at_200_hz(tmp_path):
+    """10 bit at 1 kHz, the place unknown (the wall 1 mm beyond a 10 mm prior), the second
+    slow multi-sine. A slow lever's quantisation error persists; its inflation was capped at
+    200 samples, 1 s at 200 Hz but 0.2 s at 1 kHz, so the faster rig read errors that last
+    as fresh ones: Kw's interval held the truth on 30 % of the in-contact samples from 10 s
+    (at 200 Hz: 100 %). The cap is a time now (``ekf.QUANT_CAP_RATE``; measured 100 %)."""
+    rig_file = tmp_path / 'vsaut2_1khz.yaml'
+    rig_file.write_text(RIG10.read_text().replace('sample_rate: 200.0', 'sample_rate: 1000.0'))
+    assert read_rig_yaml(rig_file)['sample_rate'] == 1000.0
+    rest = read_rig_yaml(rig_file)['wall_rest'] + 0.001
+    bag = _recording(tmp_path, [ReferenceWall(1000.0, 2.0, rest)], rig_file, 60.0, MULTI2)
+    csv = tmp_path / 'estimates.csv'
+    stdout, est = _replay(bag, '--wall-rest-std', '0.01', '--csv', csv, rig_file=rig_file)
+    rows = np.genfromtxt(csv, delimiter=',', names=True)
+    late = (rows['t_rel'] >= 10.0) & (rows['contact'] > 0.5)
+    held = np.abs(rows['kw'][late] - 1000.0) <= Z95 * np.sqrt(rows['var_kw'][late])
+    assert late.sum() > 1000 and held.mean() > 0.9, (late.sum(), held.mean(), stdout)

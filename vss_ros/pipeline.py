@@ -169,12 +169,10 @@ def estimate(rig: Rig, t: np.ndarray, y: np.ndarray, u_t: np.ndarray, u: np.ndar
     first = int(np.flatnonzero(~missing)[0])
     x0, P0 = initial_state(Z[first], rig, config)
     aux = new_aux(found=config.wall_rest_std == 0.0)
-    X, Pd, Y, S, Cw, contact, starts, repeats = run_batch(x0, P0, np.ascontiguousarray(Z[first:]),
-                                         np.ascontiguousarray(U[first:]),
-                                         np.ascontiguousarray(UL[first:]),
-                                         kernel_config(rig, config, svf), phys,
-                                         process_noise(config, rig), aux,
-                                         new_history(rig), new_record(rig))
+    X, Pd, Y, S, Cw, contact, starts, repeats = run_batch(
+        x0, P0, np.ascontiguousarray(Z[first:]), np.ascontiguousarray(U[first:]),
+        np.ascontiguousarray(UL[first:]), kernel_config(rig, config, svf), phys,
+        process_noise(config, rig), aux, new_history(rig), new_record(rig))
     pad = first
     if pad:
         def _p(a):

@@ -1135,9 +1135,7 @@ def _hold_implied_kw(x, P, zm, quiet, cfg, aux):
     sd = min(max(x[IKW], 0.0) * abs(m) / max(tbar, 1e-300) / Z95, cfg[C_KW0_STD])
     sf = sd / math.sqrt(max(P[IKW, IKW], 1e-300))
     if sf > 1.0:
-        for i in range(P.shape[0]):
-            P[i, IKW] *= sf
-            P[IKW, i] *= sf
+        _scale_state(P, IKW, sf)
 
 
 @njit(cache=True)
@@ -1207,19 +1205,25 @@ def _count_change(aux):
 
 
 @njit(cache=True)
+def _scale_state(P, j, g):
+    """P <- D P D with D = ``g`` on state ``j``: its variance g^2 times, its covariances with
+    the other states g times (the correlations kept)."""
+    for i in range(P.shape[0]):
+        P[i, j] *= g
+        P[j, i] *= g
+
+
+@njit(cache=True)
 def _fade_wall(P, lam, cfg):
     """Widen Kw and Dw by the fading factor ``lam`` (variance; at most FADE_MAX a step,
     never wider than the prior): P <- D P D with D = sqrt(lam) on the wall rows. Returns
     the factor Kw's variance got."""
     lam = min(lam, FADE_MAX)
-    n = P.shape[0]
     kw_factor = 1.0
     for j, w0 in ((IKW, cfg[C_KW0_STD]), (IDW, cfg[C_DW0_STD])):
         sf = min(math.sqrt(lam), w0 / math.sqrt(max(P[j, j], 1e-300)))
         if sf > 1.0:
-            for i in range(n):
-                P[i, j] *= sf
-                P[j, i] *= sf
+            _scale_state(P, j, sf)
             if j == IKW:
                 kw_factor = sf * sf
     return kw_factor
@@ -1840,11 +1844,14 @@ def _repeated_wall(P, m):
     information (the filter's P, which stays the filter's own): the wall states' variances
     N times the filter's, their covariances with the other states sqrt(N) times."""
     g = math.sqrt(m + 1.0)
-    n = P.shape[0]
     for i in WALL_STATES:
-        for j in range(n):
-            P[i, j] *= g
-            P[j, i] *= g
+        _scale_state(P, i, g)
+
+
+@njit(cache=True)
+def _last_repeats(aux, rec):
+    """The earlier periods the last recorded sample's readings repeat (``_repeats``)."""
+    return rec[(int(aux[A_HHEAD]) - 1) % rec.shape[0], R_REP]
 
 
 @njit(cache=True)
@@ -2087,7 +2094,7 @@ def run_batch(x0, P0, Z, U, UL, cfg, phys, qc, aux, buf, rec):
         Y[kk] = y
         S[kk] = s
         starts[kk] = aux[A_CONTACTS]
-        repeats[kk] = rec[(int(aux[A_HHEAD]) - 1) % rec.shape[0], R_REP]
+        repeats[kk] = _last_repeats(aux, rec)
     return X, Pd, Y, S, Cw, contact, starts, repeats
 
 
@@ -2165,7 +2172,7 @@ class Estimator:
     def periods_repeated(self) -> int:
         """The earlier periods the last sample's readings repeat bit for bit (``_repeats``:
         the wall's interval counts them once)."""
-        return int(self.rec[(int(self.aux[A_HHEAD]) - 1) % self.rec.shape[0], R_REP])
+        return int(_last_repeats(self.aux, self.rec))
 
     @property
     def torque_noise(self) -> float:

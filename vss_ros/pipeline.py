@@ -87,9 +87,9 @@ class EstimateResult:
 
     t (n,) [s]; x (n, 7) states (``STATE_NAMES``); var (n, 7) variances; innov (n, 5)
     innovations (r, q1, q2, r_dot, Kvsa); contact (n,) bool; svf (n, 4, 3); wall_starts (n,)
-    the count of wall (re)starts so far; torque_noise [Nm/sqrt(Hz)] the filter ran with at
-    the end (``torque_noise`` or more, ``ekf.torque_noise_in_use``); repeats (n,) the earlier
-    periods each sample's readings repeat bit for bit (``ekf._repeats``).
+    the count of wall (re)starts so far; repeats (n,) the earlier periods each sample's
+    readings repeat bit for bit (``ekf._repeats``); torque_noise [Nm/sqrt(Hz)] the filter ran
+    with at the end (``torque_noise`` or more, ``ekf.torque_noise_in_use``).
     """
 
     t: np.ndarray
@@ -101,8 +101,8 @@ class EstimateResult:
     svf: np.ndarray
     cov_kw_dw: np.ndarray
     wall_starts: np.ndarray
+    repeats: np.ndarray
     torque_noise: float = math.nan
-    repeats: np.ndarray | None = None
 
     def restarts(self) -> np.ndarray:
         """Times [s] at which the wall was learnt afresh: a contact found in the data, a
@@ -127,7 +127,7 @@ class EstimateResult:
     def repeating_since(self) -> float | None:
         """The time [s] from which the readings repeat earlier periods bit for bit up to the
         end (None: the last sample is no repeat)."""
-        if self.repeats is None or not self.repeats[-1] > 0.0:
+        if not self.repeats[-1] > 0.0:
             return None
         fresh = np.flatnonzero(~(self.repeats > 0.0))
         return float(self.t[fresh[-1] + 1 if fresh.size else 0])

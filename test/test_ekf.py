@@ -45,9 +45,10 @@ def _predict(x, cfg, u=(0.001, 0.2, 0.0004, -0.03),
 @pytest.mark.parametrize('cfg', [EstimatorConfig(),
                                  EstimatorConfig(n_substeps=1, belt_anticipation=False),
                                  EstimatorConfig(kvsa_noise=0.0),
-                                 EstimatorConfig(play_width=0.004, belt_damping=30.0,
-                                                 wall_exponent=1.4),
-                                 EstimatorConfig(spring_limit=0.005, friction_torque=0.1)])
+                                 EstimatorConfig(backlash_width=0.004, belt_damping=30.0,
+                                                 hunt_crossley_exponent=1.4),
+                                 EstimatorConfig(spring_saturation_limit=0.005,
+                                                 coulomb_friction_torque=0.1)])
 def test_prediction_jacobian_matches_finite_differences(cfg):
     x0 = np.array([0.137, 0.12, 0.019, 0.15, 395.0, 800.0, 3.0, 0.0113, 2e-6])
     _, F = _predict(x0, cfg)

@@ -190,12 +190,12 @@ class EstimatorConfig:
     alpha_boost: float = 1.0        # alpha multiplier at first contact
     q_boost: float = 100.0          # Kw/Dw process-noise multiplier at first contact
     # extended model (vss analyze): the effects the estimator can learn; defaults: nominal
-    play_width: float = 0.0         # backlash between motor 2 and the lever [rad]
-    friction_torque: float = 0.0    # dry friction at the output [Nm]
+    backlash_width: float = 0.0         # backlash between motor 2 and the lever [rad]
+    coulomb_friction_torque: float = 0.0    # dry friction at the output [Nm]
     belt_damping: float = 0.0       # Rb parallel to the belt [Nms/rad]
-    spring_limit: float = math.inf  # spring bottoms out beyond this deflection [rad]
-    stop_stiffness: float = 5000.0  # stiffness of the bottomed-out spring [Nm/rad]
-    wall_exponent: float = 1.0      # Hunt-Crossley exponent (1: Kelvin-Voigt)
+    spring_saturation_limit: float = math.inf  # spring bottoms out beyond this deflection [rad]
+    spring_saturation_stop_stiffness: float = 5000.0  # bottomed-out spring [Nm/rad]
+    hunt_crossley_exponent: float = 1.0      # Hunt-Crossley exponent (1: Kelvin-Voigt)
     sensor_delay: float = 0.0       # output-encoder lag [s]: the motor signals are aligned to it
     kw0: float = 0.0                # initial Kw [N/m] (no prior knowledge: 0)
     dw0: float = 0.0                # initial Dw [N s/m]
@@ -234,9 +234,9 @@ class EstimatorConfig:
                 continue
             if not isinstance(v, (int, float)) or math.isnan(v):
                 raise ConfigError(f'{f.name} must be a number, got {v!r}')
-            if f.name == 'spring_limit':
+            if f.name == 'spring_saturation_limit':
                 if v <= 0.0:
-                    raise ConfigError(f'spring_limit must be > 0 (inf: none), got {v}')
+                    raise ConfigError(f'spring_saturation_limit must be > 0 (inf: none), got {v}')
                 continue
             if f.name == 'svf_velocity_noise':
                 if v <= 0.0:
@@ -259,8 +259,9 @@ class EstimatorConfig:
             raise ConfigError('quantisation_max_inflation must be >= 1')
         if self.kw0_std <= 0.0 or self.dw0_std <= 0.0:
             raise ConfigError('kw0_std and dw0_std must be > 0')
-        if not 1.0 <= self.wall_exponent <= 2.0:
-            raise ConfigError(f'wall_exponent must be within 1..2, got {self.wall_exponent}')
+        if not 1.0 <= self.hunt_crossley_exponent <= 2.0:
+            raise ConfigError('hunt_crossley_exponent must be within 1..2, got '
+                              f'{self.hunt_crossley_exponent}')
 
     def replace(self, **changes) -> EstimatorConfig:
         return replace(self, **changes)
@@ -290,12 +291,12 @@ def kernel_config(rig: Rig, cfg: EstimatorConfig, svf: SvfConfig | None = None) 
     c[C_Q_BOOST] = cfg.q_boost
     c[C_KVSA_FLOOR] = 1e-3
     c[C_IV] = 1.0 if cfg.ul_instrument else 0.0
-    c[C_PLAY] = cfg.play_width
-    c[C_FRICTION] = cfg.friction_torque
+    c[C_PLAY] = cfg.backlash_width
+    c[C_FRICTION] = cfg.coulomb_friction_torque
     c[C_RB] = cfg.belt_damping
-    c[C_LIMIT] = cfg.spring_limit
-    c[C_KSTOP] = cfg.stop_stiffness
-    c[C_EXPONENT] = cfg.wall_exponent
+    c[C_LIMIT] = cfg.spring_saturation_limit
+    c[C_KSTOP] = cfg.spring_saturation_stop_stiffness
+    c[C_EXPONENT] = cfg.hunt_crossley_exponent
     c[C_XW_STD] = cfg.wall_rest_std
     c[C_DET_K] = cfg.contact_threshold
     c[C_DET_MIN] = cfg.contact_torque_min

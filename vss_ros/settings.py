@@ -49,13 +49,14 @@ PARAMETERS = (
     Param('schedule_tau', 's', 0.01, 1e4, 'decay time of the alpha and Q boosts in contact'),
     Param('alpha_boost', '-', 1.0, 1e4, 'alpha multiplier at first contact'),
     Param('q_boost', '-', 1.0, 1e6, 'Kw/Dw process-noise multiplier at first contact'),
-    Param('play_width', 'rad', 0.0, 0.5, 'extended model: backlash width'),
-    Param('friction_torque', 'Nm', 0.0, 100.0, 'extended model: output dry friction'),
+    Param('backlash_width', 'rad', 0.0, 0.5, 'extended model: backlash width'),
+    Param('coulomb_friction_torque', 'Nm', 0.0, 100.0, 'extended model: output dry friction'),
     Param('belt_damping', 'Nms/rad', 0.0, 1e4, 'extended model: damping parallel to the belt'),
-    Param('spring_limit', 'rad', 0.0, 1.0,
+    Param('spring_saturation_limit', 'rad', 0.0, 1.0,
           'extended model: spring bottoms out beyond this deflection; 0: never'),
-    Param('stop_stiffness', 'Nm/rad', 0.0, 1e6, 'extended model: bottomed-out stiffness'),
-    Param('wall_exponent', '-', 1.0, 2.0, 'extended model: Hunt-Crossley exponent'),
+    Param('spring_saturation_stop_stiffness', 'Nm/rad', 0.0, 1e6,
+          'extended model: bottomed-out stiffness'),
+    Param('hunt_crossley_exponent', '-', 1.0, 2.0, 'extended model: Hunt-Crossley exponent'),
     Param('sensor_delay', 's', 0.0, 1.0,
           'extended model: output encoder lag (offline alignment only; the node needs 0)'),
     Param('kw0', 'N/m', 0.0, 1e6, 'initial Kw'),
@@ -97,7 +98,8 @@ def defaults() -> dict:
     d = {f.name: getattr(cfg, f.name) for f in fields(cfg)}
     d['svf_velocity_noise'] = 0.0 if math.isinf(cfg.svf_velocity_noise) \
         else cfg.svf_velocity_noise
-    d['spring_limit'] = 0.0 if math.isinf(cfg.spring_limit) else cfg.spring_limit
+    d['spring_saturation_limit'] = 0.0 if math.isinf(cfg.spring_saturation_limit) \
+        else cfg.spring_saturation_limit
     d['wn'] = svf.wn
     d['svf_damping'] = svf.a
     return d
@@ -133,8 +135,8 @@ def to_configs(values: dict) -> tuple[EstimatorConfig, SvfConfig]:
     kw['n_substeps'] = int(kw['n_substeps'])
     if kw['svf_velocity_noise'] == 0.0:
         kw['svf_velocity_noise'] = math.inf
-    if kw['spring_limit'] == 0.0:
-        kw['spring_limit'] = math.inf
+    if kw['spring_saturation_limit'] == 0.0:
+        kw['spring_saturation_limit'] = math.inf
     return EstimatorConfig(**kw), SvfConfig(wn=float(d['wn']), a=float(d['svf_damping']))
 
 

@@ -15,9 +15,10 @@ from vss_ros.pipeline import estimate
 from vss_ros.rig import load_rig
 
 # cause -> the estimator setting that learns it
-ESTIMATOR_FIELD = {'backlash': 'play_width', 'coulomb_friction': 'friction_torque',
+ESTIMATOR_FIELD = {'backlash': 'backlash_width', 'coulomb_friction': 'coulomb_friction_torque',
                    'sensor_delay': 'sensor_delay', 'belt_damping': 'belt_damping',
-                   'spring_saturation': 'spring_limit', 'hunt_crossley': 'wall_exponent'}
+                   'spring_saturation': 'spring_saturation_limit',
+                   'hunt_crossley': 'hunt_crossley_exponent'}
 
 
 def extended_config(a: Analysis, base: EstimatorConfig | None = None) -> EstimatorConfig:

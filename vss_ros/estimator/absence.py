@@ -1,0 +1,91 @@
+"""TODO."""
+from __future__ import annotations
+
+import math
+
+from numba import njit
+
+from vss_ros.estimator.change import _request_change_rerun
+from vss_ros.estimator.contact import (
+    _contact_level,
+    _free_ms,
+    _learn_free_noise,
+    DETECT_WINDOW,
+)
+from vss_ros.estimator.hinge import DETECT_SAMPLES
+from vss_ros.estimator.layout import Cfg, Mem, State
+from vss_ros.estimator.restart import _restart_wall
+from vss_ros.model import P_LEVER
+
+
+@njit(cache=True)
+def _watch_absence(x, P, ul, cfg, phys, mem):
+    """A wall gone while in contact (the object taken away: SPEC 1.3) is a new wall when
+    one comes back. In contact, the wall is *not seen* while the largest wall torque its
+    95 % interval allows, ``L (delta (Kw + 2 sd) + L |r_dot| (Dw + 2 sd))``, stays below
+    the torque residual's noise RMS that the change detector learnt: no wall this estimate
+    could tell from noise, and neither Kw nor Dw is 3 sd above zero. ``relearn_after`` s of
+    that and the wall is *gone*: out of the model (as out of contact: Kw, Dw wait at their
+    prior, nothing is learnt from r moving freely beyond where the wall was) until one is
+    found again, by the contact detector when the position is unknown, else by
+    ``_watch_return``. Before, the wall stayed in the model, learnt afresh once: r, free,
+    deep beyond the wall's place told Kw = 0 within a second (+- 13 N/m), and a 200 N/m wall
+    that came back there at 10 bit (its torque 2 RMS of the residual) was learnt at the
+    process noise's pace (Kw 116 +- 12 after 29 s; with the change point found by
+    likelihood, four of nine motions ended with no interval holding the truth). At 2 sd a
+    fresh Kw decaying towards 0 after the wall went (Kw 13 +- 7 at 20 mm) flickered as
+    seen and the wall never went before the next came. The torque the interval allows is
+    taken at the deepest the lever went into this wall since it was learnt afresh
+    (``Mem.DEPTH_MAX``), not at the current depth: a weak wall learnt afresh and met only 1-3 mm
+    deep (200 N/m at 10 bit, Kw 240 +- 124) is below the noise there whatever it is, and
+    was taken for gone within 0.5 s and never found again."""
+    if mem[Mem.ABSENT] < 0.0:
+        if cfg[Cfg.WALL_REST_STD] == 0.0:
+            _watch_return(ul, cfg, phys, mem, x[State.WALL_REST])
+        return
+    if mem[Mem.CONTACT] == 0.0 or mem[Mem.RESID_N] < 1.0 / cfg[Cfg.TS]:
+        return
+    sk = math.sqrt(max(P[State.KW, State.KW], 0.0))
+    sd = math.sqrt(max(P[State.DW, State.DW], 0.0))
+    L = phys[P_LEVER]
+    delta = x[State.R] * L - x[State.WALL_REST]
+    mem[Mem.DEPTH_MAX] = max(mem[Mem.DEPTH_MAX], abs(delta))
+    bound = L * (mem[Mem.DEPTH_MAX] * (max(x[State.KW], 0.0) + 2.0 * sk)
+                 + L * abs(x[State.R_DOT]) * (max(x[State.DW], 0.0) + 2.0 * sd))
+    if x[State.KW] > 3.0 * sk or x[State.DW] > 3.0 * sd or bound >= math.sqrt(mem[Mem.RESID_VAR]):
+        mem[Mem.ABSENT] = 0.0
+        return
+    mem[Mem.ABSENT] += cfg[Cfg.TS]
+    if mem[Mem.ABSENT] > cfg[Cfg.RELEARN_AFTER]:
+        _restart_wall(x, P, cfg, mem)       # at the prior, out of the model till seen
+        mem[Mem.ABSENT] = -1.0
+        mem[Mem.FOUND] = 0.0
+
+
+@njit(cache=True)
+def _watch_return(ul, cfg, phys, mem, xw):
+    """A gone wall at the rig file's (exact) place is back when the wall torque measured
+    through the SVF exceeds ``contact_threshold`` times its RMS while the wall was not seen
+    (and ``contact_torque_min``) with r beyond the wall, ``DETECT_SAMPLES`` in a row: it is
+    then learnt afresh from the sample it most likely came at (``_rerun_changed``). Unlike
+    the contact detector's (``_watch_contact``) the level has no frozen quantisation term:
+    the lever is beyond the wall's known place, and with it a 200 N/m wall back at 31 s at
+    10 bit was found at 31.77 s instead of before 31.4 s."""
+    tw, rs = ul[5], ul[6]
+    if math.isnan(tw):
+        return
+    if mem[Mem.FREE_N] < 0.5 * DETECT_WINDOW / cfg[Cfg.TS]:
+        _learn_free_noise(mem, tw)  # no free motion seen before: its noise learnt here first
+        return
+    level = _contact_level(cfg, _free_ms(mem), 0.0)
+    if rs * phys[P_LEVER] <= xw or tw <= level:
+        mem[Mem.SEEN] = 0.0
+        if abs(tw) <= level:                # slow, gated: a returning wall never enters
+            mem[Mem.FREE_MS] += (tw * tw - mem[Mem.FREE_MS]) * cfg[Cfg.TS] / 5.0
+            if tw < 0.0:
+                mem[Mem.NEG_MS] += (tw * tw - mem[Mem.NEG_MS]) * cfg[Cfg.TS] / 2.5
+        return
+    mem[Mem.SEEN] += 1.0
+    if mem[Mem.SEEN] >= DETECT_SAMPLES:
+        mem[Mem.STARTS] += 1.0
+        _request_change_rerun(mem, cfg, mem[Mem.SEEN])

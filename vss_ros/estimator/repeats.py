@@ -1,0 +1,84 @@
+"""TODO."""
+from __future__ import annotations
+
+import math
+
+from numba import njit
+
+from vss_ros.estimator.kalman import _scale_state
+from vss_ros.estimator.layout import Cfg, Mem, R_REP, R_Z, WALL_STATES
+
+REPEAT_WINDOW = 16      # samples in a row whose readings must repeat for a period to be found
+
+
+@njit(cache=True)
+def _same_readings(rec, a, b):
+    """Whether ring slots ``a`` and ``b`` recorded the same r, q1, q2 bit for bit (a missing
+    reading is never the same)."""
+    for i in range(3):
+        if not rec[a, R_Z + i] == rec[b, R_Z + i]:
+            return False
+    return True
+
+
+@njit(cache=True)
+def _repeats(rec, h, cfg, mem):
+    """The earlier periods the readings of ring slot ``h`` (this sample) repeat bit for bit.
+
+    A recording whose motion is periodic in whole samples on a rig quieter than a step of
+    its encoders (a simulated plant, a well-servoed sine) reads the same counts every period:
+    the same quantisation errors again, not new ones. Taken as new, 30 periods of the
+    report's 0.5 Hz sine at 14 bit / 400 Hz (the place unknown, the wall 1 mm nearer than
+    the prior) put the place 18 um (3 sd) off and Kw's interval held the truth 48 % of the
+    time; the wall 1 mm further read Dw 2.72 [2.35, 3.10] for 2 (at 0.5037 Hz: Kw covered
+    100 %, Dw 2.10 [1.72, 2.47]). The period is searched for every
+    REPEAT_SEARCH s (the last REPEAT_WINDOW samples, the lever moving, found again that many
+    samples back), then followed sample by sample until a reading differs."""
+    nr = rec.shape[0]
+    fill = int(mem[Mem.REC_FILL])
+    p = int(mem[Mem.PERIOD])
+    if p > 0:
+        k = (h - p) % nr
+        if p < fill and _same_readings(rec, h, k):
+            return rec[k, R_REP] + 1.0
+        mem[Mem.PERIOD] = 0.0
+        mem[Mem.PERIOD_SEARCH] = 0.0
+        return 0.0
+    mem[Mem.PERIOD_SEARCH] += 1.0
+    if mem[Mem.PERIOD_SEARCH] < cfg[Cfg.REPEAT_EVERY]:
+        return 0.0
+    mem[Mem.PERIOD_SEARCH] = 0.0
+    w = REPEAT_WINDOW
+    moving = False      # a lever at rest repeats its reading: ``n_corr``'s share
+    for b in range(1, min(w, fill)):
+        if rec[(h - b) % nr, R_Z] != rec[h, R_Z]:
+            moving = True
+            break
+    if not moving:
+        return 0.0
+    for p in range(w, fill - w + 1):
+        b = 0
+        while b < w and _same_readings(rec, (h - b) % nr, (h - b - p) % nr):
+            b += 1
+        if b == w:
+            mem[Mem.PERIOD] = p
+            return rec[(h - p) % nr, R_REP] + 1.0
+    return 0.0
+
+
+@njit(cache=True)
+def _repeated_wall(P, m):
+    """The covariance given out for a sample whose readings repeat ``m`` earlier periods bit
+    for bit (``_repeats``): N = m + 1 copies of one period's likelihood have its maximum (the
+    estimate, which the filter's passes over the copies iterate towards) and N times its
+    information (the filter's P, which stays the filter's own): the wall states' variances
+    N times the filter's, their covariances with the other states sqrt(N) times."""
+    g = math.sqrt(m + 1.0)
+    for i in WALL_STATES:
+        _scale_state(P, i, g)
+
+
+@njit(cache=True)
+def _last_repeats(mem, rec):
+    """The earlier periods the last recorded sample's readings repeat (``_repeats``)."""
+    return rec[(int(mem[Mem.REC_HEAD]) - 1) % rec.shape[0], R_REP]

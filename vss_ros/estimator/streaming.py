@@ -1,0 +1,109 @@
+"""TODO."""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from vss_ros.estimator.config import (
+    EstimatorConfig,
+    initial_state,
+    kernel_config,
+    new_history,
+    new_memory,
+    new_record,
+    process_noise,
+    torque_noise_in_use,
+)
+from vss_ros.estimator.layout import Mem, N_STATES
+from vss_ros.estimator.repeats import _last_repeats
+from vss_ros.estimator.step import ekf_step
+from vss_ros.rig import Rig
+from vss_ros.svf import SvfConfig
+
+
+class Estimator:
+    """Streaming estimator for the live node: the same kernels as ``run_batch``.
+
+    ``step(z, u, ul)`` takes the measurements at t(k), returns the posterior at t(k), and
+    predicts to t(k+1) with command ``u`` and update-law inputs ``ul``.
+    """
+
+    def __init__(self, rig: Rig, config: EstimatorConfig | None = None,
+                 svf: SvfConfig | None = None) -> None:
+        self.rig = rig
+        self.phys = rig.physics_array()
+        self.configure(config or EstimatorConfig(), svf or SvfConfig())
+        self.reset()
+
+    def configure(self, config: EstimatorConfig, svf: SvfConfig | None = None) -> None:
+        """Apply new tuning (``svf``: the filter behind the update-law inputs; None: as
+        before); state and covariance carry over."""
+        self.config = config
+        self.svf = svf or self.svf
+        self.cfg = kernel_config(self.rig, config, self.svf)
+        self.qc = process_noise(config, self.rig)
+
+    def reset(self) -> None:
+        """Forget everything: the next sample initialises the state (Kw = kw0 again)."""
+        self.x: np.ndarray | None = None
+        self.P: np.ndarray | None = None
+        self.mem = new_memory(found=self.config.wall_rest_std == 0.0)
+        self.buf = new_history(self.rig)
+        self.rec = new_record(self.rig)
+        self.y = np.full(5, np.nan)
+        self.s = np.full(5, np.nan)
+        self.samples = 0
+
+    @property
+    def initialised(self) -> bool:
+        return self.x is not None
+
+    def step(self, z: np.ndarray, u: np.ndarray, ul: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """One sample. ``z = [r, q1, q2, r_dot_svf]`` (NaN: missing) -> (x, P) at t(k)."""
+        z = np.asarray(z, dtype=np.float64)
+        if self.x is None:
+            if np.isnan(z[:3]).any():
+                raise ValueError('the first sample must contain r, q1 and q2')
+            self.x, self.P = initial_state(z, self.rig, self.config)
+        x, P = np.empty(N_STATES), np.empty((N_STATES, N_STATES))
+        ekf_step(self.x, self.P, z, np.asarray(u, dtype=np.float64),
+                 np.asarray(ul, dtype=np.float64), self.cfg, self.phys, self.qc, self.mem,
+                 self.buf, self.rec, self.y, self.s, x, P)
+        self.samples += 1
+        return x, P
+
+    def predict(self, u: np.ndarray, ul: np.ndarray) -> None:
+        """Predict only (a missing sample: recorded as one, as the replay does)."""
+        self.step(np.full(4, np.nan), u, ul)
+        self.samples -= 1
+
+    @property
+    def contact(self) -> bool:
+        return bool(self.mem[Mem.CONTACT])
+
+    @property
+    def wall_starts(self) -> int:
+        """Walls learnt afresh so far: contacts found in the data and changes detected."""
+        return int(self.mem[Mem.STARTS])
+
+    @property
+    def wall_changes(self) -> int:
+        """Wall changes detected in contact so far."""
+        return int(self.mem[Mem.CHANGES])
+
+    @property
+    def periods_repeated(self) -> int:
+        """The earlier periods the last sample's readings repeat bit for bit (``_repeats``:
+        the wall's interval counts them once)."""
+        return int(_last_repeats(self.mem, self.rec))
+
+    @property
+    def torque_noise(self) -> float:
+        """The torque noise in use [Nm/sqrt(Hz)] (``torque_noise_in_use``)."""
+        return torque_noise_in_use(self.config, self.mem)
+
+    @property
+    def nis_mean(self) -> float:
+        """Mean normalised innovation squared per scalar measurement (1 when consistent)."""
+        return self.mem[Mem.NIS_SUM] / self.mem[Mem.NIS_N] if self.mem[Mem.NIS_N] else math.nan

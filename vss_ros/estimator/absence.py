@@ -5,21 +5,21 @@ import math
 
 from numba import njit
 
-from vss_ros.estimator.change import _request_change_rerun
+from vss_ros.estimator.change import request_change_rerun
 from vss_ros.estimator.contact import (
-    _contact_level,
-    _free_ms,
-    _learn_free_noise,
+    contact_level,
     DETECT_WINDOW,
+    free_ms,
+    learn_free_noise,
 )
 from vss_ros.estimator.hinge import DETECT_SAMPLES
 from vss_ros.estimator.layout import Cfg, Mem, State
-from vss_ros.estimator.restart import _restart_wall
+from vss_ros.estimator.restart import restart_wall
 from vss_ros.model import P_LEVER
 
 
 @njit(cache=True)
-def _watch_absence(x, P, ul, cfg, phys, mem):
+def watch_absence(x, P, ul, cfg, phys, mem):
     """A wall gone while in contact (the object taken away: SPEC 1.3) is a new wall when
     one comes back. In contact, the wall is *not seen* while the largest wall torque its
     95 % interval allows, ``L (delta (Kw + 2 sd) + L |r_dot| (Dw + 2 sd))``, stays below
@@ -57,7 +57,7 @@ def _watch_absence(x, P, ul, cfg, phys, mem):
         return
     mem[Mem.ABSENT] += cfg[Cfg.TS]
     if mem[Mem.ABSENT] > cfg[Cfg.RELEARN_AFTER]:
-        _restart_wall(x, P, cfg, mem)       # at the prior, out of the model till seen
+        restart_wall(x, P, cfg, mem)       # at the prior, out of the model till seen
         mem[Mem.ABSENT] = -1.0
         mem[Mem.FOUND] = 0.0
 
@@ -67,17 +67,17 @@ def _watch_return(ul, cfg, phys, mem, xw):
     """A gone wall at the rig file's (exact) place is back when the wall torque measured
     through the SVF exceeds ``contact_threshold`` times its RMS while the wall was not seen
     (and ``contact_torque_min``) with r beyond the wall, ``DETECT_SAMPLES`` in a row: it is
-    then learnt afresh from the sample it most likely came at (``_rerun_changed``). Unlike
-    the contact detector's (``_watch_contact``) the level has no frozen quantisation term:
+    then learnt afresh from the sample it most likely came at (``rerun_changed``). Unlike
+    the contact detector's (``watch_contact``) the level has no frozen quantisation term:
     the lever is beyond the wall's known place, and with it a 200 N/m wall back at 31 s at
     10 bit was found at 31.77 s instead of before 31.4 s."""
     tw, rs = ul[5], ul[6]
     if math.isnan(tw):
         return
     if mem[Mem.FREE_N] < 0.5 * DETECT_WINDOW / cfg[Cfg.TS]:
-        _learn_free_noise(mem, tw)  # no free motion seen before: its noise learnt here first
+        learn_free_noise(mem, tw)  # no free motion seen before: its noise learnt here first
         return
-    level = _contact_level(cfg, _free_ms(mem), 0.0)
+    level = contact_level(cfg, free_ms(mem), 0.0)
     if rs * phys[P_LEVER] <= xw or tw <= level:
         mem[Mem.SEEN] = 0.0
         if abs(tw) <= level:                # slow, gated: a returning wall never enters
@@ -88,4 +88,4 @@ def _watch_return(ul, cfg, phys, mem, xw):
     mem[Mem.SEEN] += 1.0
     if mem[Mem.SEEN] >= DETECT_SAMPLES:
         mem[Mem.STARTS] += 1.0
-        _request_change_rerun(mem, cfg, mem[Mem.SEEN])
+        request_change_rerun(mem, cfg, mem[Mem.SEEN])

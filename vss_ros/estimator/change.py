@@ -5,9 +5,9 @@ import math
 
 from numba import njit
 
-from vss_ros.estimator.contact import _steps_crossed
-from vss_ros.estimator.dynamics import _wall_force_hat
-from vss_ros.estimator.kalman import _scale_state
+from vss_ros.estimator.contact import steps_crossed
+from vss_ros.estimator.dynamics import wall_force_hat
+from vss_ros.estimator.kalman import scale_state
 from vss_ros.estimator.layout import Cfg, Mem, State, Z95
 from vss_ros.model import P_LEVER
 
@@ -30,7 +30,7 @@ QUIET_BEFORE = 2.0      # ... after it was within CHANGE_Z_WIDEN for this long [
 
 
 @njit(cache=True)
-def _watch_change(x, P, ul, cfg, phys, mem):
+def watch_change(x, P, ul, cfg, phys, mem):
     """Wall change detection while in contact (the wall is not constant: SPEC 1.3).
 
     The residual ``e = T_w - L F_hat`` compares the wall torque measured through the SVF
@@ -38,7 +38,7 @@ def _watch_change(x, P, ul, cfg, phys, mem):
     carry the filter's delay). Its RMS is learnt in contact once the estimate has settled
     (``change_warmup`` s after a start); a residual beyond ``change_threshold`` RMS on one
     side for ``change_time`` s is a changed wall, learnt afresh from the sample it most
-    likely changed at (``_rerun_changed``). A converged filter's residual changes sign with
+    likely changed at (``rerun_changed``). A converged filter's residual changes sign with
     the noise; a wrong wall's residual does not. A run, once begun, goes on while the
     residual stays on its side beyond ``CHANGE_HOLD`` of the bound: a softer wall held
     deep and still at 10 bit gives a residual of about the bound itself (4 RMS of the SVF
@@ -58,11 +58,11 @@ def _watch_change(x, P, ul, cfg, phys, mem):
         mem[Mem.RESID_N] = 0.0
         mem[Mem.RESID_VAR] = 0.0
         mem[Mem.RUN] = 0.0
-        _reset_mean(mem)
+        reset_mean(mem)
         return
     L = phys[P_LEVER]
     rs, rd = ul[6], ul[1]
-    t_hat = L * _wall_force_hat(x, rs, rd, L, cfg[Cfg.UNILATERAL] > 0.0)
+    t_hat = L * wall_force_hat(x, rs, rd, L, cfg[Cfg.UNILATERAL] > 0.0)
     e = ul[5] - t_hat
     if mem[Mem.RESID_N] < n_learn:                 # the first second: plain mean
         mem[Mem.RESID_N] += 1.0
@@ -95,9 +95,9 @@ def _watch_change(x, P, ul, cfg, phys, mem):
             and mem[Mem.T_CONTACT] >= max(cfg[Cfg.CHANGE_WARMUP], CHANGE_WINDOW)):
         # the change lies somewhere in the window, mostly before the record: the wall is
         # learnt afresh from the record's oldest sample
-        _reset_mean(mem)
-        _count_change(mem)
-        _request_change_rerun(mem, cfg, CHANGE_WINDOW / cfg[Cfg.TS])
+        reset_mean(mem)
+        count_change(mem)
+        request_change_rerun(mem, cfg, CHANGE_WINDOW / cfg[Cfg.TS])
         return
     z = cfg[Cfg.CHANGE_Z]
     held = e * mem[Mem.RUN] > 0.0 and abs(e) > CHANGE_HOLD * z * sd
@@ -117,12 +117,12 @@ def _watch_change(x, P, ul, cfg, phys, mem):
     # from the run's start back three SVF delays (by which the torque residual lags the
     # wall): ekf_step restores the recorded state there (r, r_dot not yet bent by the
     # misfit) and re-runs the samples since with Kw, Dw from kw0, dw0 at their prior widths
-    # and the boost schedule restarted (_rerun_changed). Measured over nine random motions
+    # and the boost schedule restarted (rerun_changed). Measured over nine random motions
     # (benchmarks/tracking.py) against the last versions: a stiffer wall restarted in place
     # with the means kept: 200 -> 1000 N/m at 10 bit 1.43 -> 0.19 s median to 2 %, Dw 19.7
     # -> 2.7 at the end (its interval held 2 on no sample before); on the 0.5 Hz sine over 40
     # phases the same worst (3.2 % at 2.5-3.5 s), median 0.96 -> 0.60 %. A softer wall
-    # re-run from one SVF delay before the run: see _rerun_changed. Tried and dropped:
+    # re-run from one SVF delay before the run: see rerun_changed. Tried and dropped:
     # restarting in place from kw0 (a 14-bit step settled at Kw 80, Dw 220 with tight
     # intervals: the misfit had bent r_dot), a least-squares fit of the run's residuals
     # (over 0.1 s of SVF-delayed signals a stiffness step leaks into the damping term),
@@ -136,12 +136,12 @@ def _watch_change(x, P, ul, cfg, phys, mem):
     # test; and a likelihood check every 0.25 s of a wall learnt afresh over the record
     # (restarts every 0.5-1 s on unchanging 10-bit walls at 10 nats, 1-4 a minute at 60: the
     # quantised innovations do not make a calibrated likelihood)
-    _count_change(mem)
-    _request_change_rerun(mem, cfg, abs(mem[Mem.RUN]))
+    count_change(mem)
+    request_change_rerun(mem, cfg, abs(mem[Mem.RUN]))
 
 
 @njit(cache=True)
-def _reset_mean(mem):
+def reset_mean(mem):
     """The change test's averages (``_mean_residual_z``) start again."""
     mem[Mem.MEAN_W] = 0.0
     mem[Mem.MEAN_RESID] = 0.0
@@ -191,7 +191,7 @@ def _hold_implied_kw(x, P, zm, quiet, cfg, mem):
     sd = min(max(x[State.KW], 0.0) * abs(m) / max(tbar, 1e-300) / Z95, cfg[Cfg.KW0_STD])
     sf = sd / math.sqrt(max(P[State.KW, State.KW], 1e-300))
     if sf > 1.0:
-        _scale_state(P, State.KW, sf)
+        scale_state(P, State.KW, sf)
 
 
 @njit(cache=True)
@@ -225,7 +225,7 @@ def _mean_residual_z(e, rd, var_p, t_hat, cfg, mem):
     ``CHANGE_Z_MEAN`` the noise is not updated (with it, its RMS rose from 0.38 to 0.55 Nm
     after the step and the average stayed within 3.7 sd)."""
     a = cfg[Cfg.TS] / CHANGE_WINDOW
-    crossed = _steps_crossed(rd, cfg)
+    crossed = steps_crossed(rd, cfg)
     tq = CHANGE_WINDOW
     if crossed * CHANGE_WINDOW > cfg[Cfg.SVF_DELAY]:
         tq = min(cfg[Cfg.SVF_DELAY] / min(crossed, 1.0), CHANGE_WINDOW)
@@ -244,14 +244,14 @@ def _mean_residual_z(e, rd, var_p, t_hat, cfg, mem):
 
 
 @njit(cache=True)
-def _request_change_rerun(mem, cfg, run):
+def request_change_rerun(mem, cfg, run):
     """Ask ekf_step to re-learn the wall from where it changed: ``run`` samples found it,
-    and the SVF's delay lies before them (``_rerun_changed``)."""
+    and the SVF's delay lies before them (``rerun_changed``)."""
     mem[Mem.REWIND] = -(run + math.ceil(cfg[Cfg.SVF_DELAY] / cfg[Cfg.TS]))
 
 
 @njit(cache=True)
-def _count_change(mem):
+def count_change(mem):
     """One wall change more (a new wall learnt), unless a fading episode counted this one
     already in the last second."""
     if mem[Mem.FADED] < 0.0:

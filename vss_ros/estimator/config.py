@@ -79,7 +79,7 @@ class EstimatorConfig:
     fading_nis: float = 3.0         # fading: the output innovations' mean NIS above this ...
     fading_time: float = 0.05       # ... over this time constant [s] widens Kw, Dw; 0: never
     torque_noise_learn_time: float = 1.0  # [s]: torque_noise raised where the output
-                                    # innovations say it is more (``_learn_torque_noise``);
+                                    # innovations say it is more (``learn_torque_noise``);
                                     # 0: torque_noise as given
 
     def __post_init__(self) -> None:
@@ -174,7 +174,7 @@ def kernel_config(rig: Rig, cfg: EstimatorConfig, svf: SvfConfig | None = None) 
     c[Cfg.FADE_TIME] = cfg.fading_time
     c[Cfg.TN_LEARN_TIME] = cfg.torque_noise_learn_time
     c[Cfg.REPEAT_EVERY] = max(1.0, round(REPEAT_SEARCH / rig.ts))
-    # the drives' lag (``_drive``, ``ekf_predict``): its time constant and the velocity
+    # the drives' lag (``drive``, ``ekf_predict``): its time constant and the velocity
     # error's decay over one sample (0: no lag)
     tau = rig.drive_time_constant
     c[Cfg.DRIVE_TAU] = tau
@@ -184,7 +184,7 @@ def kernel_config(rig: Rig, cfg: EstimatorConfig, svf: SvfConfig | None = None) 
 
 def torque_noise_in_use(cfg: EstimatorConfig, mem: np.ndarray) -> float:
     """The torque noise [Nm/sqrt(Hz)] the filter runs with: ``torque_noise``, raised where
-    the output innovations said it is more (``_learn_torque_noise``)."""
+    the output innovations said it is more (``learn_torque_noise``)."""
     return cfg.torque_noise * math.exp(0.5 * mem[Mem.LOG_TN])
 
 
@@ -206,7 +206,7 @@ def new_record(rig: Rig) -> np.ndarray:
     """The filter's record of its last samples (inputs and priors), RELIN_SPAN s of them (and
     at least the contact detector's window and a little more): a contact found in the data
     re-runs the filter from the sample the contact began, with the wall in the model, and
-    again once its Kw is known (``_relinearise``)."""
+    again once its Kw is known (``relinearise``)."""
     n = max(new_history(rig).shape[0] + 16, int(math.ceil(RELIN_SPAN * rig.sample_rate)))
     return np.zeros((n, N_REC))
 

@@ -5,7 +5,7 @@ import math
 
 from numba import njit
 
-from vss_ros.estimator.hinge import _hinge_fit, DETECT_SAMPLES
+from vss_ros.estimator.hinge import DETECT_SAMPLES, hinge_fit
 from vss_ros.estimator.layout import Cfg, Mem, State
 from vss_ros.model import P_KB, P_LEVER
 
@@ -15,10 +15,10 @@ DETECT_WINDOW = 0.5     # [s] of (r, T_w) history the contact detector fits its 
 
 
 @njit(cache=True)
-def _learn_free_noise(mem, tw):
+def learn_free_noise(mem, tw):
     """One more sample ``tw`` [Nm] into the wall torque's free-motion mean square (a plain
     mean over the samples so far), and if negative into that of the negative samples
-    (``_free_ms``)."""
+    (``free_ms``)."""
     mem[Mem.FREE_N] += 1.0
     mem[Mem.FREE_MS] += (tw * tw - mem[Mem.FREE_MS]) / mem[Mem.FREE_N]
     if tw < 0.0:
@@ -37,11 +37,11 @@ def _frozen_torque(x, ul, cfg, phys):
     ke = max(x[State.KVSA], 0.0)
     if cfg[Cfg.BELT] > 0.0:
         ke = ke * phys[P_KB] / (ke + phys[P_KB])
-    return 0.5 * ke * cfg[Cfg.R_STEP] / max(_steps_crossed(ul[1], cfg), 1.0)
+    return 0.5 * ke * cfg[Cfg.R_STEP] / max(steps_crossed(ul[1], cfg), 1.0)
 
 
 @njit(cache=True)
-def _steps_crossed(rd, cfg):
+def steps_crossed(rd, cfg):
     """Output encoder steps the lever crosses in the SVF's delay at ``rd`` [rad/s]: below
     one, a sample's quantisation error stays over more than the filter's memory."""
     q = cfg[Cfg.R_STEP]
@@ -56,7 +56,7 @@ def _beyond_frozen(tw, frozen):
 
 
 @njit(cache=True)
-def _contact_level(cfg, ms, frozen):
+def contact_level(cfg, ms, frozen):
     """The wall torque [Nm] above which a sample counts towards a contact:
     ``contact_threshold`` RMS of the free-motion noise beyond the frozen quantisation
     error (``ms`` its mean square), at least ``contact_torque_min``, on top of that
@@ -65,7 +65,7 @@ def _contact_level(cfg, ms, frozen):
 
 
 @njit(cache=True)
-def _free_ms(mem):
+def free_ms(mem):
     """The free-motion wall torque's mean square [Nm^2] the contact thresholds are set by:
     the one over the samples below the threshold, or, where that is more than four times
     the one over the negative samples, the latter. A wall only pushes, so a negative wall
@@ -87,7 +87,7 @@ def _free_ms(mem):
 
 
 @njit(cache=True)
-def _watch_contact(x, P, ul, cfg, phys, mem, buf):
+def watch_contact(x, P, ul, cfg, phys, mem, buf):
     """Contact detection from the data (SPEC 1.3: the wall is unknown).
 
     Until a contact is found the filter runs without a wall. The wall torque measured
@@ -105,8 +105,8 @@ def _watch_contact(x, P, ul, cfg, phys, mem, buf):
     a 10 mm prior; ``benchmarks/reference.py``) learnt the wall afresh every cycle: 30 times
     in 60 s, Kw -2.2 % at 14 bit, -8.5 % at 10 bit at the end (now once: -0.04 %, -5.0 % +- 5 %
     at 10 bit, where the periodic motion tells the place little). A different wall there shows
-    in the change detector (``_watch_change``), one further away as a wall not seen
-    (``_watch_absence``), and after ``relearn_after`` s away the detector watches for one
+    in the change detector (``watch_change``), one further away as a wall not seen
+    (``watch_absence``), and after ``relearn_after`` s away the detector watches for one
     nearer: found where the kept one is not (its hinge fit more than 3 sd from the kept
     place), it is a new wall.
     """
@@ -115,13 +115,13 @@ def _watch_contact(x, P, ul, cfg, phys, mem, buf):
     nb = buf.shape[0]
     if cfg[Cfg.WALL_REST_STD] == 0.0:
         # the rig file's wall is exact, in the model from the start (also after the width
-        # was set to 0 live) unless it went (_watch_absence); a new wall there shows in the
+        # was set to 0 live) unless it went (watch_absence); a new wall there shows in the
         # change detector's residual
         if mem[Mem.ABSENT] >= 0.0:
             mem[Mem.FOUND] = 1.0
         tw, rs = ul[5], ul[6]
         if mem[Mem.FREE_N] < nb and not math.isnan(tw) and rs * L < x[State.WALL_REST]:
-            _learn_free_noise(mem, tw)      # for a gone wall's return
+            learn_free_noise(mem, tw)      # for a gone wall's return
         return
     if mem[Mem.FOUND] > 0.0:
         if x[State.R] * L - x[State.WALL_REST] > 0.0:
@@ -133,7 +133,7 @@ def _watch_contact(x, P, ul, cfg, phys, mem, buf):
         if mem[Mem.T_OUT] - ts <= cfg[Cfg.RELEARN_AFTER]:
             # away from the wall: a known one is kept (the same object touched again; a
             # different one there shows in the change detector, one further away as a wall
-            # not seen, _watch_absence), and the detector watches for one nearer
+            # not seen, watch_absence), and the detector watches for one nearer
             mem[Mem.ABOVE] = 0.0
             mem[Mem.HIST_FILL] = 0.0
     tw, rs = ul[5], ul[6]
@@ -144,9 +144,9 @@ def _watch_contact(x, P, ul, cfg, phys, mem, buf):
     mem[Mem.HIST_HEAD] = (head + 1) % nb
     mem[Mem.HIST_FILL] = min(mem[Mem.HIST_FILL] + 1.0, nb)
     # the negative half is consulted once a whole window went by without a contact
-    ms = _free_ms(mem) if mem[Mem.FREE_N] >= nb else mem[Mem.FREE_MS]
+    ms = free_ms(mem) if mem[Mem.FREE_N] >= nb else mem[Mem.FREE_MS]
     frozen = _frozen_torque(x, ul, cfg, phys)
-    thr = _contact_level(cfg, ms, frozen)
+    thr = contact_level(cfg, ms, frozen)
     if tw > thr:
         mem[Mem.ABOVE] += 1.0
     else:
@@ -154,14 +154,14 @@ def _watch_contact(x, P, ul, cfg, phys, mem, buf):
         # learning would climb with a slowly rising contact torque and never be crossed
         mem[Mem.ABOVE] = 0.0
         if mem[Mem.FREE_N] < nb:
-            _learn_free_noise(mem, _beyond_frozen(tw, frozen))
+            learn_free_noise(mem, _beyond_frozen(tw, frozen))
     # a contact needs some free motion to judge the noise by, or a whole window in touch
     # (a recording that starts in contact)
     if not ((mem[Mem.ABOVE] >= DETECT_SAMPLES and mem[Mem.FREE_N] >= nb // 2)
             or mem[Mem.ABOVE] >= nb):
         return
     # the fit is judged by the torque beyond the frozen quantisation error
-    xh, sh, hkw, hdw, kink = _hinge_fit(buf, int(mem[Mem.HIST_FILL]), int(mem[Mem.HIST_HEAD]), L,
+    xh, sh, hkw, hdw, kink = hinge_fit(buf, int(mem[Mem.HIST_FILL]), int(mem[Mem.HIST_HEAD]), L,
                                         cfg[Cfg.R_STEP], thr - frozen,
                                         max(cfg[Cfg.SVF_DELAY] / ts, 1.0))
     # the SVF rounds the hinge (the filtered torque of a hinge lies above the hinge of the
@@ -174,7 +174,7 @@ def _watch_contact(x, P, ul, cfg, phys, mem, buf):
         if abs(xh - x[State.WALL_REST]) <= 3.0 * math.sqrt(sh * sh + P[State.WALL_REST, State.WALL_REST]):
             return              # the known wall, met a little before its estimated place
     # where the wall is goes to ekf_step in x and P, which re-runs the window from the
-    # contact and starts Kw, Dw there (_place_wall); this step's prediction is discarded
+    # contact and starts Kw, Dw there (place_wall); this step's prediction is discarded
     mem[Mem.FOUND] = 1.0
     mem[Mem.T_OUT] = 0.0
     mem[Mem.T_CONTACT] = 0.0

@@ -33,7 +33,7 @@ def wall_contact(x, L):
 
 
 @njit(cache=True)
-def _spring_accel(r, q2, kv, u2, cfg, J, dvsa, kb, belt):
+def spring_accel(r, q2, kv, u2, cfg, J, dvsa, kb, belt):
     """The spring's (through play and belt) share of the output's acceleration, split as
     ``a - b r_dot``: ``a`` [rad/s^2] (spring torque and the belt damping's drive), ``b``
     [1/s] (the output's and the belt's damping), at (r, q2, Kvsa); with their partials
@@ -90,7 +90,7 @@ def _spring_accel(r, q2, kv, u2, cfg, J, dvsa, kb, belt):
 
 
 @njit(cache=True)
-def _wall_accel(r, kw, dw, xw0, c, cfg, L, J):
+def wall_accel(r, kw, dw, xw0, c, cfg, L, J):
     """The wall's share of the output's acceleration, split as ``a - b r_dot`` (zero unless
     ``c``, in contact and not clipped): Kelvin-Voigt, or Hunt-Crossley with exponent n. The
     dynamics see a passive wall (Kw, Dw >= 0): an estimate that strays negative stays
@@ -116,7 +116,7 @@ def _wall_accel(r, kw, dw, xw0, c, cfg, L, J):
 
 
 @njit(cache=True)
-def _bilinear_force_var(P, L):
+def bilinear_force_var(P, L):
     """Variance [N^2] of the Kelvin-Voigt wall force's second-order error in Kw and the
     wall's position: ``Kw (r L - xw0)`` is bilinear in them, and the product of their errors,
     which the linearised filter leaves out, has the variance ``P_KK P_xx + P_Kx^2`` (the
@@ -129,7 +129,7 @@ def _bilinear_force_var(P, L):
 
 
 @njit(cache=True)
-def _wall_force_hat(x, r, rd, L, unilateral):
+def wall_force_hat(x, r, rd, L, unilateral):
     """The estimate's wall force [N] at output angle ``r``, rate ``rd``."""
     delta, f = _wall_force_est(x, r, rd, L)
     if delta <= 0.0:
@@ -138,14 +138,14 @@ def _wall_force_hat(x, r, rd, L, unilateral):
 
 
 @njit(cache=True)
-def _project(old, new):
+def project(old, new):
     if new >= 0.0:
         return new
     return old if old < 0.0 else 0.0
 
 
 @njit(cache=True)
-def _drive(u, cfg, mem, out):
+def drive(u, cfg, mem, out):
     """The drives over the coming interval into ``out`` = [u1, u2, e1, e2]: the (delayed)
     setpoints ``u`` in effect over it [m/s, rad/s] and the motors' velocity errors at its
     start (velocity minus setpoint), which decay with the rig's first-order lag

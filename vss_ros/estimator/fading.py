@@ -5,8 +5,8 @@ import math
 
 from numba import njit
 
-from vss_ros.estimator.change import _count_change, _request_change_rerun
-from vss_ros.estimator.kalman import _scale_state
+from vss_ros.estimator.change import count_change, request_change_rerun
+from vss_ros.estimator.kalman import scale_state
 from vss_ros.estimator.layout import Cfg, Mem, State
 
 FADE_CHANGE = math.log(100.0)  # a fading episode widening Kw's variance this much: a change
@@ -15,7 +15,7 @@ FADE_CHANGE = math.log(100.0)  # a fading episode widening Kw's variance this mu
 FADE_MAX = 4.0          # largest fading factor (variance multiplier) of one step
 
 
-FADE_GATE = 0.5         # [s] in contact a wall re-learnt at a change is not faded for (_fade)
+FADE_GATE = 0.5         # [s] in contact a wall re-learnt at a change is not faded for (fade)
 
 
 FADE_GAP = 0.25         # [s] time constant a fading episode's widening is forgotten with
@@ -31,14 +31,14 @@ def _fade_wall(P, lam, cfg):
     for j, w0 in ((State.KW, cfg[Cfg.KW0_STD]), (State.DW, cfg[Cfg.DW0_STD])):
         sf = min(math.sqrt(lam), w0 / math.sqrt(max(P[j, j], 1e-300)))
         if sf > 1.0:
-            _scale_state(P, j, sf)
+            scale_state(P, j, sf)
             if j == State.KW:
                 kw_factor = sf * sf
     return kw_factor
 
 
 @njit(cache=True)
-def _fade(P, cfg, mem, contact):
+def fade(P, cfg, mem, contact):
     """Fading memory for the wall (a strong tracking filter's fading factor, on the wall
     parameters only), on the predicted covariance: output innovations whose moving NIS
     exceeds ``fading_nis`` say the wall model is wrong now, so Kw and Dw forget in
@@ -54,7 +54,7 @@ def _fade(P, cfg, mem, contact):
     re-learnt by fading, went uncounted (2 of 287 change times from 12.5 to 30 s; live:
     ``wall_changes`` 0 in two CI runs of the wall-change test).
 
-    A change so counted is learnt afresh from its likeliest sample (``_rerun_changed``,
+    A change so counted is learnt afresh from its likeliest sample (``rerun_changed``,
     from the episode's start ``Mem.FADE_N`` samples back), as one the residual test found: only
     counted, the fading's own excursions stayed in the estimate. With Kw and Dw widened to
     their priors and Kw held at 0 by its projection, an 11-bit stiffer wall took Dw to
@@ -72,7 +72,7 @@ def _fade(P, cfg, mem, contact):
     +- 47 N s/m for 2 within 0.5 s on 4 of 9 motions (Kw between 0 and 3800 N/m from sample
     to sample), back by 5 s (Dw covered 87.9 % of the time on the worst; now 100 %, Kw
     within 2 % in 0.04 s median, 0.06 s worst, for 0.61 and 2.35 s). A wall the contact
-    detector placed (``_place_wall``: from the hinge fit's Kw, Dw) is faded from the first
+    detector placed (``place_wall``: from the hinge fit's Kw, Dw) is faded from the first
     sample as before: not fading any wall for 0.25 s took two more of 120 random rigs below
     90 % coverage and a third from 54 to 29 % (``benchmarks/unseen.py``), and the 14-bit
     place 0.3 s after the contact +0.11 -> +0.52 mm (``benchmarks/first_contact.py``).
@@ -92,10 +92,10 @@ def _fade(P, cfg, mem, contact):
             mem[Mem.FADED] += lnf
             mem[Mem.FADE_N] += 1.0
             if mem[Mem.FADED] > FADE_CHANGE and mem[Mem.T_CONTACT] > cfg[Cfg.CHANGE_WARMUP]:
-                _count_change(mem)
+                count_change(mem)
                 mem[Mem.FADED] = -1.0
                 if mem[Mem.REWIND] == 0.0:
-                    _request_change_rerun(mem, cfg, mem[Mem.FADE_N])
+                    request_change_rerun(mem, cfg, mem[Mem.FADE_N])
     elif mem[Mem.FADED] > 0.0:
         mem[Mem.FADE_N] += 1.0
         mem[Mem.FADED] *= math.exp(-cfg[Cfg.TS] / FADE_GAP)

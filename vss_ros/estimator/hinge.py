@@ -6,7 +6,6 @@ import math
 from numba import njit
 import numpy as np
 
-
 DETECT_SAMPLES = 4      # samples above the threshold in a row that make a contact
 
 
@@ -86,7 +85,7 @@ def _newest_torque(buf, nbuf, head, L, xc, c, a, b):
 
 
 @njit(cache=True)
-def _hinge_fit(buf, nbuf, head, L, rstep, thr, ncorr):
+def hinge_fit(buf, nbuf, head, L, rstep, thr, ncorr):
     """The wall from the detector's history: the least-squares hinge of ``_hinge_sse`` (the
     wall's spring and damper starting at ``xw0``), over a grid of ``xw0``. ``head``: the
     ring slot written next, ``thr`` [Nm] the torque the contact was found above. Returns

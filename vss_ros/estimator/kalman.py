@@ -6,18 +6,18 @@ import numpy as np
 
 from vss_ros.estimator.layout import State
 
-# ``_pair_update``'s gain masks: the place's alone; all three wall states'
+# ``pair_update``'s gain masks: the place's alone; all three wall states'
 FREEZE_PLACE, FREEZE_WALL = 1, 2
 
 
 @njit(cache=True)
-def _scalar_update(x, P, j, y, R, freeze, K):
-    """Direct-state measurement of state j (``_pair_update`` with h = e_j)."""
-    return _pair_update(x, P, j, j, 0.0, y, R, freeze, K)
+def scalar_update(x, P, j, y, R, freeze, K):
+    """Direct-state measurement of state j (``pair_update`` with h = e_j)."""
+    return pair_update(x, P, j, j, 0.0, y, R, freeze, K)
 
 
 @njit(cache=True)
-def _pair_update(x, P, i, j, g, y, R, freeze, K):
+def pair_update(x, P, i, j, g, y, R, freeze, K):
     """Measurement of ``x[i] + g x[j]``: Joseph-form update, in place.
 
     h = e_i + g e_j, so S = h' P h + R and K = P h / S. The Joseph form
@@ -48,7 +48,7 @@ def _pair_update(x, P, i, j, g, y, R, freeze, K):
 
 
 @njit(cache=True)
-def _project_state(x, P, j, bound):
+def project_state(x, P, j, bound):
     """Move the wall parameter ``x[j]`` onto ``bound`` along the covariance (the
     constrained least-squares estimate): the other wall parameter (Kw or Dw), correlated
     with it, moves with it; the output states are left as the update put them (moving
@@ -62,7 +62,7 @@ def _project_state(x, P, j, bound):
 
 
 @njit(cache=True)
-def _scale_state(P, j, g):
+def scale_state(P, j, g):
     """P <- D P D with D = ``g`` on state ``j``: its variance g^2 times, its covariances with
     the other states g times (the correlations kept)."""
     for i in range(P.shape[0]):

@@ -7,14 +7,14 @@ from numba import njit
 
 from vss_ros.estimator.layout import Cfg, Mem
 
-TN_NIS_CLIP = 4.0       # ``_learn_torque_noise``: the NIS of one sample counted at most
+TN_NIS_CLIP = 4.0       # ``learn_torque_noise``: the NIS of one sample counted at most
 
 
 TN_MAX = math.log(1e4)  # ... and the torque noise's variance raised at most 1e4 times
 
 
 @njit(cache=True)
-def _learn_torque_noise(mem, cfg, y, s):
+def learn_torque_noise(mem, cfg, y, s):
     """Raise the torque noise where the output innovations say it is more than
     ``torque_noise`` (covariance matching, as a stochastic approximation of E[NIS] = 1):
     the log of its variance factor moves by ``Ts / torque_noise_learn_time (NIS - 1)``,

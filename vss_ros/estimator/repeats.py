@@ -5,7 +5,7 @@ import math
 
 from numba import njit
 
-from vss_ros.estimator.kalman import _scale_state
+from vss_ros.estimator.kalman import scale_state
 from vss_ros.estimator.layout import Cfg, Mem, R_REP, R_Z, WALL_STATES
 
 REPEAT_WINDOW = 16      # samples in a row whose readings must repeat for a period to be found
@@ -22,7 +22,7 @@ def _same_readings(rec, a, b):
 
 
 @njit(cache=True)
-def _repeats(rec, h, cfg, mem):
+def repeats(rec, h, cfg, mem):
     """The earlier periods the readings of ring slot ``h`` (this sample) repeat bit for bit.
 
     A recording whose motion is periodic in whole samples on a rig quieter than a step of
@@ -67,18 +67,18 @@ def _repeats(rec, h, cfg, mem):
 
 
 @njit(cache=True)
-def _repeated_wall(P, m):
+def repeated_wall(P, m):
     """The covariance given out for a sample whose readings repeat ``m`` earlier periods bit
-    for bit (``_repeats``): N = m + 1 copies of one period's likelihood have its maximum (the
+    for bit (``repeats``): N = m + 1 copies of one period's likelihood have its maximum (the
     estimate, which the filter's passes over the copies iterate towards) and N times its
     information (the filter's P, which stays the filter's own): the wall states' variances
     N times the filter's, their covariances with the other states sqrt(N) times."""
     g = math.sqrt(m + 1.0)
     for i in WALL_STATES:
-        _scale_state(P, i, g)
+        scale_state(P, i, g)
 
 
 @njit(cache=True)
-def _last_repeats(mem, rec):
-    """The earlier periods the last recorded sample's readings repeat (``_repeats``)."""
+def last_repeats(mem, rec):
+    """The earlier periods the last recorded sample's readings repeat (``repeats``)."""
     return rec[(int(mem[Mem.REC_HEAD]) - 1) % rec.shape[0], R_REP]

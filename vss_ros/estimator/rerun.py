@@ -8,7 +8,7 @@ import numpy as np
 
 from vss_ros.estimator.layout import Cfg, Mem, R_P, R_U, R_UL, R_X, R_Z, State
 from vss_ros.estimator.predict import ekf_predict
-from vss_ros.estimator.restart import _place_wall, _restart_output, _restart_wall
+from vss_ros.estimator.restart import place_wall, restart_output, restart_wall
 from vss_ros.estimator.update import ekf_update
 from vss_ros.update_law import N_UL
 
@@ -22,7 +22,7 @@ RELIN_SPAN = 10.0       # [s] of samples recorded for it (a contact longer ago: 
 
 
 @njit(cache=True)
-def _restore(x, P, rec, k):
+def restore(x, P, rec, k):
     """The prior recorded at ring slot ``k``."""
     n = x.shape[0]
     for i in range(n):
@@ -32,9 +32,9 @@ def _restore(x, P, rec, k):
 
 
 @njit(cache=True)
-def _rerun(x, P, rec, h, back, restart_at, cfg, phys, qc, mem, buf):
+def rerun(x, P, rec, h, back, restart_at, cfg, phys, qc, mem, buf):
     """Run the recorded samples from ``back`` samples ago up to this one (ring slot ``h``)
-    again from ``x``, ``P``; the wall is learnt afresh (``_restart_wall``) at ``restart_at``
+    again from ``x``, ``P``; the wall is learnt afresh (``restart_wall``) at ``restart_at``
     samples ago (-1: not). Returns the log-likelihood of the innovations (up to a constant)."""
     nr = rec.shape[0]
     zz, uu, ll = np.empty(4), np.empty(4), np.empty(N_UL)
@@ -42,8 +42,8 @@ def _rerun(x, P, rec, h, back, restart_at, cfg, phys, qc, mem, buf):
     loglik = 0.0
     for b in range(back, -1, -1):
         if b == restart_at:
-            _restart_wall(x, P, cfg, mem)
-            _restart_output(x, P, cfg)
+            restart_wall(x, P, cfg, mem)
+            restart_output(x, P, cfg)
         k = (h - b) % nr
         for i in range(4):
             zz[i] = rec[k, R_Z + i]
@@ -60,15 +60,15 @@ def _rerun(x, P, rec, h, back, restart_at, cfg, phys, qc, mem, buf):
 
 
 @njit(cache=True)
-def _reach(mem, buf):
+def reach(mem, buf):
     """The recorded samples a detection's re-run may go back over: the contact detector's
-    window and a little more (the record is longer for ``_relinearise``; a change searched
+    window and a little more (the record is longer for ``relinearise``; a change searched
     over more of it cost 32 re-runs of as many samples)."""
     return min(int(mem[Mem.REC_FILL]), buf.shape[0] + 16)
 
 
 @njit(cache=True)
-def _rerun_changed(x, P, rec, h, back_run, cfg, phys, qc, mem, buf):
+def rerun_changed(x, P, rec, h, back_run, cfg, phys, qc, mem, buf):
     """A changed (or vanished) wall, or a gone one back, detected ``back_run`` samples after
     the change (a run of samples and the SVF's delay): re-run the samples since the change
     with the wall learnt afresh from the sample it most likely changed at. That sample is
@@ -82,7 +82,7 @@ def _rerun_changed(x, P, rec, h, back_run, cfg, phys, qc, mem, buf):
     Dw 18-23 and 17-21 s to 2 %; on the step itself: Dw 2-3 and 3.7 s)."""
     nr = rec.shape[0]
     d = int(math.ceil(cfg[Cfg.SVF_DELAY] / cfg[Cfg.TS]))
-    fill = _reach(mem, buf)
+    fill = reach(mem, buf)
     hi = min(back_run + 2 * d, fill - 1)
     lo = max(min(back_run - d, hi), 0)
     stride = max(1, (hi - lo + CHANGE_CANDIDATES) // CHANGE_CANDIDATES)
@@ -94,19 +94,19 @@ def _rerun_changed(x, P, rec, h, back_run, cfg, phys, qc, mem, buf):
     for c in range(hi, lo - 1, -stride):
         mem[:] = mem0
         buf[:, :] = buf0
-        _restore(x, P, rec, k_hi)
-        ll = _rerun(x, P, rec, h, hi, c, cfg, phys, qc, mem, buf)
+        restore(x, P, rec, k_hi)
+        ll = rerun(x, P, rec, h, hi, c, cfg, phys, qc, mem, buf)
         if ll > best_ll:
             best, best_ll = c, ll
     mem[:] = mem0
     buf[:, :] = buf0
-    _restore(x, P, rec, k_hi)
-    _rerun(x, P, rec, h, hi, best, cfg, phys, qc, mem, buf)
+    restore(x, P, rec, k_hi)
+    rerun(x, P, rec, h, hi, best, cfg, phys, qc, mem, buf)
     mem[Mem.REWIND] = 0.0           # (a detection within the re-run: of samples done now)
 
 
 @njit(cache=True)
-def _relinearise(x, P, rec, h, cfg, phys, qc, mem, buf):
+def relinearise(x, P, rec, h, cfg, phys, qc, mem, buf):
     """A found contact's second pass: once its Kw is known to a third (``PLACE_HOLD_Z``),
     if that took more than RELIN_AFTER s, the samples since the contact are run again from
     the same prior (the wall learnt afresh at the prior widths, the place at the contact's
@@ -130,7 +130,7 @@ def _relinearise(x, P, rec, h, cfg, phys, qc, mem, buf):
     if back >= int(mem[Mem.REC_FILL]) - 1 or back * cfg[Cfg.TS] < RELIN_AFTER:
         return
     kw, dw, xw = x[State.KW], x[State.DW], x[State.WALL_REST]
-    _restore(x, P, rec, (h - back) % rec.shape[0])
-    _place_wall(x, P, mem, xw, mem[Mem.CONTACT_PLACE_VAR], kw, dw, cfg)
+    restore(x, P, rec, (h - back) % rec.shape[0])
+    place_wall(x, P, mem, xw, mem[Mem.CONTACT_PLACE_VAR], kw, dw, cfg)
     mem[Mem.PLACE_FREE] = mem[Mem.CONTACT_PLACE_FREE]         # the place as free (or held) as at the contact
-    _rerun(x, P, rec, h, back, -1, cfg, phys, qc, mem, buf)
+    rerun(x, P, rec, h, back, -1, cfg, phys, qc, mem, buf)

@@ -3,17 +3,17 @@ from __future__ import annotations
 
 from numba import njit
 
-from vss_ros.estimator.change import _reset_mean
+from vss_ros.estimator.change import reset_mean
 from vss_ros.estimator.layout import Cfg, Mem, State
 
 FRESH_RATE_STD = 0.5    # [rad/s] the lever's rate at a fresh start (and a wall's restart)
 
 
 @njit(cache=True)
-def _restart_wall(x, P, cfg, mem):
+def restart_wall(x, P, cfg, mem):
     """Learn Kw and Dw afresh (a new or changed wall, or a gone one back: in the model from
     here) as at a fresh start: from kw0, dw0 at their prior widths, cross-covariances
-    cleared, the boost schedule restarted (``Mem.RELEARNT``: not faded at first, ``_fade``)."""
+    cleared, the boost schedule restarted (``Mem.RELEARNT``: not faded at first, ``fade``)."""
     mem[Mem.FOUND] = 1.0
     mem[Mem.RELEARNT] = 1.0
     mem[Mem.PASS] = -1.0
@@ -29,12 +29,12 @@ def _restart_wall(x, P, cfg, mem):
     mem[Mem.RUN] = 0.0
     mem[Mem.ABSENT] = 0.0
     mem[Mem.SEEN] = 0.0
-    _reset_mean(mem)
+    reset_mean(mem)
     mem[Mem.DEPTH_MAX] = 0.0
 
 
 @njit(cache=True)
-def _restart_output(x, P, cfg):
+def restart_output(x, P, cfg):
     """The lever's angle and rate at their fresh-start widths (``initial_state``), their
     cross-covariances cleared, where a changed or returning wall is learnt afresh. The
     change point is the likeliest sample, not a known one, and the state there may hold
@@ -52,16 +52,16 @@ def _restart_output(x, P, cfg):
 
 
 @njit(cache=True)
-def _place_wall(x, P, mem, xw, pxw, kw, dw, cfg):
+def place_wall(x, P, mem, xw, pxw, kw, dw, cfg):
     """The wall as the detector found it, on a state from before the contact: learnt afresh
     at the prior widths, but linearised about ``kw``, ``dw`` (the hinge fit's Kw, Dw; the
-    estimate's in ``_relinearise``) instead of kw0, dw0.
+    estimate's in ``relinearise``) instead of kw0, dw0.
     At Kw ~ 0 the wall position has no effect in the linearised model, so the first samples
     moved xw0, Kw and Dw along the wrong lines: at 14 bit a +1 mm wall ran to xw0 14 mm with
     Dw 74 in the first 0.1 s and Kw's interval lay beside the truth for 10 s. The means are
     the data's, the widths the prior's (Kw 3000 N/m for an interval of 2 at the end): next
     to nothing is counted twice."""
-    _restart_wall(x, P, cfg, mem)
+    restart_wall(x, P, cfg, mem)
     mem[Mem.RELEARNT] = 0.0           # the means are the fit's, not kw0, dw0
     for i in range(x.shape[0]):
         P[i, State.WALL_REST] = 0.0

@@ -4,12 +4,12 @@ from __future__ import annotations
 from numba import njit
 import numpy as np
 
-from vss_ros.estimator.dynamics import _drive
+from vss_ros.estimator.dynamics import drive
 from vss_ros.estimator.layout import Mem, N_STATES, R_P, R_REP, R_U, R_UL, R_X, R_Z, State
 from vss_ros.estimator.predict import ekf_predict
-from vss_ros.estimator.repeats import _last_repeats, _repeated_wall, _repeats
-from vss_ros.estimator.rerun import _reach, _relinearise, _rerun, _rerun_changed, _restore
-from vss_ros.estimator.restart import _place_wall
+from vss_ros.estimator.repeats import last_repeats, repeated_wall, repeats
+from vss_ros.estimator.rerun import reach, relinearise, rerun, rerun_changed, restore
+from vss_ros.estimator.restart import place_wall
 from vss_ros.estimator.update import ekf_update
 from vss_ros.model import P_LEVER
 from vss_ros.update_law import N_UL
@@ -25,10 +25,10 @@ def ekf_step(x, P, z, u_cmd, ul, cfg, phys, qc, mem, buf, rec, y_out, s_out, x_p
     the recorded samples again with the wall in the model: without it, the samples between
     the contact and its (SVF-delayed) detection were explained without a wall, and the
     filter started the wall from a state that had absorbed it (on the ideal rig Kw ran away).
-    When it detected a softer (or vanished) wall (``_watch_change``) or a gone wall's
+    When it detected a softer (or vanished) wall (``watch_change``) or a gone wall's
     return (``_watch_return``), the filter goes back to the sample the change most likely
     came at and re-runs the samples since with the wall learnt afresh
-    (``_rerun_changed``). The posteriors already given out stay as they were. ``u_cmd``: the
+    (``rerun_changed``). The posteriors already given out stay as they were. ``u_cmd``: the
     setpoints in effect over the coming interval (the drives' lag is applied here).
     """
     nr = rec.shape[0]
@@ -37,7 +37,7 @@ def ekf_step(x, P, z, u_cmd, ul, cfg, phys, qc, mem, buf, rec, y_out, s_out, x_p
     for i in range(4):
         rec[h, R_Z + i] = z[i]
     u = rec[h, R_U:R_U + 4]         # the drives' setpoints and lag, recorded for a re-run
-    _drive(u_cmd, cfg, mem, u)
+    drive(u_cmd, cfg, mem, u)
     for i in range(N_UL):
         rec[h, R_UL + i] = ul[i]
     for i in range(n):
@@ -47,24 +47,24 @@ def ekf_step(x, P, z, u_cmd, ul, cfg, phys, qc, mem, buf, rec, y_out, s_out, x_p
     mem[Mem.REC_HEAD] = (h + 1) % nr
     mem[Mem.REC_FILL] = min(mem[Mem.REC_FILL] + 1.0, nr)
     mem[Mem.SAMPLES] += 1.0
-    m = _repeats(rec, h, cfg, mem)
+    m = repeats(rec, h, cfg, mem)
     rec[h, R_REP] = m
     ekf_update(x, P, z, cfg, phys, mem, y_out, s_out)
     x_post[:] = x
     P_post[:, :] = P
     if m > 0.0:
-        _repeated_wall(P_post, m)
+        repeated_wall(P_post, m)
     ekf_predict(x, P, u, ul, cfg, phys, qc, mem, buf)
     rewind = mem[Mem.REWIND]
     if rewind == 0.0 and mem[Mem.PASS] != 1.0:
         return
     mem[Mem.REWIND] = 0.0
-    fill = _reach(mem, buf)
+    fill = reach(mem, buf)
     nis, nnis = mem[Mem.NIS_SUM], mem[Mem.NIS_N]
     if rewind == 0.0:             # a slow contact's second pass
-        _relinearise(x, P, rec, h, cfg, phys, qc, mem, buf)
+        relinearise(x, P, rec, h, cfg, phys, qc, mem, buf)
     elif rewind < 0.0:            # a changed wall: back to where it most likely changed
-        _rerun_changed(x, P, rec, h, min(int(-rewind), fill - 1), cfg, phys, qc, mem, buf)
+        rerun_changed(x, P, rec, h, min(int(-rewind), fill - 1), cfg, phys, qc, mem, buf)
     else:                         # a contact: back to the estimate's r first beyond it
         xw, pxw = x[State.WALL_REST], P[State.WALL_REST, State.WALL_REST]
         L = phys[P_LEVER]
@@ -73,13 +73,13 @@ def ekf_step(x, P, z, u_cmd, ul, cfg, phys, qc, mem, buf, rec, y_out, s_out, x_p
             if rec[(h - back) % nr, R_X + State.R] * L <= xw:
                 break
             back += 1
-        _restore(x, P, rec, (h - back) % nr)
-        _place_wall(x, P, mem, xw, pxw, mem[Mem.HINGE_KW], mem[Mem.HINGE_DW], cfg)
+        restore(x, P, rec, (h - back) % nr)
+        place_wall(x, P, mem, xw, pxw, mem[Mem.HINGE_KW], mem[Mem.HINGE_DW], cfg)
         mem[Mem.CONTACT_SAMPLE] = mem[Mem.SAMPLES] - 1.0 - back
         mem[Mem.CONTACT_PLACE_VAR] = pxw
         mem[Mem.CONTACT_PLACE_FREE] = mem[Mem.PLACE_FREE]
         mem[Mem.PASS] = 0.0
-        _rerun(x, P, rec, h, back, -1, cfg, phys, qc, mem, buf)
+        rerun(x, P, rec, h, back, -1, cfg, phys, qc, mem, buf)
     mem[Mem.NIS_SUM], mem[Mem.NIS_N] = nis, nnis      # the window's innovations count once
 
 
@@ -92,7 +92,7 @@ def run_batch(x0, P0, Z, U, UL, cfg, phys, qc, mem, buf, rec):
     posterior states (n, 7), their covariance diagonals (n, 7), innovations (n, 5), the
     Kw/Dw covariance (n,), the contact flags (n,), the count of wall (re)starts so far
     (n,: contacts found, changes detected) and the earlier periods each sample's readings
-    repeat bit for bit (n,: ``_repeats``). ``mem``, ``buf`` and ``rec`` (``new_memory``,
+    repeat bit for bit (n,: ``repeats``). ``mem``, ``buf`` and ``rec`` (``new_memory``,
     ``new_history``, ``new_record``) are updated in place.
     """
     n = Z.shape[0]
@@ -120,5 +120,5 @@ def run_batch(x0, P0, Z, U, UL, cfg, phys, qc, mem, buf, rec):
         Y[kk] = y
         S[kk] = s
         starts[kk] = mem[Mem.STARTS]
-        repeats[kk] = _last_repeats(mem, rec)
+        repeats[kk] = last_repeats(mem, rec)
     return X, Pd, Y, S, Cw, contact, starts, repeats

@@ -16,7 +16,7 @@ from vss_ros.estimator.config import (
     torque_noise_in_use,
 )
 from vss_ros.estimator.layout import Mem, N_STATES
-from vss_ros.estimator.repeats import _last_repeats
+from vss_ros.estimator.repeats import last_repeats
 from vss_ros.estimator.step import ekf_step
 from vss_ros.rig import Rig
 from vss_ros.svf import SvfConfig
@@ -94,9 +94,9 @@ class Estimator:
 
     @property
     def periods_repeated(self) -> int:
-        """The earlier periods the last sample's readings repeat bit for bit (``_repeats``:
+        """The earlier periods the last sample's readings repeat bit for bit (``repeats``:
         the wall's interval counts them once)."""
-        return int(_last_repeats(self.mem, self.rec))
+        return int(last_repeats(self.mem, self.rec))
 
     @property
     def torque_noise(self) -> float:

@@ -7,14 +7,14 @@ from numba import njit
 import numpy as np
 
 from vss_ros.estimator.kalman import (
-    _pair_update,
-    _project_state,
-    _scalar_update,
     FREEZE_PLACE,
     FREEZE_WALL,
+    pair_update,
+    project_state,
+    scalar_update,
 )
 from vss_ros.estimator.layout import Cfg, Mem, State
-from vss_ros.estimator.noise import _learn_torque_noise
+from vss_ros.estimator.noise import learn_torque_noise
 from vss_ros.model import dk0_dq1, P_K, P_KB, P_L, spring_deflection, zero_deflection_stiffness
 
 # The wall's place is learnt only once Kw is known to a third (its sd below Kw / 3): the
@@ -91,23 +91,23 @@ def ekf_update(x, P, z, cfg, phys, mem, y_out, s_out):
             R *= min(max(n_corr, 1.0), cfg[Cfg.QUANT_MAX])
         y = z[0] - x[State.R]
         y_out[0] = y
-        s_out[0] = _scalar_update(x, P, State.R, y, R, freeze, K)
+        s_out[0] = scalar_update(x, P, State.R, y, R, freeze, K)
         if cfg[Cfg.FADE_TIME] > 0.0:
             mem[Mem.FADE_NIS] += (y * y / s_out[0] - mem[Mem.FADE_NIS]) * min(ts / cfg[Cfg.FADE_TIME], 1.0)
         # against the reading's own variance: the inflation is its error's persistence
-        _learn_torque_noise(mem, cfg, y, s_out[0] - R + R0)
+        learn_torque_noise(mem, cfg, y, s_out[0] - R + R0)
     if not math.isnan(z[1]):
         y = z[1] - x[State.Q1]
         y_out[1] = y
-        s_out[1] = _scalar_update(x, P, State.Q1, y, cfg[Cfg.Q1_STEP] ** 2 / 12.0, freeze, K)
+        s_out[1] = scalar_update(x, P, State.Q1, y, cfg[Cfg.Q1_STEP] ** 2 / 12.0, freeze, K)
     if not math.isnan(z[2]):
         y = z[2] - x[State.Q2]
         y_out[2] = y
-        s_out[2] = _scalar_update(x, P, State.Q2, y, cfg[Cfg.Q2_STEP] ** 2 / 12.0, freeze, K)
+        s_out[2] = scalar_update(x, P, State.Q2, y, cfg[Cfg.Q2_STEP] ** 2 / 12.0, freeze, K)
     if not math.isnan(z[3]) and not math.isinf(cfg[Cfg.R_DOT_NOISE]):
         y = z[3] - x[State.R_DOT]
         y_out[3] = y
-        s_out[3] = _scalar_update(x, P, State.R_DOT, y, cfg[Cfg.R_DOT_NOISE] ** 2, freeze, K)
+        s_out[3] = scalar_update(x, P, State.R_DOT, y, cfg[Cfg.R_DOT_NOISE] ** 2, freeze, K)
     if cfg[Cfg.USE_KVSA] > 0.0 and not (math.isnan(z[0]) or math.isnan(z[1])
                                       or math.isnan(z[2])):
         k, lp = phys[P_K], phys[P_L]
@@ -135,21 +135,21 @@ def ekf_update(x, P, z, cfg, phys, mem, y_out, s_out):
         _q1_cell(x, P, cfg, mem)
         y = km - x[State.KVSA]          # (q1_error's mean is zero: considered, never moved)
         y_out[4] = y
-        s_out[4] = _pair_update(x, P, State.KVSA, State.Q1_ERROR, dq1, y, R, freeze, K)
+        s_out[4] = pair_update(x, P, State.KVSA, State.Q1_ERROR, dq1, y, R, freeze, K)
     # estimate projection onto Kw >= 0 (a wall does not push with its stiffness): a negative
     # Kw has no effect in the dynamics (clamped there), so left in the state it drifts where
     # the Jacobian says it matters and the prediction says it does not. Along the
-    # covariance (``_project_state``): the bound alone left Dw where a negative Kw had been
+    # covariance (``project_state``): the bound alone left Dw where a negative Kw had been
     # compensating it, and a fresh 14-bit start on 200 N/m locked at Kw 0, Dw 600 +- 1.5 on
     # two of four motions
     if x[State.KW] < 0.0:
-        _project_state(x, P, State.KW, 0.0)
+        project_state(x, P, State.KW, 0.0)
     # ... and of Dw onto Dw >= 0 (a passive wall): the samples of a change itself (the force
     # drops or jumps at once) look like a wall that gives energy (a fresh Dw took that as
     # -50 N s/m with a tight interval at 14 bit), and a wall found with its position unknown
     # started at Dw -36 N s/m (14 bit). Clamped instead, a fresh 14-bit start took 34 s
     if x[State.DW] < 0.0:
-        _project_state(x, P, State.DW, 0.0)
+        project_state(x, P, State.DW, 0.0)
     # ... and of the wall position onto its prior's 3-sigma range: with a damping-dominated
     # wall (Dw 500) Kw, Dw and xw0 trade against each other at first, and xw0 ran 10 sigma
     # away (to -100 mm) while Kw fell to 30 N/m

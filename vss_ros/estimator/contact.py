@@ -87,94 +87,40 @@ def free_ms(mem):
 
 
 @njit(cache=True)
-def watch_contact(x, P, ul, cfg, phys, mem, buf):
-    """Contact detection from the data (SPEC 1.3: the wall is unknown).
-
-    Until a contact is found the filter runs without a wall. The wall torque measured
-    through the SVF, ``T_w``, is compared with its free-motion RMS; ``DETECT_SAMPLES`` in a
-    row above ``contact_threshold`` times that RMS (and above ``contact_torque_min``) on
-    top of the frozen quantisation error's bound (``_frozen_torque``; the RMS is learnt
-    from what lies beyond it) make a contact. Its rest position is then fitted to the last
-    ``DETECT_WINDOW`` s as a hinge and fused with the rig file's prior; Kw, Dw restart from
-    their prior widths with the boost schedule (a new wall learns as fast as at a fresh
-    start).
-
-    A wall found is kept when the lever leaves it: the same object touched again goes on
-    being learnt. Before, after ``relearn_after`` s out of contact the next contact was a new
-    wall, so that a motion in and out of contact (the report's 0.5 Hz sine, the wall 1 mm off
-    a 10 mm prior; ``benchmarks/reference.py``) learnt the wall afresh every cycle: 30 times
-    in 60 s, Kw -2.2 % at 14 bit, -8.5 % at 10 bit at the end (now once: -0.04 %, -5.0 % +- 5 %
-    at 10 bit, where the periodic motion tells the place little). A different wall there shows
-    in the change detector (``watch_change``), one further away as a wall not seen
-    (``watch_absence``), and after ``relearn_after`` s away the detector watches for one
-    nearer: found where the kept one is not (its hinge fit more than 3 sd from the kept
-    place), it is a new wall.
-    """
-    L = phys[P_LEVER]
-    ts = cfg[Cfg.TS]
-    nb = buf.shape[0]
-    if cfg[Cfg.WALL_REST_STD] == 0.0:
-        # the rig file's wall is exact, in the model from the start (also after the width
-        # was set to 0 live) unless it went (watch_absence); a new wall there shows in the
-        # change detector's residual
-        if mem[Mem.ABSENT] >= 0.0:
-            mem[Mem.FOUND] = 1.0
-        tw, rs = ul[5], ul[6]
-        if mem[Mem.FREE_N] < nb and not math.isnan(tw) and rs * L < x[State.WALL_REST]:
-            learn_free_noise(mem, tw)      # for a gone wall's return
-        return
-    if mem[Mem.FOUND] > 0.0:
-        if x[State.R] * L - x[State.WALL_REST] > 0.0:
-            mem[Mem.T_OUT] = 0.0
-            return
-        mem[Mem.T_OUT] += ts
-        if mem[Mem.T_OUT] <= cfg[Cfg.RELEARN_AFTER]:
-            return
-        if mem[Mem.T_OUT] - ts <= cfg[Cfg.RELEARN_AFTER]:
-            # away from the wall: a known one is kept (the same object touched again; a
-            # different one there shows in the change detector, one further away as a wall
-            # not seen, watch_absence), and the detector watches for one nearer
-            mem[Mem.ABOVE] = 0.0
-            mem[Mem.HIST_FILL] = 0.0
+def _given_wall(x, ul, cfg, mem, nb, L):
+    """The rig file's wall is exact: in the model from the start (also after the width was
+    set to 0 live) unless it went (``absence.watch_absence``); the free-motion noise is
+    learnt for a gone wall's return."""
+    if mem[Mem.ABSENT] >= 0.0:
+        mem[Mem.FOUND] = 1.0
     tw, rs = ul[5], ul[6]
-    if math.isnan(tw) or math.isnan(rs):
-        return
-    head = int(mem[Mem.HIST_HEAD])
-    buf[head, 0], buf[head, 1], buf[head, 2] = rs, tw, ul[1]
-    mem[Mem.HIST_HEAD] = (head + 1) % nb
-    mem[Mem.HIST_FILL] = min(mem[Mem.HIST_FILL] + 1.0, nb)
-    # the negative half is consulted once a whole window went by without a contact
-    ms = free_ms(mem) if mem[Mem.FREE_N] >= nb else mem[Mem.FREE_MS]
-    frozen = _frozen_torque(x, ul, cfg, phys)
-    thr = contact_level(cfg, ms, frozen)
-    if tw > thr:
-        mem[Mem.ABOVE] += 1.0
-    else:
-        # the noise level, from the first window of free motion only: a threshold that kept
-        # learning would climb with a slowly rising contact torque and never be crossed
-        mem[Mem.ABOVE] = 0.0
-        if mem[Mem.FREE_N] < nb:
-            learn_free_noise(mem, _beyond_frozen(tw, frozen))
-    # a contact needs some free motion to judge the noise by, or a whole window in touch
-    # (a recording that starts in contact)
-    if not ((mem[Mem.ABOVE] >= DETECT_SAMPLES and mem[Mem.FREE_N] >= nb // 2)
-            or mem[Mem.ABOVE] >= nb):
-        return
-    # the fit is judged by the torque beyond the frozen quantisation error
-    xh, sh, hkw, hdw, kink = hinge_fit(buf, int(mem[Mem.HIST_FILL]), int(mem[Mem.HIST_HEAD]), L,
-                                        cfg[Cfg.R_STEP], thr - frozen,
-                                        max(cfg[Cfg.SVF_DELAY] / ts, 1.0))
-    # the SVF rounds the hinge (the filtered torque of a hinge lies above the hinge of the
-    # filtered angle), which moves the fitted wall nearer by up to the distance the lever
-    # travels in the filter's delay: that is the fit's width at least
-    sh = math.sqrt(sh * sh + (abs(ul[1]) * L * cfg[Cfg.SVF_DELAY]) ** 2)
-    if mem[Mem.FOUND] > 0.0:
+    if mem[Mem.FREE_N] < nb and not math.isnan(tw) and rs * L < x[State.WALL_REST]:
+        learn_free_noise(mem, tw)
+
+
+@njit(cache=True)
+def _at_known_wall(x, cfg, mem, L):
+    """True while a found wall is in touch or was left less than ``relearn_after`` s ago:
+    the detector then rests. Once away that long it watches for a wall nearer than the
+    known one (its window starts again)."""
+    ts = cfg[Cfg.TS]
+    if x[State.R] * L - x[State.WALL_REST] > 0.0:
         mem[Mem.T_OUT] = 0.0
+        return True
+    mem[Mem.T_OUT] += ts
+    if mem[Mem.T_OUT] <= cfg[Cfg.RELEARN_AFTER]:
+        return True
+    if mem[Mem.T_OUT] - ts <= cfg[Cfg.RELEARN_AFTER]:
         mem[Mem.ABOVE] = 0.0
-        if abs(xh - x[State.WALL_REST]) <= 3.0 * math.sqrt(sh * sh + P[State.WALL_REST, State.WALL_REST]):
-            return              # the known wall, met a little before its estimated place
-    # where the wall is goes to ekf_step in x and P, which re-runs the window from the
-    # contact and starts Kw, Dw there (place_wall); this step's prediction is discarded
+        mem[Mem.HIST_FILL] = 0.0
+    return False
+
+
+@njit(cache=True)
+def _place_found(x, P, cfg, mem, xh, sh, hkw, hdw, kink):
+    """A wall found at ``xh`` +- ``sh`` [m] (the hinge fit, with its Kw, Dw ``hkw``,
+    ``hdw``): its place fused with the rig file's prior into x and P, and a re-run of the
+    window from the contact asked of ``step.ekf_step`` (``restart.place_wall``)."""
     mem[Mem.FOUND] = 1.0
     mem[Mem.T_OUT] = 0.0
     mem[Mem.T_CONTACT] = 0.0
@@ -190,3 +136,59 @@ def watch_contact(x, P, ul, cfg, phys, mem, buf):
     x[State.WALL_REST] = m0 + w * (xh - m0)
     P[State.WALL_REST, State.WALL_REST] = s0 * s0 * sh * sh / (s0 * s0 + sh * sh)
     mem[Mem.REWIND] = 1.0
+
+
+@njit(cache=True)
+def watch_contact(x, P, ul, cfg, phys, mem, buf):
+    """Contact detection from the data (the wall's place is unknown): one sample of the SVF's
+    wall torque ``ul[5]`` [Nm] at r ``ul[6]`` [rad] into the window ``buf``.
+
+    ``DETECT_SAMPLES`` in a row above ``contact_threshold`` free-motion RMS (and
+    ``contact_torque_min``) on top of the frozen quantisation error's bound make a contact;
+    a contact needs half a window of free motion to judge the noise by, or a whole window in
+    touch (a recording that starts in contact). The noise is learnt from the first window of
+    free motion only (a threshold that kept learning would climb with a slowly rising
+    contact). The place is the hinge fit's, widened by the distance the lever travels in the
+    SVF's delay (the SVF rounds the hinge). A found wall is kept when the lever leaves it; a
+    nearer one found more than 3 sd from it is a new wall.
+    """
+    L = phys[P_LEVER]
+    ts = cfg[Cfg.TS]
+    nb = buf.shape[0]
+    if cfg[Cfg.WALL_REST_STD] == 0.0:
+        _given_wall(x, ul, cfg, mem, nb, L)
+        return
+    if mem[Mem.FOUND] > 0.0 and _at_known_wall(x, cfg, mem, L):
+        return
+    tw, rs = ul[5], ul[6]
+    if math.isnan(tw) or math.isnan(rs):
+        return
+    head = int(mem[Mem.HIST_HEAD])
+    buf[head, 0], buf[head, 1], buf[head, 2] = rs, tw, ul[1]
+    mem[Mem.HIST_HEAD] = (head + 1) % nb
+    mem[Mem.HIST_FILL] = min(mem[Mem.HIST_FILL] + 1.0, nb)
+    # the negative half is consulted once a whole window went by without a contact
+    ms = free_ms(mem) if mem[Mem.FREE_N] >= nb else mem[Mem.FREE_MS]
+    frozen = _frozen_torque(x, ul, cfg, phys)
+    thr = contact_level(cfg, ms, frozen)
+    if tw > thr:
+        mem[Mem.ABOVE] += 1.0
+    else:
+        mem[Mem.ABOVE] = 0.0
+        if mem[Mem.FREE_N] < nb:
+            learn_free_noise(mem, _beyond_frozen(tw, frozen))
+    if not ((mem[Mem.ABOVE] >= DETECT_SAMPLES and mem[Mem.FREE_N] >= nb // 2)
+            or mem[Mem.ABOVE] >= nb):
+        return
+    # the fit is judged by the torque beyond the frozen quantisation error
+    xh, sh, hkw, hdw, kink = hinge_fit(buf, int(mem[Mem.HIST_FILL]), int(mem[Mem.HIST_HEAD]),
+                                       L, cfg[Cfg.R_STEP], thr - frozen,
+                                       max(cfg[Cfg.SVF_DELAY] / ts, 1.0))
+    sh = math.sqrt(sh * sh + (abs(ul[1]) * L * cfg[Cfg.SVF_DELAY]) ** 2)
+    if mem[Mem.FOUND] > 0.0:
+        mem[Mem.T_OUT] = 0.0
+        mem[Mem.ABOVE] = 0.0
+        if abs(xh - x[State.WALL_REST]) <= 3.0 * math.sqrt(
+                sh * sh + P[State.WALL_REST, State.WALL_REST]):
+            return              # the known wall, met a little before its estimated place
+    _place_found(x, P, cfg, mem, xh, sh, hkw, hdw, kink)

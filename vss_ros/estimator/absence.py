@@ -1,4 +1,5 @@
-"""TODO."""
+"""A wall gone while in contact (the object taken away), and a gone wall's return at the rig
+file's exact place (docs/estimator.md, absence)."""
 from __future__ import annotations
 
 import math
@@ -20,25 +21,14 @@ from vss_ros.model import P_LEVER
 
 @njit(cache=True)
 def watch_absence(x, P, ul, cfg, phys, mem):
-    """A wall gone while in contact (the object taken away: SPEC 1.3) is a new wall when
-    one comes back. In contact, the wall is *not seen* while the largest wall torque its
-    95 % interval allows, ``L (delta (Kw + 2 sd) + L |r_dot| (Dw + 2 sd))``, stays below
-    the torque residual's noise RMS that the change detector learnt: no wall this estimate
-    could tell from noise, and neither Kw nor Dw is 3 sd above zero. ``relearn_after`` s of
-    that and the wall is *gone*: out of the model (as out of contact: Kw, Dw wait at their
-    prior, nothing is learnt from r moving freely beyond where the wall was) until one is
-    found again, by the contact detector when the position is unknown, else by
-    ``_watch_return``. Before, the wall stayed in the model, learnt afresh once: r, free,
-    deep beyond the wall's place told Kw = 0 within a second (+- 13 N/m), and a 200 N/m wall
-    that came back there at 10 bit (its torque 2 RMS of the residual) was learnt at the
-    process noise's pace (Kw 116 +- 12 after 29 s; with the change point found by
-    likelihood, four of nine motions ended with no interval holding the truth). At 2 sd a
-    fresh Kw decaying towards 0 after the wall went (Kw 13 +- 7 at 20 mm) flickered as
-    seen and the wall never went before the next came. The torque the interval allows is
-    taken at the deepest the lever went into this wall since it was learnt afresh
-    (``Mem.DEPTH_MAX``), not at the current depth: a weak wall learnt afresh and met only 1-3 mm
-    deep (200 N/m at 10 bit, Kw 240 +- 124) is below the noise there whatever it is, and
-    was taken for gone within 0.5 s and never found again."""
+    """A wall gone while in contact is a new wall when one comes back. In contact, the
+    wall is *not seen* while the largest wall torque its 95 % interval allows,
+    ``L (delta (Kw + 2 sd) + L |r_dot| (Dw + 2 sd))``, stays below the torque residual's
+    noise RMS that the change detector learnt (and neither Kw nor Dw is 3 sd above 0), with
+    ``delta`` the deepest the lever went into this wall since it was learnt afresh (a weak
+    wall met shallow is below the noise there whatever it is). ``relearn_after`` s of that
+    and the wall is *gone*: out of the model (Kw, Dw wait at their prior) until one is found
+    again, by the contact detector when the place is unknown, else by ``watch_return``."""
     if mem[Mem.ABSENT] < 0.0:
         if cfg[Cfg.WALL_REST_STD] == 0.0:
             _watch_return(ul, cfg, phys, mem, x[State.WALL_REST])

@@ -1,4 +1,6 @@
-"""TODO."""
+"""The estimator's tuning (``EstimatorConfig``) and how it and the rig file become the
+kernels' arrays: the configuration vector, the process noise, the initial state, the
+memory, the detector's window and the sample record."""
 from __future__ import annotations
 
 from dataclasses import dataclass, fields, replace
@@ -15,8 +17,6 @@ from vss_ros.rig import Rig
 from vss_ros.svf import group_delay, SvfConfig
 
 QUANT_CAP_RATE = 200.0  # [Hz] ``quantisation_max_inflation`` counts samples of this rate
-
-
 REPEAT_SEARCH = 0.25    # [s] between searches for it
 
 

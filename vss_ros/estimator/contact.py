@@ -1,4 +1,5 @@
-"""TODO."""
+"""Contact detection from the data: where the wall is, found where the wall torque measured
+through the SVF rises out of its free-motion noise (docs/estimator.md, contact)."""
 from __future__ import annotations
 
 import math
@@ -68,19 +69,10 @@ def contact_level(cfg, ms, frozen):
 def free_ms(mem):
     """The free-motion wall torque's mean square [Nm^2] the contact thresholds are set by:
     the one over the samples below the threshold, or, where that is more than four times
-    the one over the negative samples, the latter. A wall only pushes, so a negative wall
-    torque is noise, and the free-motion noise is symmetric (over 20 s its negative half's
-    RMS is within 10 % of the whole's at 10-14 bit, 200-1000 Hz, with and without the
-    parasitic effects): an RMS twice its negative half's is a contact in the first window,
-    whose torque rose slowly enough to stay below the threshold it raised (a 10-bit
-    contact 0.33 s into a recording: RMS 0.48 Nm for 0.10, the threshold never crossed,
-    no wall found in 60 s). The negative half alone, from a short window, errs both ways
-    (high where a few frozen-cell errors at 10 bit are negative, and a weak contact is
-    then never found; low where a 12-bit quantisation bump is positive, and found early),
-    and a motion's first samples at 10 bit carry a positive spike that fools the ratio: so
-    the contact detector consults it only once a whole window went by without a contact
-    (over 240 random rigs and walls: detections before the contact 7 -> 0, Kw covered
-    >= 90 % of the time on 224 -> 228; the 10-bit -1 mm offset's worst motion 4.7 -> 2.0 %)."""
+    the one over the negative samples, the latter. A wall only pulls, so a negative wall
+    torque is noise, and the free-motion noise is symmetric: an RMS twice its negative
+    half's is a contact in the first window that rose too slowly to cross the threshold it
+    raised. Consulted once a whole window went by without a contact."""
     if mem[Mem.NEG_N] > 0.0 and mem[Mem.FREE_MS] > 4.0 * mem[Mem.NEG_MS]:
         return mem[Mem.NEG_MS]
     return mem[Mem.FREE_MS]

@@ -1,4 +1,7 @@
-"""TODO."""
+"""The rig's dynamics as the filter models them (docs/model.md): the spring through play,
+belt and its stop, the Kelvin-Voigt or Hunt-Crossley wall and its clip, the drives' lag, and
+the estimated wall force. Accelerations come split as ``a - b r_dot`` with their partials,
+for the integrator's Jacobian."""
 from __future__ import annotations
 
 import math
@@ -9,8 +12,6 @@ from vss_ros.estimator.layout import Cfg, Mem, State
 from vss_ros.model import spring_torque_exact
 
 SUBSTEP_DAMPING = 0.15  # largest h (Dvsa + Dw L^2) / J of a sub-step in contact
-
-
 MAX_SUBSTEPS = 64       # ... reached with at most this many sub-steps
 
 
@@ -125,7 +126,8 @@ def bilinear_force_var(P, L):
     without the term the filter took the contact's onset as knowing xw0 to 0.18 mm after
     30 ms (24 bit, a 3810 N/m wall placed 1 mm near: Kw 10 % off at 5 sd a second later).
     Zero with the position known."""
-    return P[State.KW, State.KW] * P[State.WALL_REST, State.WALL_REST] + P[State.KW, State.WALL_REST] * P[State.KW, State.WALL_REST]
+    kw, xw = State.KW, State.WALL_REST
+    return P[kw, kw] * P[xw, xw] + P[kw, xw] * P[kw, xw]
 
 
 @njit(cache=True)
@@ -150,18 +152,9 @@ def drive(u, cfg, mem, out):
     setpoints ``u`` in effect over it [m/s, rad/s] and the motors' velocity errors at its
     start (velocity minus setpoint), which decay with the rig's first-order lag
     ``drive_time_constant`` (the velocities kept in ``mem``, at the setpoints from the first
-    sample on). ``ekf_predict`` integrates the decaying error exactly over each sub-step:
-    over sub-step j the mean velocity is ``u + e tau/h (1 - exp(-h/tau)) exp(-j h/tau)``.
-    Taken as the setpoints themselves with the lag added to the delay (before stop 19), the
-    motors' motion came out of phase and amplitude by the lag's second order, which a brisk
-    motion reads as a stiffness about the mean position: with the wall's position unknown
-    Kw +0.65 % and the position +0.11 mm, 11-14 sd off, on the ideal 14-bit rig at 1.5 Hz.
-    With the interval's mean velocity given to every sub-step (stops 19-20) the motors'
-    path within a sample was a chord of the lagging one and the spring torque off by a
-    share of the lag's second order in phase with the acceleration, read as a softer,
-    nearer wall, growing with (frequency x sample time)^2: a 3.7 Hz multisine at 400 Hz
-    with the position unknown gave Kw -2.8 % on the ideal rig and -2.0 % at 14 bit, 15 and
-    9 sd off (the lag set to 0 in plant and filter: +0.01 %)."""
+    sample on). ``integrator.integrate`` integrates the decaying error exactly over each
+    sub-step: over sub-step j the mean velocity is
+    ``u + e tau/h (1 - exp(-h/tau)) exp(-j h/tau)``."""
     if math.isnan(u[0]) or math.isnan(u[1]):
         out[0], out[1], out[2], out[3] = u[0], u[1], 0.0, 0.0
         return

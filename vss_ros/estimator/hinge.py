@@ -1,4 +1,5 @@
-"""TODO."""
+"""The contact detector's hinge fit: the wall that starts at ``xw0`` fitted to a window of
+(r, T_w, r_dot) by least squares over a grid of ``xw0`` (docs/estimator.md, contact)."""
 from __future__ import annotations
 
 import math
@@ -86,26 +87,14 @@ def _newest_torque(buf, nbuf, head, L, xc, c, a, b):
 
 @njit(cache=True)
 def hinge_fit(buf, nbuf, head, L, rstep, thr, ncorr):
-    """The wall from the detector's history: the least-squares hinge of ``_hinge_sse`` (the
-    wall's spring and damper starting at ``xw0``), over a grid of ``xw0``. ``head``: the
-    ring slot written next, ``thr`` [Nm] the torque the contact was found above. Returns
-    (xw0 [m], its std [m], the fit's Kw [N/m] and Dw [N s/m], whether the window has a
-    kink); the std is a quarter of the width of the region within 2 sigma of the best fit,
-    ``ncorr`` samples counted as one (the SVF's output is correlated over its delay: with
-    each sample counted, a 12-bit contact found early was fitted 4.2 mm short with +-1.3 mm).
-
-    The hinge is fitted to a free motion without torque of its own, unless that wall does
-    not make the contact the detector found (its torque on the samples found above ``thr``
-    is below it) and a wall on the free motion's own torque (``_free_torque``) does. At 12
-    bit a contact found 0.6 mm in, in a window whose free motion carried +0.03-0.05 Nm,
-    was fitted as a 22 N/m wall from 2.3 mm for 1000 N/m at 11 mm, width 0.83 mm, and the
-    same motion against a wall at 15 mm from 2.5 mm (Kw -2.8 and -6.7 % at 60 s, outside
-    their intervals; now -0.05 and -0.25 %). Not everywhere: at 10 bit the fit on the free
-    motion's torque put the wall 0.13 mm further on average, Kw +0.23 +- 0.67 % at 60 s
-    over the 36 offsets of ``benchmarks/first_contact.py`` instead of +0.11 +- 0.62 %; and
-    with a free-motion damping term (``c r_dot``) instead of the constant an 11-bit wall
-    was fitted 18.8 mm short (Kw -46 %).
-    """
+    """The wall from the detector's window: the least-squares hinge of ``_hinge_sse`` over a
+    grid of ``xw0``. ``head``: the ring slot written next, ``thr`` [Nm] the torque the
+    contact was found above, ``ncorr`` the samples counted as one (the SVF's output is
+    correlated over its delay). Returns (xw0 [m], its std [m], the fit's Kw [N/m] and
+    Dw [N s/m], whether the window has a kink); the std is a quarter of the width of the
+    region within 2 sigma of the best fit. The hinge is fitted to a free motion without
+    torque of its own, unless that wall does not make the contact found (its torque on the
+    newest samples below ``thr``) and one on the free motion's own torque does."""
     rmin, rmax = 1e300, -1e300
     for i in range(nbuf):
         rmin = min(rmin, buf[i, 0])

@@ -1,4 +1,6 @@
-"""TODO."""
+"""Kalman-filter algebra shared by the update and the mechanisms: the Joseph-form scalar
+update with gain masks, the projection of a state onto a bound along the covariance, and
+the scaling of one state's row and column (filterpy's vocabulary: x, P, y, S, K)."""
 from __future__ import annotations
 
 from numba import njit

@@ -1,4 +1,6 @@
-"""TODO."""
+"""Readings that repeat earlier periods bit for bit (a motion periodic in whole samples on
+a rig quieter than an encoder step: a simulation) hold the same errors again: the wall's
+interval given out counts the copies once (docs/estimator.md, repeats)."""
 from __future__ import annotations
 
 import math
@@ -23,17 +25,11 @@ def _same_readings(rec, a, b):
 
 @njit(cache=True)
 def repeats(rec, h, cfg, mem):
-    """The earlier periods the readings of ring slot ``h`` (this sample) repeat bit for bit.
-
-    A recording whose motion is periodic in whole samples on a rig quieter than a step of
-    its encoders (a simulated plant, a well-servoed sine) reads the same counts every period:
-    the same quantisation errors again, not new ones. Taken as new, 30 periods of the
-    report's 0.5 Hz sine at 14 bit / 400 Hz (the place unknown, the wall 1 mm nearer than
-    the prior) put the place 18 um (3 sd) off and Kw's interval held the truth 48 % of the
-    time; the wall 1 mm further read Dw 2.72 [2.35, 3.10] for 2 (at 0.5037 Hz: Kw covered
-    100 %, Dw 2.10 [1.72, 2.47]). The period is searched for every
-    REPEAT_SEARCH s (the last REPEAT_WINDOW samples, the lever moving, found again that many
-    samples back), then followed sample by sample until a reading differs."""
+    """The earlier periods the readings of ring slot ``h`` (this sample) repeat bit for
+    bit. The period is searched for every REPEAT_SEARCH s (the last REPEAT_WINDOW samples,
+    the lever moving, found again that many samples back), then followed sample by sample
+    (a sample repeating one a period back repeats as many periods as that one, plus one)
+    until a reading differs."""
     nr = rec.shape[0]
     fill = int(mem[Mem.REC_FILL])
     p = int(mem[Mem.PERIOD])

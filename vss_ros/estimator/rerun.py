@@ -1,4 +1,7 @@
-"""TODO."""
+"""Re-runs over the filter's record of its last samples: a contact found in the data run
+again from where it began with the wall in the model, a change from its likeliest sample
+with the wall learnt afresh (maximum likelihood over candidate change points), and a slow
+contact's second pass linearised about the estimate at hand (docs/estimator.md)."""
 from __future__ import annotations
 
 import math
@@ -13,11 +16,7 @@ from vss_ros.estimator.update import ekf_update
 from vss_ros.update_law import N_UL
 
 CHANGE_CANDIDATES = 32   # most change points tried when a change is detected
-
-
 RELIN_AFTER = 1.0       # [s] a found contact's Kw took to be known before its second pass
-
-
 RELIN_SPAN = 10.0       # [s] of samples recorded for it (a contact longer ago: no second pass)
 
 
@@ -69,17 +68,13 @@ def reach(mem, buf):
 
 @njit(cache=True)
 def rerun_changed(x, P, rec, h, back_run, cfg, phys, qc, mem, buf):
-    """A changed (or vanished) wall, or a gone one back, detected ``back_run`` samples after
-    the change (a run of samples and the SVF's delay): re-run the samples since the change
-    with the wall learnt afresh from the sample it most likely changed at. That sample is
-    found by likelihood: the recorded samples are run again from the earliest candidate,
-    the old wall kept up to the candidate and learnt afresh from it, for candidates from the
-    run's start back to three SVF delays before it (at most ``CHANGE_CANDIDATES``); the one
-    whose innovations are likeliest wins (the change point's maximum-likelihood estimate).
-    Before, the restart was one SVF delay before the run, often a few samples before the
-    change: the old wall's samples, taken in by a fresh Kw, Dw, left Dw at 100 +- 13 for a
-    true 2 after a 1000 -> 200 N/m step at 10 bit (a fresh start ten samples before the step:
-    Dw 18-23 and 17-21 s to 2 %; on the step itself: Dw 2-3 and 3.7 s)."""
+    """A changed (or vanished) wall, or a gone one back, detected ``back_run`` samples
+    after the change (a run of samples and the SVF's delay): the samples since are run again
+    with the wall learnt afresh from the sample it most likely changed at, the change point's
+    maximum-likelihood estimate among candidates from the run's start back to three SVF
+    delays before it (at most CHANGE_CANDIDATES): the recorded samples are run again from the
+    earliest candidate, the old wall kept up to the candidate and learnt afresh from it, and
+    the candidate whose innovations are likeliest wins."""
     nr = rec.shape[0]
     d = int(math.ceil(cfg[Cfg.SVF_DELAY] / cfg[Cfg.TS]))
     fill = reach(mem, buf)
@@ -107,24 +102,14 @@ def rerun_changed(x, P, rec, h, back_run, cfg, phys, qc, mem, buf):
 
 @njit(cache=True)
 def relinearise(x, P, rec, h, cfg, phys, qc, mem, buf):
-    """A found contact's second pass: once its Kw is known to a third (``PLACE_HOLD_Z``),
-    if that took more than RELIN_AFTER s, the samples since the contact are run again from
-    the same prior (the wall learnt afresh at the prior widths, the place at the contact's
-    width) but linearised about the estimate at hand instead of the contact's hinge fit.
-
-    The wall force ``Kw (r L - xw0)`` is a product of two unknowns, and the trade between
-    them that P carries is built from the linearisation about the estimates of the moment.
-    A contact learnt slowly was linearised for seconds about a Kw and a place far from the
-    truth, and its covariance kept the wrong trade: on the independent plant's second
-    multi-sine (10 bit, a wall 5 mm beyond the rig file's place, contacts 1-4 mm deep, the
-    window of the contact without a kink so the place started at the prior's 10 +- 10 mm)
-    Kw was known to a third 5 s after the contact, at 535 +- 176 N/m, and ended at 664 +- 118
-    N/m for 1000 (covered 11 % of the time); with the second pass 770 +- 193 (covered 98 %),
-    the same wall 1 mm beyond it -2.7 -> +1.5 %. A contact learnt quickly gets none: at the
-    release (0.03-0.3 s after the contact on the random rigs of ``benchmarks/unseen.py``)
-    the estimate is no better a point than the hinge fit (a second pass there moved the
-    share of time covered both ways: 0 / 19 / 77 / 89 -> 25 / 68 / 95 / 100 % on four draws,
-    100 / 100 / 100 -> 70 / 87 / 95 % on three others)."""
+    """A found contact's second pass: once its Kw is known to a third
+    (``update.PLACE_HOLD_Z``), if that took more than RELIN_AFTER s, the samples since the
+    contact are run again from the same prior (the wall learnt afresh at the prior widths,
+    the place at the contact's width) but linearised about the estimate at hand instead of
+    the contact's hinge fit. The wall force ``Kw (r L - xw0)`` is a product of two unknowns,
+    and the trade between them that P carries is built from the linearisation of the moment:
+    a contact learnt slowly keeps the wrong trade without it. A contact learnt quickly gets
+    none (at the release the estimate is no better a point than the hinge fit)."""
     mem[Mem.PASS] = -1.0
     back = int(mem[Mem.SAMPLES] - 1.0 - mem[Mem.CONTACT_SAMPLE])      # samples back to the contact
     if back >= int(mem[Mem.REC_FILL]) - 1 or back * cfg[Cfg.TS] < RELIN_AFTER:
@@ -132,5 +117,5 @@ def relinearise(x, P, rec, h, cfg, phys, qc, mem, buf):
     kw, dw, xw = x[State.KW], x[State.DW], x[State.WALL_REST]
     restore(x, P, rec, (h - back) % rec.shape[0])
     place_wall(x, P, mem, xw, mem[Mem.CONTACT_PLACE_VAR], kw, dw, cfg)
-    mem[Mem.PLACE_FREE] = mem[Mem.CONTACT_PLACE_FREE]         # the place as free (or held) as at the contact
+    mem[Mem.PLACE_FREE] = mem[Mem.CONTACT_PLACE_FREE]   # the place as free as at the contact
     rerun(x, P, rec, h, back, -1, cfg, phys, qc, mem, buf)

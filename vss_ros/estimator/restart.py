@@ -1,4 +1,5 @@
-"""TODO."""
+"""Learning a wall afresh: Kw, Dw back to their prior (at a change, a return, a contact),
+the lever's rate widened where a new wall sets it ringing, a found wall placed."""
 from __future__ import annotations
 
 from numba import njit

@@ -1,4 +1,5 @@
-"""TODO."""
+"""One sample of the filter (record, update, predict, re-run on a detection) and the
+compiled loop over a whole recording."""
 from __future__ import annotations
 
 from numba import njit

@@ -1,4 +1,5 @@
-"""TODO."""
+"""The estimator's Python face: ``Estimator`` holds the kernels' arrays and steps them,
+sample by sample (the live node) or over a whole recording (the offline replay)."""
 from __future__ import annotations
 
 import math

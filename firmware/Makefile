@@ -3,6 +3,8 @@
 #   make -C firmware            build build-mega2560/firmware.elf and print flash / RAM use
 #   make -C firmware host-test  the portable logic with g++ against docs/protocol_vectors.json
 #   make -C firmware sim        the simavr harness (firmware/sim/vss_sim)
+#   make -C firmware limits     vss_limits.h again from vss_ros/link_limits.py (committed;
+#                               test/test_link_limits.py fails while it is out of date)
 BOARD_TAG    = mega
 BOARD_SUB    = atmega2560
 ARDUINO_DIR  = /usr/share/arduino
@@ -16,11 +18,11 @@ CPPFLAGS    += -DDECIMAL_DIG=17 -DVSS_BAUD=$(VSS_BAUD)UL
 LOCAL_CPP_SRCS = vss_link.cpp vss_device.cpp hal_mega.cpp
 ARDUINO_LIBS =
 
-ifeq ($(filter host-test sim clean-host,$(MAKECMDGOALS)),)
+ifeq ($(filter host-test sim limits clean-host,$(MAKECMDGOALS)),)
 include /usr/share/arduino/Arduino.mk
 endif
 
-.PHONY: usage host-test sim
+.PHONY: usage host-test sim limits
 all: usage
 usage: $(OBJDIR)/$(TARGET).elf
 	@avr-size --mcu=atmega2560 -C $(OBJDIR)/$(TARGET).elf | sed -n '/Program/p;/Data/p'
@@ -40,3 +42,6 @@ sim: sim/vss_sim
 sim/vss_sim: sim/vss_sim.c
 	gcc -O2 -Wall -o $@ $< -I/usr/include/simavr -I/usr/include/simavr/parts \
 	  $$(pkg-config --cflags --libs simavr simavrparts) -lelf -lpthread -lutil -lm
+
+limits:
+	python3 ../vss_ros/link_limits.py > vss_limits.h.tmp && mv vss_limits.h.tmp vss_limits.h

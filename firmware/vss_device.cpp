@@ -1,6 +1,8 @@
 // The device's logic (see vss_device.h).
 #include "vss_device.h"
 
+#include "vss_limits.h"
+
 namespace vss {
 
 namespace {
@@ -18,8 +20,9 @@ int32_t clamp(int32_t v, int32_t lim) { return v > lim ? lim : (v < -lim ? -lim 
 }  // namespace
 
 Device::Device(const DeviceConstants &k, WriteFn write)
-    : k_(k), write_(write), seq_(0), bad_frames_(0), rate_(200), scale1_(1), scale2_(1),
-      watchdog_ms_(80), streaming_(false), enabled_(false), latched_(false),
+    : k_(k), write_(write), seq_(0), bad_frames_(0), rate_(SAMPLE_RATE_DEFAULT),
+      scale1_(SCALE_POWER_ON), scale2_(SCALE_POWER_ON), watchdog_ms_(WATCHDOG_MS_DEFAULT),
+      streaming_(false), enabled_(false), latched_(false),
       saturated_(false), homing_(UNHOMED), last_valid_us_(0), now_us_(0), last_cmd_(0),
       sp1_(0), sp2_(0), off1_(0), off2_(0), phase_(P_Q1), phase_ticks_(0), settle_ticks_(0),
       homing_ticks_(0), index_seen_(0) {}
@@ -69,11 +72,11 @@ void Device::on_frame(const Frame &f, uint32_t now_us) {
     case CONFIG: {
       uint16_t s1 = get_u16(p), s2 = get_u16(p + 2), wd = get_u16(p + 4), r = get_u16(p + 6);
       uint8_t bad = 0xFF;
-      if (s1 < 1) bad = 0;
-      else if (s2 < 1) bad = 1;
-      else if (wd < 10 || wd > 1000) bad = 2;
-      else if (!(r == 50 || r == 100 || r == 200 || r == 250 || r == 400 || r == 500 ||
-                 r == 1000)) bad = 3;
+      // the limits of vss_limits.h (vss_ros/link_limits.py: bad_config_field)
+      if (s1 < SCALE_MIN) bad = 0;
+      else if (s2 < SCALE_MIN) bad = 1;
+      else if (wd < WATCHDOG_MS_MIN || wd > WATCHDOG_MS_MAX) bad = 2;
+      else if (!sample_rate_accepted(r)) bad = 3;
       if (bad != 0xFF) {
         error(ERR_BAD_CONFIG, CONFIG, bad);
         break;

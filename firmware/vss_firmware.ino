@@ -4,6 +4,7 @@
 // hal_mega.cpp.
 #include "hal.h"
 #include "vss_device.h"
+#include "vss_limits.h"
 
 static void write_host(const uint8_t *data, uint8_t len) { hal_host_write(data, len); }
 
@@ -22,7 +23,7 @@ static const vss::DeviceConstants RIG = {
 };
 
 static vss::Device device(RIG, write_host);
-static uint16_t rate = 200;
+static uint16_t rate = vss::SAMPLE_RATE_DEFAULT;
 
 void setup() { hal_begin(rate); }
 

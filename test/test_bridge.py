@@ -23,6 +23,7 @@ from sensor_msgs.msg import JointState
 import serial
 
 from vss_ros.link import LinkConfig, State
+from vss_ros.link_limits import WATCHDOG_MS_HOST_MAX, WATCHDOG_MS_MIN
 from vss_ros.nodes.bridge_node import BridgeNode
 from vss_ros.nodes.common import PIPELINE_QOS
 from vss_ros.nodes.controller_node import ControllerNode
@@ -467,6 +468,21 @@ def test_port_that_does_not_exist(tmp_path):
         assert str(tmp_path / 'ttyNOPE') in msg and 'does not exist' in msg
         bench.wait(lambda: any(lvl == DiagnosticStatus.ERROR and 'does not exist' in m
                                for _t, lvl, m, _v in bench.diag), 3.0, 'diagnostics ERROR')
+    finally:
+        bench.close()
+
+
+def test_watchdog_parameter_is_held_to_the_stop_promise(tmp_path):
+    """The node's watchdog_ms range is the link's cap at the rig's 200 Hz."""
+    bench = Bench(tmp_path / 'ttyNOPE')
+    try:
+        b = bench.bridge
+        (rng,) = b.describe_parameter('watchdog_ms').integer_range
+        assert (rng.from_value, rng.to_value) == (WATCHDOG_MS_MIN, WATCHDOG_MS_HOST_MAX)
+        ok = b.set_parameters([Parameter('watchdog_ms', value=WATCHDOG_MS_HOST_MAX)])[0]
+        assert ok.successful and b.session.cfg.watchdog_ms == WATCHDOG_MS_HOST_MAX
+        late = b.set_parameters([Parameter('watchdog_ms', value=WATCHDOG_MS_HOST_MAX + 1)])[0]
+        assert not late.successful and b.session.cfg.watchdog_ms == WATCHDOG_MS_HOST_MAX
     finally:
         bench.close()
 

@@ -5,6 +5,7 @@ import numpy as np
 import pytest
 
 from vss_ros.link import ClockMap, LinkConfig, LinkFault, LinkSession, State
+from vss_ros.link_limits import STOP_WITHIN_MS, WATCHDOG_MS_HOST_MAX, WATCHDOG_MS_MIN
 from vss_ros.protocol import Command, Enable, encode, Homing
 from vss_ros.rig import load_rig, Rig
 from vss_ros_sim.device import DeviceCore, DeviceOptions
@@ -193,6 +194,30 @@ def test_link_config_validation():
         LinkConfig(scale1=0)
     with pytest.raises(ValueError, match='positive'):
         LinkConfig(center_tolerance=math.nan)
+
+
+def test_link_config_refuses_a_watchdog_that_breaks_the_stop_promise():
+    assert LinkConfig(watchdog_ms=WATCHDOG_MS_HOST_MAX).watchdog_ms == 95
+    for wd in (WATCHDOG_MS_HOST_MAX + 1, 1000):
+        with pytest.raises(ValueError, match=rf'stop within {STOP_WITHIN_MS} ms of silence.*'
+                           rf'set watchdog_ms to {WATCHDOG_MS_MIN}\.\.95 ms'):
+            LinkConfig(watchdog_ms=wd)
+    with pytest.raises(ValueError, match='watchdog_ms out of range.*10..95'):
+        LinkConfig(watchdog_ms=WATCHDOG_MS_MIN - 1)
+
+
+def test_a_slower_rig_holds_the_watchdog_to_its_own_cap():
+    """One period of 100 Hz is 10 ms: 95 ms would stop the motors 105 ms after the last
+    command. The session refuses it, at the start and on a new configuration."""
+    slow = RIG.replace(sample_rate=100.0)
+    with pytest.raises(ValueError, match=r'10 ms at 100 Hz.*105 ms.*10\.\.90 ms'):
+        LinkSession(slow, Pipe(), LinkConfig(watchdog_ms=95))
+    session = LinkSession(slow, Pipe(), LinkConfig(watchdog_ms=90))
+    with pytest.raises(ValueError, match=r'10\.\.90 ms'):
+        session.configure(LinkConfig(watchdog_ms=91), 0.0)
+    assert session.cfg.watchdog_ms == 90
+    with pytest.raises(ValueError, match='rig sample_rate 300 Hz.*50, 100, 200'):
+        LinkSession(RIG.replace(sample_rate=300.0), Pipe())
 
 
 def test_link_silent_longer_than_the_timeout_is_stale_then_rehomes():

@@ -30,6 +30,17 @@ from typing import Callable, NamedTuple, Protocol
 
 import numpy as np
 
+from vss_ros.link_limits import (
+    SAMPLE_RATE_DEFAULT,
+    SAMPLE_RATES,
+    SCALE_MAX,
+    SCALE_MIN,
+    STOP_WITHIN_MS,
+    watchdog_max_ms,
+    WATCHDOG_MS_DEFAULT,
+    WATCHDOG_MS_HOST_MAX,
+    WATCHDOG_MS_MIN,
+)
 from vss_ros.protocol import (
     Command,
     Config,
@@ -75,11 +86,15 @@ class LinkFault(RuntimeError):
 
 @dataclass(frozen=True)
 class LinkConfig:
-    """Bridge settings (units in the names' comments)."""
+    """Bridge settings (units in the names' comments; the limits are ``link_limits``'s).
+
+    ``watchdog_ms`` above ``WATCHDOG_MS_HOST_MAX`` is refused: the device would stop the
+    motors later than the link promises. ``check_rate`` holds it to a slower rig's cap.
+    """
 
     scale1: int = 1                  # motor-1 counts/s per setpoint LSB
     scale2: int = 16                 # motor-2 counts/s per setpoint LSB
-    watchdog_ms: int = 80            # device stops the motors after this silence [ms]
+    watchdog_ms: int = WATCHDOG_MS_DEFAULT   # device stops the motors after this silence [ms]
     keepalive: float = 0.02          # [s] longest gap between commands sent while enabled
     command_timeout: float = 0.1     # [s] older user commands are stale: zero is sent
     link_timeout: float = 0.25       # [s] no valid frame for this long: link stale
@@ -92,11 +107,19 @@ class LinkConfig:
     clock_window: float = 5.0        # [s] of the sliding minimum of the clock offset
 
     def __post_init__(self) -> None:
-        checks = (('scale1', 1 <= self.scale1 <= 65535), ('scale2', 1 <= self.scale2 <= 65535),
-                  ('watchdog_ms', 10 <= self.watchdog_ms <= 1000),
-                  ('max_homing_attempts', self.max_homing_attempts >= 1),
-                  ('hello_attempts', self.hello_attempts >= 1))
-        for name, ok in checks:
+        for name in ('scale1', 'scale2'):
+            if not SCALE_MIN <= getattr(self, name) <= SCALE_MAX:
+                raise ValueError(f'link {name} out of range: {getattr(self, name)!r}; the '
+                                 f'device takes {SCALE_MIN}..{SCALE_MAX} counts/s per LSB')
+        if self.watchdog_ms < WATCHDOG_MS_MIN:
+            raise ValueError(f'link watchdog_ms out of range: {self.watchdog_ms!r} ms is '
+                             f'shorter than the device takes; set {WATCHDOG_MS_MIN}..'
+                             f'{WATCHDOG_MS_HOST_MAX} ms')
+        if self.watchdog_ms > WATCHDOG_MS_HOST_MAX:
+            raise ValueError(self._late_stop(SAMPLE_RATE_DEFAULT, WATCHDOG_MS_HOST_MAX,
+                                             ', the cap at that rate and every faster one'))
+        for name, ok in (('max_homing_attempts', self.max_homing_attempts >= 1),
+                         ('hello_attempts', self.hello_attempts >= 1)):
             if not ok:
                 raise ValueError(f'link {name} out of range: {getattr(self, name)!r}')
         for name in ('keepalive', 'command_timeout', 'link_timeout', 'hello_timeout',
@@ -107,6 +130,25 @@ class LinkConfig:
         if self.keepalive * 1000.0 >= self.watchdog_ms:
             raise ValueError(f'keepalive {self.keepalive} s must be shorter than the watchdog '
                              f'{self.watchdog_ms} ms')
+
+    def _late_stop(self, rate: float, cap: int, note: str = '') -> str:
+        period = 1000.0 / rate
+        return (f'link watchdog_ms {self.watchdog_ms} ms breaks the promise that the motors '
+                f'stop within {STOP_WITHIN_MS} ms of silence: the device checks its watchdog '
+                f'once per sample period ({period:g} ms at {rate:g} Hz), so they would stop '
+                f'up to {self.watchdog_ms + period:g} ms after the last command; set '
+                f'watchdog_ms to {WATCHDOG_MS_MIN}..{cap} ms{note}')
+
+    def check_rate(self, sample_rate: float) -> None:
+        """ValueError unless the device takes ``sample_rate`` [Hz] (the rig file's) and
+        this watchdog stops the motors within ``STOP_WITHIN_MS`` at that rate."""
+        if sample_rate not in SAMPLE_RATES:
+            raise ValueError(f'rig sample_rate {sample_rate:g} Hz is not a rate the device '
+                             f'takes; set rig.sample_rate in the rig file to one of '
+                             f'{", ".join(map(str, SAMPLE_RATES))} Hz')
+        cap = watchdog_max_ms(sample_rate)
+        if self.watchdog_ms > cap:
+            raise ValueError(self._late_stop(sample_rate, cap))
 
 
 class Reading(NamedTuple):
@@ -210,6 +252,7 @@ class LinkSession:
         self.rig = rig
         self.tx = transport
         self.cfg = config or LinkConfig()
+        self.cfg.check_rate(rig.sample_rate)
         self.log = log or (lambda level, msg: None)
         self.stats = LinkStats()
         self.state = State.DISCONNECTED
@@ -274,7 +317,9 @@ class LinkSession:
         self.stats.last_error = reason
 
     def configure(self, config: LinkConfig, now: float) -> None:
-        """New settings; scale or watchdog changes are sent to a connected device."""
+        """New settings; scale or watchdog changes are sent to a connected device.
+        ValueError (the settings unchanged) for a watchdog too long at the rig's rate."""
+        config.check_rate(self.rig.sample_rate)
         old, self.cfg = self.cfg, config
         if self.state not in (State.DISCONNECTED, State.HANDSHAKE) and (
                 (old.scale1, old.scale2, old.watchdog_ms)

@@ -10,6 +10,7 @@ ENABLE, HOME, COMMAND; a SAMPLE frame every period once configured. It mirrors
 - Watchdog: armed while enabled; no valid COMMAND for ``watchdog_ms`` -> motors stop,
   WATCHDOG latched, drives disabled, until ENABLE(1). Checked every sample: the motors stop
   within ``watchdog_ms`` + one period (85 ms at the default 80 ms and 200 Hz).
+- CONFIG and power-on values: the limits of ``vss_ros.link_limits``, as the firmware's.
 - Homing: q1 to its reference switch (count ``q1_home``), q2 to its index pulse, which
   comes once per motor revolution (2000 counts = 0.095 rad at the joint); latching the wrong
   pulse (probability ``off_centre``, seeded, or the first ``off_centre_homings`` homings)
@@ -33,6 +34,7 @@ import tty
 import numpy as np
 
 from vss_ros.controller import q1_reference
+from vss_ros.link_limits import bad_config_field, SCALE_POWER_ON, WATCHDOG_MS_DEFAULT
 from vss_ros.protocol import (
     Command,
     Config,
@@ -59,7 +61,6 @@ from vss_ros_sim.plant import Plant, S_Q1, S_Q2, S_R, S_RD, S_V1, S_V2, Wall
 
 FIRMWARE = (1, 0, 0)
 COUNTS_PER_REV = 2000
-SAMPLE_RATES = (50, 100, 200, 250, 400, 500, 1000)
 
 
 @dataclass(frozen=True)
@@ -91,8 +92,8 @@ class DeviceCore:
         self.out = bytearray()
         self.seq = 0
         self.rate = int(round(rig.sample_rate))
-        self.scale = (1, 1)
-        self.watchdog_ms = 80
+        self.scale = (SCALE_POWER_ON, SCALE_POWER_ON)
+        self.watchdog_ms = WATCHDOG_MS_DEFAULT
         self.streaming = False
         self.enabled = False
         self.latched = False
@@ -138,11 +139,9 @@ class DeviceCore:
                              self.rig.output_encoder_bits, self.rate, self.opt.max_rate1,
                              self.opt.max_rate2, self.q1_home))
         elif isinstance(body, Config):
-            bad = [i for i, ok in enumerate((body.scale1 >= 1, body.scale2 >= 1,
-                                             10 <= body.watchdog_ms <= 1000,
-                                             body.sample_rate in SAMPLE_RATES)) if not ok]
-            if bad:
-                self._send(Error(ErrorCode.BAD_CONFIG, 2, bad[0]))
+            bad = bad_config_field(*body)
+            if bad is not None:
+                self._send(Error(ErrorCode.BAD_CONFIG, 2, bad))
                 return
             self.scale = (body.scale1, body.scale2)
             self.watchdog_ms = body.watchdog_ms

@@ -1,5 +1,6 @@
 // The firmware's portable logic on the host (g++): the golden frames shared with the
-// Python codec (docs/protocol_vectors.json), corruption, scaling, watchdog and homing.
+// Python codec (docs/protocol_vectors.json), corruption, scaling, watchdog and homing, the
+// CONFIG limits of vss_limits.h.
 #include <math.h>
 #include <stdio.h>
 #include <string.h>
@@ -8,6 +9,7 @@
 
 #include "vectors.h"
 #include "vss_device.h"
+#include "vss_limits.h"
 #include "vss_link.h"
 
 using namespace vss;
@@ -199,14 +201,14 @@ static void test_session_watchdog_and_scaling() {
   CHECK(out.v2 == 420000, "setpoint clamped to the drive: %ld", (long)out.v2);
   f = frames_sent();
   CHECK(f.size() == 1 && (f[0].payload[14] & ST_SATURATED), "saturated bit");
-  // silence: the watchdog stops the drives within 100 ms and latches
+  // silence: the watchdog stops the drives within STOP_WITHIN_MS and latches
   uint32_t last = t;
   while (d.enabled() && t - last < 200000) {
     t += 5000;
     d.tick(in, t, out);
   }
-  CHECK(!d.enabled() && d.latched() && t - last <= 100000, "watchdog after %lu us",
-        (unsigned long)(t - last));
+  CHECK(!d.enabled() && d.latched() && t - last <= STOP_WITHIN_MS * 1000UL,
+        "watchdog after %lu us", (unsigned long)(t - last));
   CHECK(out.v2 == 0 && !out.drives_enabled, "drives stopped");
   host_send(d, COMMAND, 3001, cmd, 4, t);
   t += 5000;
@@ -217,6 +219,61 @@ static void test_session_watchdog_and_scaling() {
   frames_sent();
 }
 
+// The reply to one CONFIG on a fresh device: -1 for CONFIG_ACK (the values echoed), else
+// the BAD_CONFIG detail (the index of the refused field); -2 for anything else.
+static int config_reply(uint16_t s1, uint16_t s2, uint16_t wd, uint16_t rate) {
+  Device d(K, capture);
+  uint8_t cfg[8];
+  put_u16(cfg, s1); put_u16(cfg + 2, s2); put_u16(cfg + 4, wd); put_u16(cfg + 6, rate);
+  host_send(d, CONFIG, 0, cfg, 8, 0);
+  std::vector<Frame> f = frames_sent();
+  if (f.size() != 1) return -2;
+  if (f[0].type == CONFIG_ACK) return memcmp(f[0].payload, cfg, 8) ? -2 : -1;
+  if (f[0].type == ERROR && f[0].payload[0] == ERR_BAD_CONFIG && f[0].payload[1] == CONFIG)
+    return get_u16(f[0].payload + 2);
+  return -2;
+}
+
+static void test_config_limits() {
+  // power-on: the HELLO reports SAMPLE_RATE_DEFAULT; the watchdog is WATCHDOG_MS_DEFAULT
+  Device d(K, capture);
+  uint8_t hr[1] = {1};
+  host_send(d, HELLO_REQUEST, 0, hr, 1, 0);
+  std::vector<Frame> f = frames_sent();
+  CHECK(f.size() == 1 && get_u16(f[0].payload + 17) == SAMPLE_RATE_DEFAULT &&
+        d.sample_rate() == SAMPLE_RATE_DEFAULT && d.scale2() == SCALE_POWER_ON,
+        "power-on rate %u", d.sample_rate());
+  uint8_t en[1] = {1};
+  host_send(d, ENABLE, 1, en, 1, 0);
+  Inputs in = {0, 0, 0, true, 0, 0};
+  Outputs out;
+  uint32_t t = 0;
+  while (d.enabled() && t < 2000000UL) d.tick(in, t += 1000, out);
+  CHECK(d.latched() && t == WATCHDOG_MS_DEFAULT * 1000UL, "power-on watchdog at %lu us",
+        (unsigned long)t);
+  frames_sent();
+  const uint16_t r = SAMPLE_RATE_DEFAULT;
+  CHECK(config_reply(SCALE_MIN, SCALE_MIN, WATCHDOG_MS_MIN, r) == -1, "lowest values");
+  CHECK(config_reply(0xFFFF, 0xFFFF, WATCHDOG_MS_MAX, r) == -1, "highest values");
+  CHECK(config_reply(SCALE_MIN - 1, 16, 80, r) == 0, "scale1 below SCALE_MIN");
+  CHECK(config_reply(1, SCALE_MIN - 1, 80, r) == 1, "scale2 below SCALE_MIN");
+  CHECK(config_reply(1, 16, WATCHDOG_MS_MIN - 1, r) == 2, "watchdog below the range");
+  CHECK(config_reply(1, 16, WATCHDOG_MS_MAX + 1, r) == 2, "watchdog above the range");
+  // every rate 0 .. 2000 Hz: accepted exactly where sample_rate_accepted says so
+  int accepted = 0, wrong = 0;
+  for (uint32_t hz = 0; hz <= 2000; ++hz) {
+    int want = sample_rate_accepted(uint16_t(hz)) ? -1 : 3;
+    int got = config_reply(1, 16, 80, uint16_t(hz));
+    accepted += want == -1;
+    if (got != want) {
+      ++wrong;
+      printf("rate %lu Hz: reply %d, expected %d\n", (unsigned long)hz, got, want);
+    }
+  }
+  CHECK(wrong == 0 && accepted > 0 && accepted < 2001, "%d rates wrong, %d accepted", wrong,
+        accepted);
+}
+
 int main() {
   test_crc();
   test_vectors();
@@ -225,6 +282,7 @@ int main() {
   test_format();
   test_scaling();
   test_session_watchdog_and_scaling();
+  test_config_limits();
   printf("%d passed, %d failed\n", checks - failures, failures);
   return failures ? 1 : 0;
 }

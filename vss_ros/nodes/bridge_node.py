@@ -27,6 +27,7 @@ import serial
 from std_srvs.srv import SetBool, Trigger
 
 from vss_ros.link import LinkConfig, LinkFault, LinkSession, State
+from vss_ros.link_limits import SCALE_MAX, SCALE_MIN, watchdog_max_ms, WATCHDOG_MS_MIN
 from vss_ros.nodes.common import (
     accept,
     boolean,
@@ -91,13 +92,13 @@ class BridgeNode(Node):
         self.declare_parameter('port', '/dev/ttyACM0', string('serial port of the device'))
         self.declare_parameter('baud', 115200, integer(f'baud rate, one of {BAUDS}',
                                                        BAUDS[0], BAUDS[-1]))
-        self.declare_parameter('scale_q1', d.scale1,
-                               integer('motor-1 counts/s per setpoint LSB', 1, 65535))
-        self.declare_parameter('scale_q2', d.scale2,
-                               integer('motor-2 counts/s per setpoint LSB', 1, 65535))
-        self.declare_parameter('watchdog_ms', d.watchdog_ms,
-                               integer('device watchdog: motors stop after this silence [ms]',
-                                       10, 95))
+        self.declare_parameter('scale_q1', d.scale1, integer(
+            'motor-1 counts/s per setpoint LSB', SCALE_MIN, SCALE_MAX))
+        self.declare_parameter('scale_q2', d.scale2, integer(
+            'motor-2 counts/s per setpoint LSB', SCALE_MIN, SCALE_MAX))
+        self.declare_parameter('watchdog_ms', d.watchdog_ms, integer(
+            'device watchdog: motors stop after this silence [ms]', WATCHDOG_MS_MIN,
+            watchdog_max_ms(self.rig.sample_rate)))
         self.declare_parameter('command_timeout', d.command_timeout,
                                double('commands older than this are stale: zero velocity is '
                                       'sent', 's', 0.005, 1.0))
@@ -161,7 +162,7 @@ class BridgeNode(Node):
                 return refuse(f'{p.name} must be finite, got {p.value}')
         if overrides:
             try:
-                self._link_config(overrides)
+                self._link_config(overrides).check_rate(self.rig.sample_rate)
             except (ValueError, TypeError) as exc:
                 return refuse(str(exc))
         return accept()

@@ -6,6 +6,10 @@ Interchangeable with ``plant_sim``: it publishes ``joint_states`` (SPEC 5.1: q1 
 ``link.LinkSession`` (handshake, homing state machine, scaling, watchdog keep-alive, clock
 mapping); it publishes each sample as it arrives. joint_states are published only in READY
 (homed and centred), so nothing downstream sees homing moves or un-referenced counters.
+The reader is not pyserial's ``serial.threaded.ReaderThread``: that calls its protocol only
+when bytes arrive and serves one open port once, while the session must be polled through
+silence too (hello retries, the keep-alive that feeds the device watchdog, the stale-link
+and reconnect timeouts) and this loop reopens the port with back-off.
 
 ``ros2 run vss_ros bridge --ros-args -p port:=/dev/ttyACM0``. A port that does not exist,
 is held by another process or is not a vss_ros device gives one ERROR line naming the port

@@ -6,6 +6,10 @@ Interchangeable with ``plant_sim``: it publishes ``joint_states`` (SPEC 5.1: q1 
 ``link.LinkSession`` (handshake, homing state machine, scaling, watchdog keep-alive, clock
 mapping); it publishes each sample as it arrives. joint_states are published only in READY
 (homed and centred), so nothing downstream sees homing moves or un-referenced counters.
+The reader is not pyserial's ``serial.threaded.ReaderThread``: that calls its protocol only
+when bytes arrive and serves one open port once, while the session must be polled through
+silence too (hello retries, the keep-alive that feeds the device watchdog, the stale-link
+and reconnect timeouts) and this loop reopens the port with back-off.
 
 ``ros2 run vss_ros bridge --ros-args -p port:=/dev/ttyACM0``. A port that does not exist,
 is held by another process or is not a vss_ros device gives one ERROR line naming the port
@@ -27,6 +31,7 @@ import serial
 from std_srvs.srv import SetBool, Trigger
 
 from vss_ros.link import LinkConfig, LinkFault, LinkSession, State
+from vss_ros.link_limits import SCALE_MAX, SCALE_MIN, watchdog_max_ms, WATCHDOG_MS_MIN
 from vss_ros.nodes.common import (
     accept,
     boolean,
@@ -91,13 +96,13 @@ class BridgeNode(Node):
         self.declare_parameter('port', '/dev/ttyACM0', string('serial port of the device'))
         self.declare_parameter('baud', 115200, integer(f'baud rate, one of {BAUDS}',
                                                        BAUDS[0], BAUDS[-1]))
-        self.declare_parameter('scale_q1', d.scale1,
-                               integer('motor-1 counts/s per setpoint LSB', 1, 65535))
-        self.declare_parameter('scale_q2', d.scale2,
-                               integer('motor-2 counts/s per setpoint LSB', 1, 65535))
-        self.declare_parameter('watchdog_ms', d.watchdog_ms,
-                               integer('device watchdog: motors stop after this silence [ms]',
-                                       10, 95))
+        self.declare_parameter('scale_q1', d.scale1, integer(
+            'motor-1 counts/s per setpoint LSB', SCALE_MIN, SCALE_MAX))
+        self.declare_parameter('scale_q2', d.scale2, integer(
+            'motor-2 counts/s per setpoint LSB', SCALE_MIN, SCALE_MAX))
+        self.declare_parameter('watchdog_ms', d.watchdog_ms, integer(
+            'device watchdog: motors stop after this silence [ms]', WATCHDOG_MS_MIN,
+            watchdog_max_ms(self.rig.sample_rate)))
         self.declare_parameter('command_timeout', d.command_timeout,
                                double('commands older than this are stale: zero velocity is '
                                       'sent', 's', 0.005, 1.0))
@@ -161,7 +166,7 @@ class BridgeNode(Node):
                 return refuse(f'{p.name} must be finite, got {p.value}')
         if overrides:
             try:
-                self._link_config(overrides)
+                self._link_config(overrides).check_rate(self.rig.sample_rate)
             except (ValueError, TypeError) as exc:
                 return refuse(str(exc))
         return accept()

@@ -41,33 +41,19 @@ def _add_rig(p: argparse.ArgumentParser) -> None:
 
 
 def _add_estimator(p: argparse.ArgumentParser) -> None:
-    g = p.add_argument_group('estimator')
-    g.add_argument('--alpha-k', type=float, default=0.0, help='update-law gain for Kw (0: off)')
-    g.add_argument('--alpha-d', type=float, default=0.0, help='update-law gain for Dw (0: off)')
-    g.add_argument('--no-belt-anticipation', action='store_true',
-                   help='use Kvsa instead of the belt-corrected Kvsa_eff')
-    g.add_argument('--wn', type=float, default=None, help='SVF bandwidth [rad/s]')
-    g.add_argument('--svf-damping', type=float, default=None, help='SVF damping ratio a')
-    g.add_argument('--wall-rest-std', type=float, default=None,
-                   help="[m] width of the rig file's wall_rest as a prior: > 0 finds the wall "
-                   'in the data (0: the rig file is exact, the default)')
+    from vss_ros.settings import add_arguments
+    g = p.add_argument_group('estimator (each flag given overrides --estimator-params)')
     g.add_argument('--estimator-params', default=None,
-                   help='ROS 2 parameter file with estimator.* keys (as the node reads)')
+                   help="ROS 2 parameter file with the estimator and svf nodes' parameters "
+                   '(as the nodes read it; documented: config/estimator.yaml)')
+    add_arguments(g)
 
 
 def _estimator_config(args):
-    from vss_ros.ekf import EstimatorConfig
-    from vss_ros.settings import load_estimator_settings
-    from vss_ros.svf import SvfConfig
-    cfg, svf = (load_estimator_settings(args.estimator_params) if args.estimator_params
-                else (EstimatorConfig(), SvfConfig()))
-    cfg = cfg.replace(alpha_k=args.alpha_k, alpha_d=args.alpha_d,
-                      belt_anticipation=not args.no_belt_anticipation)
-    if args.wall_rest_std is not None:
-        cfg = cfg.replace(wall_rest_std=args.wall_rest_std)
-    svf = SvfConfig(wn=args.wn if args.wn is not None else svf.wn,
-                    a=args.svf_damping if args.svf_damping is not None else svf.a)
-    return cfg, svf
+    from vss_ros.settings import given_arguments, load_values, to_configs
+    values = load_values(args.estimator_params) if args.estimator_params else {}
+    values.update(given_arguments(args))
+    return to_configs(values)
 
 
 def cmd_simulate(args) -> int:

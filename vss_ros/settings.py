@@ -1,126 +1,55 @@
 """Estimator and SVF settings as ROS 2 parameters: one table for the node and the tools.
 
-``PARAMETERS`` names every tunable with its unit, range and description; the estimator
-node declares exactly these (with descriptors and ranges) and the offline tools read the
-same names from a parameter file, so a tuning found live replays offline unchanged.
+``PARAMETERS`` is derived from the config dataclasses' declarations (``vss_ros.tunable``):
+the estimator node declares exactly these (with descriptors and ranges), ``vss replay``
+takes each as a flag, and the offline tools read the same names from a parameter file, so
+a tuning found live replays offline unchanged. ``python -m vss_ros.settings --write
+config/estimator.yaml`` writes the documented parameter file from the same table.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, fields
-import math
+import argparse
+from dataclasses import fields
+import difflib
 from pathlib import Path
 
 import yaml
 
-from vss_ros.ekf import EstimatorConfig
+from vss_ros.estimator import EstimatorConfig
+from vss_ros.estimator.config import TUNABLES
 from vss_ros.svf import SvfConfig
+from vss_ros.tunable import field_of, Tunable, tunables_of
 
-
-@dataclass(frozen=True)
-class Param:
-    name: str
-    unit: str
-    low: float | None
-    high: float | None
-    description: str
-    integer: bool = False
-
-
-PARAMETERS = (
-    Param('alpha_k', '1/(Nm s^2)', 0.0, 1e7, 'update-law gain for Kw; 0 disables it'),
-    Param('alpha_d', '1/(Nm)', 0.0, 1e7, 'update-law gain for Dw; 0 disables it'),
-    Param('ul_instrument', '-', None, None,
-          'instrumental-variable update law: regress on q2 rates, not the noisy r rates'),
-    Param('belt_anticipation', '-', None, None, 'use Kvsa_eff = Kvsa Kb / (Kvsa + Kb)'),
-    Param('n_substeps', '-', 1, 64, 'output-dynamics sub-steps per sample (Stoermer-Verlet)',
-          integer=True),
-    Param('torque_noise', 'Nm/sqrt(Hz)', 0.0, 10.0, 'unmodelled output torque (process noise)'),
-    Param('q_velocity_noise', 'rad/s/sqrt(Hz)', 0.0, 10.0, 'drive velocity error'),
-    Param('kvsa_noise', 'Nm/rad/sqrt(s)', 0.0, 1e4, 'Kvsa random walk'),
-    Param('kw_noise', 'N/m/sqrt(s)', 0.0, 1e5, 'Kw random walk (how fast Kw may change)'),
-    Param('dw_noise', 'N s/m/sqrt(s)', 0.0, 1e4, 'Dw random walk'),
-    Param('svf_velocity_noise', 'rad/s', 0.0, 1e3,
-          'std of the SVF r_dot measurement; 0 leaves it unused (its delay biases Dw)'),
-    Param('use_kvsa_measurement', '-', None, None, 'correct Kvsa with Kvsa(q1, q2, r)'),
-    Param('quantisation_aware', '-', None, None,
-          'inflate the output-encoder variance by the samples a quantisation error persists'),
-    Param('quantisation_max_inflation', '-', 1.0, 1e4,
-          'cap of that inflation, in samples at 200 Hz (at a faster rate the same time)'),
-    Param('schedule_tau', 's', 0.01, 1e4, 'decay time of the alpha and Q boosts in contact'),
-    Param('alpha_boost', '-', 1.0, 1e4, 'alpha multiplier at first contact'),
-    Param('q_boost', '-', 1.0, 1e6, 'Kw/Dw process-noise multiplier at first contact'),
-    Param('backlash_width', 'rad', 0.0, 0.5, 'extended model: backlash width'),
-    Param('coulomb_friction_torque', 'Nm', 0.0, 100.0, 'extended model: output dry friction'),
-    Param('belt_damping', 'Nms/rad', 0.0, 1e4, 'extended model: damping parallel to the belt'),
-    Param('spring_saturation_limit', 'rad', 0.0, 1.0,
-          'extended model: spring bottoms out beyond this deflection; 0: never'),
-    Param('spring_saturation_stop_stiffness', 'Nm/rad', 0.0, 1e6,
-          'extended model: bottomed-out stiffness'),
-    Param('hunt_crossley_exponent', '-', 1.0, 2.0, 'extended model: Hunt-Crossley exponent'),
-    Param('sensor_delay', 's', 0.0, 1.0,
-          'extended model: output encoder lag (offline alignment only; the node needs 0)'),
-    Param('kw0', 'N/m', 0.0, 1e6, 'initial Kw'),
-    Param('dw0', 'N s/m', 0.0, 1e5, 'initial Dw'),
-    Param('kw0_std', 'N/m', 1e-3, 1e7, 'initial Kw standard deviation'),
-    Param('dw0_std', 'N s/m', 1e-3, 1e6, 'initial Dw standard deviation'),
-    Param('wall_rest_std', 'm', 0.0, 0.1,
-          "width of the rig file's wall_rest as a prior: > 0 estimates where the wall is "
-          '(found in the data at each contact); 0 takes the rig file as exact'),
-    Param('wall_rest_noise', 'm/sqrt(s)', 0.0, 0.1,
-          'random walk of the wall position just after a contact (decays: schedule_tau)'),
-    Param('contact_threshold', '-', 1.0, 1e3,
-          'contact (or a gone wall back) when the wall torque exceeds this many '
-          'free-motion RMS on top of the frozen quantisation error of a lever at rest'),
-    Param('contact_torque_min', 'Nm', 0.0, 100.0, '... and this torque'),
-    Param('relearn_after', 's', 0.0, 1e4,
-          'out of contact this long: the contact detector watches for a wall nearer than '
-          'the known one; in contact with no wall seen this long: the wall is gone'),
-    Param('unilateral_wall', '-', None, None,
-          'the wall force is clipped at zero (a spring on a string only pulls)'),
-    Param('change_threshold', '-', 1.0, 1e3,
-          'wall change: the torque residual beyond this many of its RMS ...'),
-    Param('change_floor', '-', 0.0, 1.0, '... an RMS of at least this share of the wall torque'),
-    Param('change_time', 's', 0.0, 1e3, '... on one side this long (0: never)'),
-    Param('change_warmup', 's', 0.0, 1e3, 'in contact after a (re)start before the RMS is learnt'),
-    Param('fading_nis', '-', 1.0, 1e6, 'fading: output innovations mean NIS above this ...'),
-    Param('fading_time', 's', 0.0, 10.0, '... over this time constant widens Kw, Dw; 0: never'),
-    Param('torque_noise_learn_time', 's', 0.0, 1e4,
-          'torque_noise raised over this time where the output innovations say it is more '
-          '(never lowered below it); 0: torque_noise as given'),
-    Param('wn', 'rad/s', 1.0, 1e4, 'SVF bandwidth Wn'),
-    Param('svf_damping', '-', 0.05, 5.0, 'SVF damping ratio a'),
-)
+SVF_PARAMETERS = tunables_of(SvfConfig)
+PARAMETERS: tuple[Tunable, ...] = TUNABLES + SVF_PARAMETERS
 BY_NAME = {p.name: p for p in PARAMETERS}
+# names an earlier parameter file may hold, and what they are called now
+RENAMED = {'play_width': 'backlash_width', 'friction_torque': 'coulomb_friction_torque',
+           'spring_limit': 'spring_saturation_limit',
+           'stop_stiffness': 'spring_saturation_stop_stiffness',
+           'wall_exponent': 'hunt_crossley_exponent'}
 
 
 def defaults() -> dict:
-    cfg, svf = EstimatorConfig(), SvfConfig()
-    d = {f.name: getattr(cfg, f.name) for f in fields(cfg)}
-    d['svf_velocity_noise'] = 0.0 if math.isinf(cfg.svf_velocity_noise) \
-        else cfg.svf_velocity_noise
-    d['spring_saturation_limit'] = 0.0 if math.isinf(cfg.spring_saturation_limit) \
-        else cfg.spring_saturation_limit
-    d['wn'] = svf.wn
-    d['svf_damping'] = svf.a
-    return d
+    """Every parameter's default value, by name."""
+    return {p.name: p.default for p in PARAMETERS}
 
 
 def check(name: str, value) -> str | None:
     """Why ``value`` is not acceptable for parameter ``name`` (None if it is)."""
     p = BY_NAME.get(name)
     if p is None:
-        return f'unknown parameter {name!r}'
-    if p.low is None:
-        return None if isinstance(value, bool) else f'{name} must be a bool, got {value!r}'
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
-        return f'{name} must be a number [{p.unit}], got {value!r}'
-    if p.integer and int(value) != value:
-        return f'{name} must be an integer, got {value!r}'
-    if not math.isfinite(value):
-        return f'{name} must be finite, got {value!r}'
-    if not p.low <= value <= p.high:
-        return f'{name} = {value} is outside {p.low} .. {p.high} {p.unit}'
-    return None
+        return unknown(name)
+    return p.check(value)
+
+
+def unknown(name: str) -> str:
+    """The error for a parameter name the estimator does not have."""
+    if name in RENAMED:
+        return f'parameter {name!r} is now called {RENAMED[name]!r}: rename it in the file'
+    close = difflib.get_close_matches(name, BY_NAME, n=1)
+    hint = f'; did you mean {close[0]!r}?' if close else ''
+    return f'unknown parameter {name!r}{hint} (the list: vss replay --help)'
 
 
 def to_configs(values: dict) -> tuple[EstimatorConfig, SvfConfig]:
@@ -131,21 +60,90 @@ def to_configs(values: dict) -> tuple[EstimatorConfig, SvfConfig]:
         reason = check(name, value)
         if reason:
             raise ValueError(reason)
-    kw = {f.name: d[f.name] for f in fields(EstimatorConfig)}
-    kw['n_substeps'] = int(kw['n_substeps'])
-    if kw['svf_velocity_noise'] == 0.0:
-        kw['svf_velocity_noise'] = math.inf
-    if kw['spring_saturation_limit'] == 0.0:
-        kw['spring_saturation_limit'] = math.inf
-    return EstimatorConfig(**kw), SvfConfig(wn=float(d['wn']), a=float(d['svf_damping']))
+    est = {f.name: d[f.name] for f in fields(EstimatorConfig)}
+    est['n_substeps'] = int(est['n_substeps'])
+    svf = {field_of(SvfConfig, p.name): float(d[p.name]) for p in SVF_PARAMETERS}
+    return EstimatorConfig(**est), SvfConfig(**svf)
 
 
 def load_estimator_settings(path: str | Path) -> tuple[EstimatorConfig, SvfConfig]:
-    """Read the estimator's parameters from a ROS 2 parameter file (any node section)."""
+    """The configs of a ROS 2 parameter file (``load_values``)."""
+    return to_configs(load_values(path))
+
+
+def load_values(path: str | Path) -> dict:
+    """The estimator's parameters in a ROS 2 parameter file, by name: the sections of nodes
+    named ``estimator`` or ``svf`` (any namespace) must hold only their parameters (an
+    unknown name is an error that says what it may be), other nodes' sections are
+    skipped."""
     doc = yaml.safe_load(Path(path).read_text()) or {}
     values = {}
-    for section in doc.values():
-        if isinstance(section, dict) and 'ros__parameters' in section:
-            values.update({k: v for k, v in (section['ros__parameters'] or {}).items()
-                           if k in BY_NAME})
-    return to_configs(values)
+    for node, section in doc.items():
+        if not (isinstance(section, dict) and 'ros__parameters' in section):
+            continue
+        params = section['ros__parameters'] or {}
+        ours = str(node).rstrip('/').split('/')[-1] in ('estimator', 'svf', '**')
+        for k, v in params.items():
+            if k in BY_NAME:
+                values[k] = v
+            elif ours and not k.startswith('rig.') and k not in NODE_ONLY:
+                raise ValueError(f'{path}: {node}: {unknown(k)}')
+    return values
+
+
+# the estimator node's own parameters (not estimator settings), allowed in its section
+NODE_ONLY = ('rig_file', 'svf_source', 'svf_node', 'stale_timeout', 'svf_wait_samples',
+             'command_wait_samples', 'enabled', 'use_sim_time', 'truth_topic')
+
+
+def add_arguments(group: argparse._ArgumentGroup, exclude: tuple[str, ...] = ()) -> None:
+    """A flag for each parameter (``--alpha-k``, ``--belt-anticipation`` /
+    ``--no-belt-anticipation``), default None: not given."""
+    for p in PARAMETERS:
+        if p.name in exclude:
+            continue
+        flag = '--' + p.name.replace('_', '-')
+        if p.is_bool:
+            group.add_argument(flag, action=argparse.BooleanOptionalAction, default=None,
+                               help=f'{p.description} (default {p.default})')
+        else:
+            group.add_argument(flag, type=int if p.integer else float, default=None,
+                               metavar=p.unit if p.unit != '-' else 'X',
+                               help=f'{p.describe()}; default {p.default:g}')
+
+
+def given_arguments(args: argparse.Namespace) -> dict:
+    """The parameters given as flags, by name."""
+    return {p.name: getattr(args, p.name) for p in PARAMETERS
+            if getattr(args, p.name, None) is not None}
+
+
+def parameter_file(node: str = '/vsa/estimator', svf_node: str = '/vsa/svf') -> str:
+    """The documented parameter file: every parameter at its default, with unit, range and
+    text."""
+    out = ['# Estimator and SVF tuning (ROS 2 parameter file), every setting at its default.',
+           '# Written by `python -m vss_ros.settings --write config/estimator.yaml` from the',
+           '# declarations in vss_ros/estimator/config.py and vss_ros/svf.py. The estimator and',
+           '# svf nodes read it at launch; `vss replay --estimator-params FILE` reads the same',
+           '# names offline.']
+    for name, params in ((node, TUNABLES), (svf_node, SVF_PARAMETERS)):
+        out += [f'{name}:', '  ros__parameters:']
+        for p in params:
+            value = ('true' if p.default else 'false') if p.is_bool else repr(p.default)
+            out.append(f'    {p.name}: {value}  # {p.describe()}')
+    return '\n'.join(out) + '\n'
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description='print or write the documented parameter file')
+    ap.add_argument('--write', type=Path, help='write it here instead of printing it')
+    args = ap.parse_args()
+    text = parameter_file()
+    if args.write:
+        args.write.write_text(text)
+    else:
+        print(text, end='')
+
+
+if __name__ == '__main__':
+    main()

@@ -13,6 +13,8 @@ from numba import njit
 import numpy as np
 from scipy.linalg import expm
 
+from vss_ros.tunable import tunable, validate
+
 ORDER = 4
 CHANNELS = ('r', 'q1', 'q2')
 SVF_NAMES = tuple(f'{c}{d}' for c in CHANNELS for d in ('', '_dot', '_ddot', '_dddot'))
@@ -32,8 +34,11 @@ def unflatten(values) -> np.ndarray:
 class SvfConfig:
     """SVF tuning: bandwidth ``wn`` [rad/s] and damping ratio ``a``."""
 
-    wn: float = 2.0 * math.pi * 15.0
-    a: float = 0.9
+    wn: float = tunable(2.0 * math.pi * 15.0, 'rad/s', 1.0, 1e4, 'SVF bandwidth Wn')
+    a: float = tunable(0.9, '-', 0.05, 5.0, 'SVF damping ratio a', name='svf_damping')
+
+    def __post_init__(self) -> None:
+        validate(self)
 
 
 def continuous_matrices(wn: float, a: float) -> tuple[np.ndarray, np.ndarray]:

@@ -7,4 +7,5 @@ from vss_ros.estimator.config import ConfigError, EstimatorConfig
 from vss_ros.estimator.layout import N_STATES, State, STATE_NAMES, Z95
 from vss_ros.estimator.streaming import Estimator
 
-__all__ = ['ConfigError', 'Estimator', 'EstimatorConfig', 'N_STATES', 'State', 'STATE_NAMES', 'Z95']
+__all__ = ['ConfigError', 'Estimator', 'EstimatorConfig', 'N_STATES', 'State', 'STATE_NAMES',
+           'Z95']

@@ -3,7 +3,7 @@ kernels' arrays: the configuration vector, the process noise, the initial state,
 memory, the detector's window and the sample record."""
 from __future__ import annotations
 
-from dataclasses import dataclass, fields, replace
+from dataclasses import dataclass, replace
 import math
 
 import numpy as np
@@ -15,6 +15,7 @@ from vss_ros.estimator.restart import FRESH_RATE_STD
 from vss_ros.model import spring_deflection, zero_deflection_stiffness
 from vss_ros.rig import Rig
 from vss_ros.svf import group_delay, SvfConfig
+from vss_ros.tunable import tunable, tunables_of, validate
 
 QUANT_CAP_RATE = 200.0  # [Hz] ``quantisation_max_inflation`` counts samples of this rate
 REPEAT_SEARCH = 0.25    # [s] between searches for it
@@ -26,156 +27,160 @@ class ConfigError(ValueError):
 
 @dataclass(frozen=True)
 class EstimatorConfig:
-    """Tuning of the estimator; every value is live-tunable in the estimator node.
+    """Tuning of the estimator, each setting declared once (``vss_ros.tunable``); every one
+    is a ROS parameter of the estimator node, live-tunable, and a flag of ``vss replay``.
+    Noise values are standard deviations of continuous white noise (per sqrt(s))."""
 
-    Noise values are standard deviations of continuous white noise (per sqrt(s)).
-    """
-
-    belt_anticipation: bool = True
-    alpha_k: float = 0.0            # update-law gain for Kw [1/(Nm s^2)]; 0 disables
-    alpha_d: float = 0.0            # update-law gain for Dw; 0 disables
-    ul_instrument: bool = True      # instrumental-variable update law (see ekf_predict)
-    n_substeps: int = 8             # Stoermer-Verlet sub-steps per sample of the output
-    torque_noise: float = 0.002     # unmodelled torque on the output [Nm/sqrt(Hz)]
-    q_velocity_noise: float = 2e-3  # q1 [m/s / sqrt(Hz)] and q2 [rad/s/sqrt(Hz)] drive error
-    kvsa_noise: float = 5.0         # Kvsa random walk [Nm/rad/sqrt(s)]
-    kw_noise: float = 0.5           # Kw random walk [N/m/sqrt(s)]
-    dw_noise: float = 0.05          # Dw random walk [N s/m/sqrt(s)]
-    svf_velocity_noise: float = math.inf  # std of the SVF r_dot measurement [rad/s]; inf: unused
-    use_kvsa_measurement: bool = True
-    quantisation_aware: bool = True
-    quantisation_max_inflation: float = 200.0  # its cap, in samples at 200 Hz (a time: 1 s)
-    schedule_tau: float = 2.0       # [s] in contact over which boosts decay to 1
-    alpha_boost: float = 1.0        # alpha multiplier at first contact
-    q_boost: float = 100.0          # Kw/Dw process-noise multiplier at first contact
-    # extended model (vss analyze): the effects the estimator can learn; defaults: nominal
-    backlash_width: float = 0.0         # backlash between motor 2 and the lever [rad]
-    coulomb_friction_torque: float = 0.0    # dry friction at the output [Nm]
-    belt_damping: float = 0.0       # Rb parallel to the belt [Nms/rad]
-    spring_saturation_limit: float = math.inf  # spring bottoms out beyond this deflection [rad]
-    spring_saturation_stop_stiffness: float = 5000.0  # stiffness of the bottomed-out spring [Nm/rad]
-    hunt_crossley_exponent: float = 1.0      # Hunt-Crossley exponent (1: Kelvin-Voigt)
-    sensor_delay: float = 0.0       # output-encoder lag [s]: the motor signals are aligned to it
-    kw0: float = 0.0                # initial Kw [N/m] (no prior knowledge: 0)
-    dw0: float = 0.0                # initial Dw [N s/m]
-    kw0_std: float = 3000.0         # initial Kw standard deviation [N/m]
-    dw0_std: float = 50.0           # initial Dw standard deviation [N s/m]
-    wall_rest_std: float = 0.0      # std [m] of the rig file's wall_rest (the prior of xw0);
-                                    # 0: the rig file's wall is exact, as in the report
-    wall_rest_noise: float = 1e-3   # xw0 random walk [m/sqrt(s)] just after a contact was
-                                    # found, decaying as the boosts do (schedule_tau): the
-                                    # wall stays put, its first samples' errors do not
-    contact_threshold: float = 6.0  # contact: wall torque above this many free-motion RMS
-                                    # (on top of a frozen quantisation error's bound)
-    contact_torque_min: float = 0.05  # ... and above this [Nm]
-    relearn_after: float = 0.5      # [s] out of contact after which the contact detector
-                                    # watches for a wall nearer than the known one; no wall
-                                    # seen in contact for this long: the wall is gone
-    unilateral_wall: bool = True    # the wall force is clipped at zero (a string can't push)
-    change_threshold: float = 4.0   # wall change: torque residual beyond this many RMS ...
-    change_floor: float = 0.003     # ... (an RMS of at least this share of the wall torque)
-    change_time: float = 0.15       # ... on one side for this long [s]; 0: never
-    change_warmup: float = 2.0      # [s] in contact after a (re)start before it learns the RMS
-    fading_nis: float = 3.0         # fading: the output innovations' mean NIS above this ...
-    fading_time: float = 0.05       # ... over this time constant [s] widens Kw, Dw; 0: never
-    torque_noise_learn_time: float = 1.0  # [s]: torque_noise raised where the output
-                                    # innovations say it is more (``learn_torque_noise``);
-                                    # 0: torque_noise as given
+    belt_anticipation: bool = tunable(
+        True, '-', None, None, 'use Kvsa_eff = Kvsa Kb / (Kvsa + Kb) (the belt in series)',
+        slot=Cfg.BELT)
+    alpha_k: float = tunable(0.0, '1/(Nm s^2)', 0.0, 1e7, 'update-law gain for Kw',
+                             off='the update law off', slot=Cfg.ALPHA_K)
+    alpha_d: float = tunable(0.0, '1/Nm', 0.0, 1e7, 'update-law gain for Dw',
+                             off='the update law off', slot=Cfg.ALPHA_D)
+    ul_instrument: bool = tunable(
+        True, '-', None, None,
+        'instrumental-variable update law: regress on q2 rates, not the noisy r rates',
+        slot=Cfg.INSTRUMENT)
+    n_substeps: int = tunable(8, '-', 1, 64,
+                              'output-dynamics sub-steps per sample (Stoermer-Verlet)',
+                              integer=True, slot=Cfg.SUBSTEPS)
+    torque_noise: float = tunable(0.002, 'Nm/sqrt(Hz)', 0.0, 10.0,
+                                  'unmodelled output torque (process noise), the least')
+    q_velocity_noise: float = tunable(2e-3, 'rad/s/sqrt(Hz)', 0.0, 10.0,
+                                      'drive velocity error (q1: a hundredth of it, m/s)')
+    kvsa_noise: float = tunable(5.0, 'Nm/rad/sqrt(s)', 0.0, 1e4, 'Kvsa random walk')
+    kw_noise: float = tunable(0.5, 'N/m/sqrt(s)', 0.0, 1e5,
+                              'Kw random walk (how fast Kw may change)')
+    dw_noise: float = tunable(0.05, 'N s/m/sqrt(s)', 0.0, 1e4, 'Dw random walk')
+    svf_velocity_noise: float = tunable(
+        0.0, 'rad/s', 0.0, 1e3, 'std of the SVF r_dot read as a measurement',
+        off='not read (its delay biases Dw)')
+    use_kvsa_measurement: bool = tunable(True, '-', None, None,
+                                         'correct Kvsa with Kvsa(q1, q2, r) of the encoders',
+                                         slot=Cfg.USE_KVSA)
+    quantisation_aware: bool = tunable(
+        True, '-', None, None,
+        'inflate the output-encoder variance by the samples a quantisation error persists',
+        slot=Cfg.QUANT_AWARE)
+    quantisation_max_inflation: float = tunable(
+        200.0, '-', 1.0, 1e4,
+        'cap of that inflation, in samples at 200 Hz (at a faster rate the same time)')
+    schedule_tau: float = tunable(2.0, 's', 0.01, 1e4,
+                                  'decay time of the alpha and Q boosts in contact',
+                                  slot=Cfg.SCHEDULE_TAU)
+    alpha_boost: float = tunable(1.0, '-', 1.0, 1e4, 'alpha multiplier at first contact',
+                                 slot=Cfg.ALPHA_BOOST)
+    q_boost: float = tunable(100.0, '-', 1.0, 1e6,
+                             'Kw/Dw process-noise multiplier at first contact',
+                             slot=Cfg.Q_BOOST)
+    backlash_width: float = tunable(0.0, 'rad', 0.0, 0.5,
+                                    'extended model: play between motor 2 and the lever',
+                                    slot=Cfg.PLAY)
+    coulomb_friction_torque: float = tunable(0.0, 'Nm', 0.0, 100.0,
+                                             'extended model: dry friction at the output',
+                                             slot=Cfg.FRICTION)
+    belt_damping: float = tunable(0.0, 'Nms/rad', 0.0, 1e4,
+                                  'extended model: damping parallel to the belt',
+                                  slot=Cfg.BELT_DAMPING)
+    spring_saturation_limit: float = tunable(
+        0.0, 'rad', 0.0, 1.0, 'extended model: the spring bottoms out beyond this deflection',
+        off='never')
+    spring_saturation_stop_stiffness: float = tunable(
+        5000.0, 'Nm/rad', 0.0, 1e6, 'extended model: bottomed-out spring stiffness',
+        slot=Cfg.STOP_STIFFNESS)
+    hunt_crossley_exponent: float = tunable(1.0, '-', 1.0, 2.0,
+                                            'extended model: Hunt-Crossley exponent '
+                                            '(1: Kelvin-Voigt)', slot=Cfg.EXPONENT)
+    sensor_delay: float = tunable(
+        0.0, 's', 0.0, 1.0,
+        'extended model: output encoder lag (offline alignment only; the node needs 0)')
+    kw0: float = tunable(0.0, 'N/m', 0.0, 1e6, 'initial Kw (no prior knowledge: 0)',
+                         slot=Cfg.KW0)
+    dw0: float = tunable(0.0, 'N s/m', 0.0, 1e5, 'initial Dw', slot=Cfg.DW0)
+    kw0_std: float = tunable(3000.0, 'N/m', 1e-3, 1e7, 'initial Kw standard deviation',
+                             slot=Cfg.KW0_STD)
+    dw0_std: float = tunable(50.0, 'N s/m', 1e-3, 1e6, 'initial Dw standard deviation',
+                             slot=Cfg.DW0_STD)
+    wall_rest_std: float = tunable(
+        0.0, 'm', 0.0, 0.1,
+        "width of the rig file's wall_rest as a prior: > 0 estimates where the wall is "
+        '(found in the data at each contact)', off="the rig file's place is exact",
+        slot=Cfg.WALL_REST_STD)
+    wall_rest_noise: float = tunable(
+        1e-3, 'm/sqrt(s)', 0.0, 0.1,
+        'random walk of the wall place just after a contact (decays over 1 s in contact)')
+    contact_threshold: float = tunable(
+        6.0, '-', 1.0, 1e3,
+        'contact (or a gone wall back) when the wall torque exceeds this many free-motion '
+        'RMS on top of the frozen quantisation error of a lever at rest', slot=Cfg.CONTACT_K)
+    contact_torque_min: float = tunable(0.05, 'Nm', 0.0, 100.0, '... and this torque',
+                                        slot=Cfg.CONTACT_MIN)
+    relearn_after: float = tunable(
+        0.5, 's', 0.0, 1e4,
+        'out of contact this long: the contact detector watches for a wall nearer than the '
+        'known one; in contact with no wall seen this long: the wall is gone',
+        slot=Cfg.RELEARN_AFTER)
+    unilateral_wall: bool = tunable(True, '-', None, None,
+                                    'the wall force is clipped at zero (a string only pulls)',
+                                    slot=Cfg.UNILATERAL)
+    change_threshold: float = tunable(
+        4.0, '-', 1.0, 1e3, 'wall change: the torque residual beyond this many of its RMS ...',
+        slot=Cfg.CHANGE_Z)
+    change_floor: float = tunable(0.003, '-', 0.0, 1.0,
+                                  '... an RMS of at least this share of the wall torque',
+                                  slot=Cfg.CHANGE_FLOOR)
+    change_time: float = tunable(0.15, 's', 0.0, 1e3, '... on one side this long',
+                                 off='never', slot=Cfg.CHANGE_TIME)
+    change_warmup: float = tunable(2.0, 's', 0.0, 1e3,
+                                   'in contact after a (re)start before the RMS is learnt',
+                                   slot=Cfg.CHANGE_WARMUP)
+    fading_nis: float = tunable(3.0, '-', 1.0, 1e6,
+                                'fading: output innovations mean NIS above this ...',
+                                slot=Cfg.FADE_NIS)
+    fading_time: float = tunable(0.05, 's', 0.0, 10.0,
+                                 '... over this time constant widens Kw, Dw', off='never',
+                                 slot=Cfg.FADE_TIME)
+    torque_noise_learn_time: float = tunable(
+        1.0, 's', 0.0, 1e4,
+        'torque_noise raised over this time where the output innovations say it is more '
+        '(never lowered below it)', off='torque_noise as given', slot=Cfg.TN_LEARN_TIME)
 
     def __post_init__(self) -> None:
-        for f in fields(self):
-            v = getattr(self, f.name)
-            if isinstance(v, bool) or f.name in ('belt_anticipation', 'use_kvsa_measurement',
-                                                  'quantisation_aware', 'ul_instrument',
-                                                  'unilateral_wall'):
-                if not isinstance(v, bool):
-                    raise ConfigError(f'{f.name} must be true or false, got {v!r}')
-                continue
-            if not isinstance(v, (int, float)) or math.isnan(v):
-                raise ConfigError(f'{f.name} must be a number, got {v!r}')
-            if f.name == 'spring_saturation_limit':
-                if v <= 0.0:
-                    raise ConfigError(f'spring_saturation_limit must be > 0 (inf: none), got {v}')
-                continue
-            if f.name == 'svf_velocity_noise':
-                if v <= 0.0:
-                    raise ConfigError('svf_velocity_noise must be > 0 (inf disables it), '
-                                      f'got {v}')
-                continue
-            if math.isinf(v):
-                raise ConfigError(f'{f.name} must be finite, got {v}')
-            if f.name in ('kw0', 'dw0'):
-                continue
-            if v < 0.0:
-                raise ConfigError(f'{f.name} must be >= 0, got {v}')
-        if int(self.n_substeps) != self.n_substeps or not 1 <= self.n_substeps <= 64:
-            raise ConfigError(f'n_substeps must be an integer 1..64, got {self.n_substeps}')
-        if self.schedule_tau <= 0.0:
-            raise ConfigError(f'schedule_tau must be > 0 s, got {self.schedule_tau}')
-        if self.alpha_boost < 1.0 or self.q_boost < 1.0:
-            raise ConfigError('alpha_boost and q_boost must be >= 1 (they decay to 1)')
-        if self.quantisation_max_inflation < 1.0:
-            raise ConfigError('quantisation_max_inflation must be >= 1')
-        if self.kw0_std <= 0.0 or self.dw0_std <= 0.0:
-            raise ConfigError('kw0_std and dw0_std must be > 0')
-        if not 1.0 <= self.hunt_crossley_exponent <= 2.0:
-            raise ConfigError(f'hunt_crossley_exponent must be within 1..2, got {self.hunt_crossley_exponent}')
+        validate(self, ConfigError)
 
     def replace(self, **changes) -> EstimatorConfig:
         return replace(self, **changes)
 
 
+TUNABLES = tunables_of(EstimatorConfig)
+
+
 def kernel_config(rig: Rig, cfg: EstimatorConfig, svf: SvfConfig | None = None) -> np.ndarray:
-    """Pack rig and tuning into the kernels' configuration vector; ``svf``: the filter
-    behind the update-law inputs (its delay matters to the contact and change detectors)."""
+    """Pack rig and tuning into the kernels' configuration vector (``layout.Cfg``);
+    ``svf``: the filter behind the update-law inputs (its delay matters to the contact and
+    change detectors). Settings with a ``slot`` go in as they are (bools as 1 or 0)."""
     svf = svf or SvfConfig()
     c = np.zeros(N_CFG)
+    for t in TUNABLES:
+        if t.slot is not None:
+            c[t.slot] = float(getattr(cfg, t.name))
     c[Cfg.TS] = rig.ts
-    c[Cfg.SUBSTEPS] = cfg.n_substeps
-    c[Cfg.BELT] = 1.0 if cfg.belt_anticipation else 0.0
-    c[Cfg.ALPHA_K] = cfg.alpha_k
-    c[Cfg.ALPHA_D] = cfg.alpha_d
     c[Cfg.R_STEP] = rig.r_resolution
     c[Cfg.Q1_STEP] = rig.q1_resolution
     c[Cfg.Q2_STEP] = rig.q2_resolution
-    c[Cfg.QUANT_AWARE] = 1.0 if cfg.quantisation_aware else 0.0
     # the cap is a time: as many samples of the report's rate (QUANT_CAP_RATE), so the same
     # recording sampled faster is not read as one whose errors persist for less time
-    c[Cfg.QUANT_MAX] = cfg.quantisation_max_inflation * max(1.0, rig.sample_rate / QUANT_CAP_RATE)
-    c[Cfg.R_DOT_NOISE] = cfg.svf_velocity_noise
-    c[Cfg.USE_KVSA] = 1.0 if cfg.use_kvsa_measurement else 0.0
-    c[Cfg.SCHEDULE_TAU] = cfg.schedule_tau
-    c[Cfg.ALPHA_BOOST] = cfg.alpha_boost
-    c[Cfg.Q_BOOST] = cfg.q_boost
+    c[Cfg.QUANT_MAX] = cfg.quantisation_max_inflation * max(1.0, rig.sample_rate
+                                                           / QUANT_CAP_RATE)
+    c[Cfg.R_DOT_NOISE] = cfg.svf_velocity_noise or math.inf
     c[Cfg.KVSA_FLOOR] = 1e-3
-    c[Cfg.INSTRUMENT] = 1.0 if cfg.ul_instrument else 0.0
-    c[Cfg.PLAY] = cfg.backlash_width
-    c[Cfg.FRICTION] = cfg.coulomb_friction_torque
-    c[Cfg.BELT_DAMPING] = cfg.belt_damping
-    c[Cfg.SPRING_LIMIT] = cfg.spring_saturation_limit
-    c[Cfg.STOP_STIFFNESS] = cfg.spring_saturation_stop_stiffness
-    c[Cfg.EXPONENT] = cfg.hunt_crossley_exponent
-    c[Cfg.WALL_REST_STD] = cfg.wall_rest_std
-    c[Cfg.CONTACT_K] = cfg.contact_threshold
-    c[Cfg.CONTACT_MIN] = cfg.contact_torque_min
-    c[Cfg.RELEARN_AFTER] = cfg.relearn_after
-    c[Cfg.KW0_STD] = cfg.kw0_std
-    c[Cfg.DW0_STD] = cfg.dw0_std
+    c[Cfg.SPRING_LIMIT] = cfg.spring_saturation_limit or math.inf
     c[Cfg.WALL_REST] = rig.wall_rest
-    c[Cfg.UNILATERAL] = 1.0 if cfg.unilateral_wall else 0.0
     c[Cfg.SVF_DELAY] = group_delay(svf.wn, svf.a)
-    c[Cfg.CHANGE_Z] = cfg.change_threshold
-    c[Cfg.CHANGE_TIME] = cfg.change_time
-    c[Cfg.CHANGE_WARMUP] = cfg.change_warmup
-    c[Cfg.CHANGE_FLOOR] = cfg.change_floor
-    c[Cfg.KW0] = cfg.kw0
-    c[Cfg.DW0] = cfg.dw0
-    c[Cfg.FADE_NIS] = cfg.fading_nis
-    c[Cfg.FADE_TIME] = cfg.fading_time
-    c[Cfg.TN_LEARN_TIME] = cfg.torque_noise_learn_time
     c[Cfg.REPEAT_EVERY] = max(1.0, round(REPEAT_SEARCH / rig.ts))
-    # the drives' lag (``drive``, ``ekf_predict``): its time constant and the velocity
-    # error's decay over one sample (0: no lag)
+    # the drives' lag (``dynamics.drive``): its time constant and the velocity error's
+    # decay over one sample (0: no lag)
     tau = rig.drive_time_constant
     c[Cfg.DRIVE_TAU] = tau
     c[Cfg.DRIVE_DECAY] = math.exp(-rig.ts / tau) if tau > 0.0 else 0.0

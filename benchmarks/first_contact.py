@@ -22,7 +22,7 @@ import time
 
 import numpy as np
 
-from vss_ros.ekf import EstimatorConfig, IDW, IKW, IXW
+from vss_ros.estimator import EstimatorConfig, State
 from vss_ros.pipeline import estimate
 from vss_ros.profiles import Profile
 from vss_ros_sim.plant import simulate, Wall
@@ -47,9 +47,9 @@ def run(job: tuple[int, float, int]) -> list[float]:
     k0 = int(np.searchsorted(res.t, res.first_contact()))
     idx = [k0 + 1, k0 + int(0.3 * rig.sample_rate), int(10.0 * rig.sample_rate),
            len(rec.t) - 1]
-    err = [1e3 * (res.x[i, IXW] - rest) for i in idx]
-    sd = [1e3 * np.sqrt(res.var[i, IXW]) for i in idx]
-    return err + sd + [res.x[idx[1], IDW], 100.0 * (res.x[-1, IKW] / KW - 1.0)]
+    err = [1e3 * (res.x[i, State.WALL_REST] - rest) for i in idx]
+    sd = [1e3 * np.sqrt(res.var[i, State.WALL_REST]) for i in idx]
+    return err + sd + [res.x[idx[1], State.DW], 100.0 * (res.x[-1, State.KW] / KW - 1.0)]
 
 
 def main() -> None:

@@ -43,7 +43,7 @@ import time
 
 import numpy as np
 
-from vss_ros.ekf import EstimatorConfig, IDW, IKW, IR
+from vss_ros.estimator import EstimatorConfig, State
 from vss_ros.pipeline import estimate
 from vss_ros.profiles import Profile
 from vss_ros_sim.effects import Effects
@@ -91,10 +91,10 @@ def lean(args: tuple) -> tuple[float, float, float, float]:
     res = estimate(told, rec.t, y, rec.t, rec.u, EstimatorConfig(**settings))
     late = rec.t >= 10.0
     touch = late & (rec.truth[:, I_C] > 0.0)
-    err = res.x[touch, IR] - rec.truth[touch, I_R]
+    err = res.x[touch, State.R] - rec.truth[touch, I_R]
     lag = -np.polyfit(rec.truth[touch, I_RD], err, 1)[0] * 1e3
-    cover = coverage(res.dw[late], res.var[late, IDW], DW)
-    return res.dw[-1], float(np.sqrt(res.var[-1, IDW])), cover, lag
+    cover = coverage(res.dw[late], res.var[late, State.DW], DW)
+    return res.dw[-1], float(np.sqrt(res.var[-1, State.DW])), cover, lag
 
 
 # (label, bits, rate [Hz], parasitic effects); disturbances in units of torque_noise
@@ -116,8 +116,8 @@ def noisier(args: tuple) -> tuple[float, ...]:
                    EstimatorConfig(torque_noise_learn_time=learn))
     late = rec.t >= 10.0
     return (res.restarts().size, 100.0 * (res.kw[-1] - 1000.0) / 1000.0,
-            coverage(res.kw[late], res.var[late, IKW], 1000.0), res.dw[-1],
-            coverage(res.dw[late], res.var[late, IDW], DW), res.torque_noise)
+            coverage(res.kw[late], res.var[late, State.KW], 1000.0), res.dw[-1],
+            coverage(res.dw[late], res.var[late, State.DW], DW), res.torque_noise)
 
 
 def main() -> None:

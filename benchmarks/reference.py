@@ -25,7 +25,7 @@ import time
 import numpy as np
 
 from vss_ros.bag import read_recording
-from vss_ros.ekf import EstimatorConfig, IDW, IKW
+from vss_ros.estimator import EstimatorConfig, State
 from vss_ros.pipeline import EstimateResult
 from vss_ros.replay import replay
 from vss_ros.rig import DEFAULT_RIG, load_rig
@@ -131,8 +131,8 @@ def run(case: Case) -> tuple:
     contact = delta > 0.0
     change = rec.walls[-1].t
     late = (t >= (change + 0.5 if change > 0 else 10.0)) & contact
-    kc = coverage(res.kw[late], res.var[late, IKW], kw_true[late])
-    dc = coverage(res.dw[late], res.var[late, IDW], dw_true[late])
+    kc = coverage(res.kw[late], res.var[late, State.KW], kw_true[late])
+    dc = coverage(res.dw[late], res.var[late, State.DW], dw_true[late])
     after = t >= change
     to2 = (time_to_2pc(t[after], res.kw[after], kw_true[-1], change, 1.0 / case.rate)
            if change > 0 else np.nan)

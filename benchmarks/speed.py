@@ -9,7 +9,7 @@ import time
 
 import numpy as np
 
-from vss_ros.ekf import Estimator, EstimatorConfig
+from vss_ros.estimator import Estimator, EstimatorConfig
 from vss_ros.pipeline import estimate
 from vss_ros.rig import load_rig
 from vss_ros.svf import StateVariableFilter
@@ -48,7 +48,8 @@ def main() -> None:
         t = best_of(live_loop, 3) / 4000
         print(f'{label:18s}: one live sample (SVF + update-law inputs + EKF update/predict, '
               f'the Python calls the node makes) {1e6 * t:6.1f} us')
-    from vss_ros.ekf import ekf_predict, ekf_update
+    from vss_ros.estimator.predict import ekf_predict
+    from vss_ros.estimator.update import ekf_update
     from vss_ros.update_law import N_UL
     est = Estimator(rig, EstimatorConfig(alpha_k=300.0, alpha_d=300.0))
     est.step(np.array([0.1, 0.019, 0.11, np.nan]), u, np.full(N_UL, np.nan))
@@ -57,7 +58,7 @@ def main() -> None:
     yv, sv = np.empty(5), np.empty(5)
     ul = np.array([0.01, 0.1, 0.2, 0.1, 0.2, 1.0, 0.1])
     zz = np.array([0.1, 0.019, 0.11, 0.0])
-    u4 = np.array([u[0], u[1], 0.0, 0.0])    # setpoints, the drives at them (``ekf._drive``)
+    u4 = np.array([u[0], u[1], 0.0, 0.0])    # setpoints, the drives at them (``drive``)
 
     def kernel_loop(n=20000):
         for _ in range(n):

@@ -15,7 +15,7 @@ import time
 
 import numpy as np
 
-from vss_ros.ekf import EstimatorConfig, IDW, IKW
+from vss_ros.estimator import EstimatorConfig, State
 from vss_ros.pipeline import estimate
 from vss_ros.profiles import Profile
 from vss_ros.rig import load_rig, Rig
@@ -100,8 +100,8 @@ def run(c: Case, seed_offset: int = 0) -> dict:
     after = rec.t >= t0
     t2 = time_to_2pc(rec.t[after], kw[after], c.kw, t0, c.rig.ts)
     late = rec.t >= t0 + 0.5
-    cover = coverage(kw[late], res.var[late, IKW], c.kw)
-    cover_dw = coverage(res.dw[late], res.var[late, IDW], c.dw)
+    cover = coverage(kw[late], res.var[late, State.KW], c.kw)
+    cover_dw = coverage(res.dw[late], res.var[late, State.DW], c.dw)
     restarts = [float(t) for t in res.restarts() if t >= t0 - 1.0]
     return {'t2': t2, 'kw': kw[-1], 'kw_err': (kw[-1] - c.kw) / c.kw, 'dw': res.dw[-1],
             'dw_err': (res.dw[-1] - c.dw) / c.dw, 'cover': cover, 'cover_dw': cover_dw,

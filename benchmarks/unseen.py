@@ -26,7 +26,7 @@ import time
 
 import numpy as np
 
-from vss_ros.ekf import EstimatorConfig, IKW
+from vss_ros.estimator import EstimatorConfig, State
 from vss_ros.pipeline import estimate
 from vss_ros.profiles import Profile
 from vss_ros_sim.effects import Effects
@@ -67,9 +67,9 @@ def run(k: int, duration: float = 30.0, torque: float = 0.0) -> dict:
     found = res.first_contact()
     d['delay'] = np.inf if found is None else found - d['t_contact']
     d['kw_err'] = float(res.kw[-1] / d['kw'] - 1.0)
-    d['kw_sd'] = float(np.sqrt(res.var[-1, IKW]) / d['kw'])
+    d['kw_sd'] = float(np.sqrt(res.var[-1, State.KW]) / d['kw'])
     late = rec.t >= (found if found is not None else duration) + 0.5
-    d['cover'] = coverage(res.kw[late], res.var[late, IKW], d['kw']) if late.any() else 0.0
+    d['cover'] = coverage(res.kw[late], res.var[late, State.KW], d['kw']) if late.any() else 0.0
     return d
 
 

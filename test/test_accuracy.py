@@ -7,7 +7,7 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from vss_ros.ekf import EstimatorConfig
+from vss_ros.estimator import EstimatorConfig
 from vss_ros.pipeline import estimate
 from vss_ros.profiles import Profile
 from vss_ros_sim.plant import simulate, Wall

@@ -2,7 +2,7 @@
 import subprocess
 import sys
 
-CORE = ['vss_ros.rig', 'vss_ros.model', 'vss_ros.svf', 'vss_ros.ekf', 'vss_ros.update_law',
+CORE = ['vss_ros.rig', 'vss_ros.model', 'vss_ros.svf', 'vss_ros.estimator', 'vss_ros.update_law',
         'vss_ros.pipeline', 'vss_ros.controller', 'vss_ros.profiles', 'vss_ros.bag',
         'vss_ros.replay', 'vss_ros.settings', 'vss_ros.cli', 'vss_ros.analysis.analyze',
         'vss_ros.analysis.cli', 'vss_ros.analysis.report', 'vss_ros_sim.hidden',

@@ -5,26 +5,11 @@ import numpy as np
 from numpy.testing import assert_allclose
 import pytest
 
-from vss_ros.ekf import (
-    C_KVSA_FLOOR,
-    C_SVF_DELAY,
-    ConfigError,
-    ekf_predict,
-    ekf_update,
-    Estimator,
-    EstimatorConfig,
-    IDW,
-    IK,
-    IKW,
-    IQE,
-    IR,
-    IXW,
-    kernel_config,
-    N_STATES,
-    new_aux,
-    new_history,
-    process_noise,
-)
+from vss_ros.estimator import ConfigError, Estimator, EstimatorConfig, N_STATES, State
+from vss_ros.estimator.config import kernel_config, new_history, new_memory, process_noise
+from vss_ros.estimator.layout import Cfg
+from vss_ros.estimator.predict import ekf_predict
+from vss_ros.estimator.update import ekf_update
 from vss_ros.model import spring_deflection, zero_deflection_stiffness
 from vss_ros.rig import load_rig
 from vss_ros.svf import group_delay, SvfConfig
@@ -38,7 +23,7 @@ def _predict(x, cfg, u=(0.001, 0.2, 0.0004, -0.03),
     x = np.array(x, dtype=float)
     P = np.eye(N_STATES)
     F = ekf_predict(x, P, np.array(u), np.array(ul), kernel_config(RIG, cfg), phys,
-                    process_noise(cfg, RIG), new_aux(found=True), new_history(RIG))
+                    process_noise(cfg, RIG), new_memory(found=True), new_history(RIG))
     return x, F
 
 
@@ -74,7 +59,7 @@ def test_covariance_stays_symmetric_positive_definite(std):
                       np.nan])
         _, P = est.step(z + [rng.normal(0, 1e-5), 0, 0, 0], [0.0, 0.0], [np.nan] * 7)
         assert_allclose(P, P.T, atol=0.0)
-    keep = [i for i in range(N_STATES) if std > 0.0 or i != IXW]
+    keep = [i for i in range(N_STATES) if std > 0.0 or i != State.WALL_REST]
     # on the correlations (the variances span 1e-12 .. 1e7: on P itself a positive definite
     # matrix can show an eigenvalue of -1e-26)
     Pk = P[np.ix_(keep, keep)]
@@ -89,8 +74,8 @@ def test_out_of_contact_the_wall_estimate_holds():
         x, P = est.step([0.02 + 1e-3 * math.sin(k * 0.1), 0.019, 0.021, np.nan],
                         [0.0, 0.1 * math.cos(k * 0.1)], [1.0, 0.5, 0.5, 0.5, 0.5, 0.0, 0.02])
     assert not est.contact
-    assert x[IKW] == 700.0 and x[IDW] == 3.0
-    assert P[IKW, IKW] == pytest.approx(EstimatorConfig().kw0_std ** 2)
+    assert x[State.KW] == 700.0 and x[State.DW] == 3.0
+    assert P[State.KW, State.KW] == pytest.approx(EstimatorConfig().kw0_std ** 2)
 
 
 def test_missing_sample_predicts_only():
@@ -100,15 +85,15 @@ def test_missing_sample_predicts_only():
     P_before = est.P.copy()
     est.predict([0.0, 0.1], [np.nan] * 7)
     assert est.x[3] == pytest.approx(x_before[3] + 0.1 * RIG.ts)
-    assert est.P[IR, IR] > P_before[IR, IR]
+    assert est.P[State.R, State.R] > P_before[State.R, State.R]
 
 
 @pytest.mark.parametrize('bad,match', [
-    (dict(alpha_k=-1.0), 'alpha_k must be >= 0'),
+    (dict(alpha_k=-1.0), r'alpha_k = -1.0 is outside 0 \.\. 1e\+07'),
     (dict(alpha_d=math.nan), 'alpha_d must be a number'),
     (dict(n_substeps=0), 'n_substeps'),
     (dict(belt_anticipation=1), 'belt_anticipation must be true or false'),
-    (dict(svf_velocity_noise=0.0), 'svf_velocity_noise must be > 0'),
+    (dict(svf_velocity_noise=math.inf), r'svf_velocity_noise must be finite.*0: not read'),
     (dict(schedule_tau=0.0), 'schedule_tau'),
 ])
 def test_bad_settings_are_refused_with_the_reason(bad, match):
@@ -121,11 +106,11 @@ def test_detectors_take_the_delay_of_the_svf_they_are_fed_by():
     actually running (a literal 0.038 s before, whatever Wn the SVF had)."""
     slow = SvfConfig(wn=2.0 * math.pi * 5.0, a=0.9)
     est = Estimator(RIG, EstimatorConfig(), slow)
-    assert est.cfg[C_SVF_DELAY] == pytest.approx(group_delay(slow.wn, slow.a))
-    assert est.cfg[C_SVF_DELAY] == pytest.approx(0.1146, abs=1e-4)
+    assert est.cfg[Cfg.SVF_DELAY] == pytest.approx(group_delay(slow.wn, slow.a))
+    assert est.cfg[Cfg.SVF_DELAY] == pytest.approx(0.1146, abs=1e-4)
     est.configure(EstimatorConfig(change_time=0.2))         # retuned: the SVF stays
-    assert est.cfg[C_SVF_DELAY] == pytest.approx(group_delay(slow.wn, slow.a))
-    assert kernel_config(RIG, EstimatorConfig())[C_SVF_DELAY] == pytest.approx(
+    assert est.cfg[Cfg.SVF_DELAY] == pytest.approx(group_delay(slow.wn, slow.a))
+    assert kernel_config(RIG, EstimatorConfig())[Cfg.SVF_DELAY] == pytest.approx(
         group_delay(SvfConfig().wn, SvfConfig().a))
 
 
@@ -145,14 +130,14 @@ def test_kvsa_reading_noise_is_propagated_at_the_springs_own_deflection(belt):
     x = np.array([z[0], 0.0, z[1], z[2], reading(z[1], z[2] - z[0]), 0.0, 0.0, 0.01, 0.0])
     P = np.eye(N_STATES) * 1e-12
     y, s = np.empty(5), np.empty(5)
-    ekf_update(x, P, z, kc, phys, new_aux(), y, s)
+    ekf_update(x, P, z, kc, phys, new_memory(), y, s)
     h = 1e-7
     dq1 = (reading(z[1] + h, 0.06) - reading(z[1] - h, 0.06)) / (2 * h)
     dphi = (reading(z[1], 0.06 + h) - reading(z[1], 0.06 - h)) / (2 * h)
     km = reading(z[1], 0.06)
     R = ((dq1 * RIG.q1_resolution) ** 2
          + dphi ** 2 * (RIG.q2_resolution ** 2 + RIG.r_resolution ** 2)) / 12.0
-    R += (kc[C_KVSA_FLOOR] * (1.0 + km)) ** 2
+    R += (kc[Cfg.KVSA_FLOOR] * (1.0 + km)) ** 2
     # and the pivot encoder's persistent error (state q1_error: a fresh one, step^2 / 12)
     R += (dq1 * RIG.q1_resolution) ** 2 / 12.0
     assert s[4] - 1e-12 == pytest.approx(R, rel=1e-4)
@@ -174,8 +159,8 @@ def test_pivot_error_is_kept_while_parked_and_drawn_anew_once_the_pivot_moves():
     var = []
     for k in range(400):                                      # parked
         x, P = sample(0.019 + 0.3 * step * math.sin(0.2 * k), k)
-        var.append(P[IQE, IQE])
-        assert x[IQE] == 0.0
+        var.append(P[State.Q1_ERROR, State.Q1_ERROR])
+        assert x[State.Q1_ERROR] == 0.0
     assert var[0] == pytest.approx(fresh) and np.all(np.diff(var) <= 1e-30)
     # moving 3 steps per sample (the pivot driven to a new Kvsa): drawn anew at every sample
     q1 = 0.019
@@ -183,8 +168,9 @@ def test_pivot_error_is_kept_while_parked_and_drawn_anew_once_the_pivot_moves():
         q1 += 3.0 * step
         _, P = est.step([0.05, round(q1 / step) * step, 0.06, np.nan],
                         [3.0 * step / RIG.ts, 0.0], [np.nan] * 7)
-        assert P[IQE, IQE] == pytest.approx(fresh, rel=0.05)
-        assert abs(P[IQE, IK]) < 0.5 * math.sqrt(P[IQE, IQE] * P[IK, IK])
+        assert P[State.Q1_ERROR, State.Q1_ERROR] == pytest.approx(fresh, rel=0.05)
+        qe, kv = State.Q1_ERROR, State.KVSA
+        assert abs(P[qe, kv]) < 0.5 * math.sqrt(P[qe, qe] * P[kv, kv])
 
 
 def test_readings_that_repeat_bit_for_bit_are_counted_once_in_the_wall_interval():
@@ -211,7 +197,7 @@ def test_readings_that_repeat_bit_for_bit_are_counted_once_in_the_wall_interval(
     rep, P = sample(600)
     assert rep == m[560] + 1 >= 10
     # out of contact the filter's Kw variance is its prior's: given out (repeats + 1) times
-    assert P[IKW, IKW] == pytest.approx((rep + 1) * EstimatorConfig().kw0_std ** 2)
-    assert est.P[IKW, IKW] == pytest.approx(EstimatorConfig().kw0_std ** 2)
+    assert P[State.KW, State.KW] == pytest.approx((rep + 1) * EstimatorConfig().kw0_std ** 2)
+    assert est.P[State.KW, State.KW] == pytest.approx(EstimatorConfig().kw0_std ** 2)
     assert sample(601, bump=step)[0] == 0        # one count off: not the same data
     assert [sample(k)[0] for k in range(602, 602 + period)] == [0] * period

@@ -54,7 +54,7 @@ def test_composed_entry_point_at_1_khz_estimates_every_sample(tmp_path):
     import rclpy
     from sensor_msgs.msg import JointState
 
-    from vss_ros.ekf import IKW
+    from vss_ros.estimator import State
     from vss_ros.nodes.common import make_executor, PIPELINE_QOS
     rate = 1000.0
     rig_file = write_rig(load_rig().replace(sample_rate=rate, name='vsaut2_1khz'),
@@ -80,7 +80,7 @@ def test_composed_entry_point_at_1_khz_estimates_every_sample(tmp_path):
     node.create_subscription(JointState, '/vsa/estimate',
                              lambda m: est.__setitem__(round((m.header.stamp.sec + 1e-9 *
                                                               m.header.stamp.nanosec) * rate),
-                                                       m.position[IKW]), PIPELINE_QOS)
+                                                       m.position[State.KW]), PIPELINE_QOS)
     ex = make_executor(ctx)
     ex.add_node(node)
     try:

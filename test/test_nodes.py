@@ -20,7 +20,8 @@ from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 
 from vss_ros.bag import read_recording
-from vss_ros.ekf import C_SVF_DELAY, IKW, STATE_NAMES
+from vss_ros.estimator import State, STATE_NAMES
+from vss_ros.estimator.layout import Cfg
 from vss_ros.nodes.common import PIPELINE_QOS
 from vss_ros.nodes.controller_node import ControllerNode
 from vss_ros.nodes.conversions import to_sec
@@ -91,7 +92,7 @@ class Graph:
 
     def kw(self):
         e = np.array(self.estimates)
-        return e[:, 0], e[:, 1 + IKW]
+        return e[:, 0], e[:, 1 + State.KW]
 
     def set(self, node, name, value):
         return node.set_parameters([Parameter(name, value=value)])[0]
@@ -179,7 +180,7 @@ def test_reset_restarts_the_estimate():
         resp = g.call(Trigger, '/vsa/estimator/reset', Trigger.Request())
         assert resp.success
         g.wait_sim(g.estimates[-1][0] + 3.0)
-        kw_after = np.array(g.estimates[n:])[:, 1 + IKW]
+        kw_after = np.array(g.estimates[n:])[:, 1 + State.KW]
         assert np.min(np.abs(kw_after)) < 50.0       # started again from Kw = 0
         assert abs(kw_after[-1] - 1000.0) < 30.0     # and re-converged
     finally:
@@ -224,10 +225,10 @@ def test_with_the_svf_topic_the_estimator_takes_the_svf_nodes_filter_and_follows
         return g.estimator.svf_config.wn
     try:
         assert followed(150.0) == 150.0
-        assert g.estimator.est.cfg[C_SVF_DELAY] == pytest.approx(group_delay(150.0, 0.9))
+        assert g.estimator.est.cfg[Cfg.SVF_DELAY] == pytest.approx(group_delay(150.0, 0.9))
         assert g.set(g.svf, 'wn', 250.0).successful
         assert followed(250.0) == 250.0
-        assert g.estimator.est.cfg[C_SVF_DELAY] == pytest.approx(group_delay(250.0, 0.9))
+        assert g.estimator.est.cfg[Cfg.SVF_DELAY] == pytest.approx(group_delay(250.0, 0.9))
         assert not g.set(g.svf, 'wn', -1.0).successful      # refused there: nothing to follow
         g.wait_sim(5.0)
         time.sleep(1.2)
@@ -321,7 +322,7 @@ def test_wall_changed_with_vss_param_set_is_tracked_live():
         assert np.all(np.abs(before - 200.0) < 10.0)           # the soft wall, learnt
         g.wait_sim(t_change + 3.5)
         e = np.array(g.estimates)
-        t, kw, sd = e[:, 0], e[:, 1 + IKW], np.sqrt(e[:, 1 + len(STATE_NAMES) + IKW])
+        t, kw, sd = e[:, 0], e[:, 1 + State.KW], np.sqrt(e[:, 1 + len(STATE_NAMES) + State.KW])
         win = (t > t_change + 2.5) & (t < t_change + 3.5)
         late = kw[win]
         # 10 bit: within 2 % in 2 s is not reached (README). 2.5-3.5 s after: offline over

@@ -59,7 +59,7 @@ def test_a_recording_that_repeats_itself_bit_for_bit_is_not_taken_for_new_inform
     10 mm prior read Dw 2.76 [2.29, 3.23] N s/m for 2 at 30 s (2.72 [2.35, 3.10] at 60 s;
     the wall 1 mm nearer: Kw 1003.0 +- 1.3 N/m, 2.3 sd off). The filter still passes over
     the copies (its estimate is as it was); the interval it gives out counts them once
-    (``ekf._repeats``, ``ekf._repeated_wall``). At 0.5037 Hz nothing repeats in whole samples:
+    (``estimator.repeats``). At 0.5037 Hz nothing repeats in whole samples:
     the readings dither and the interval is the filter's own, narrow and holding the truth."""
     rest = read_rig_yaml(RIG14)['wall_rest'] + 0.001
     est = {}
@@ -136,7 +136,7 @@ def test_a_shallow_wall_learnt_slowly_is_learnt_again_about_its_estimate(tmp_pat
     starts at the prior), Kw known to a third only 5 s later. Linearised about the contact's
     fit all the way, the filter ended at 664 +- 118 N/m for 1000, its interval beside the
     truth for most of the minute; that contact is now run again about the estimate once Kw
-    is known (``ekf._relinearise``; measured: 770 +- 193 N/m, the place 14.5 mm for 15)."""
+    is known (``estimator.rerun.relinearise``)."""
     rest = read_rig_yaml(RIG10)['wall_rest'] + 0.005
     bag = _recording(tmp_path, [ReferenceWall(1000.0, 2.0, rest)], RIG10, 60.0, MULTI2)
     stdout, est = _replay(bag, '--wall-rest-std', '0.01', rig_file=RIG10)
@@ -150,7 +150,7 @@ def test_a_slow_shallow_wall_sampled_at_1_khz_is_as_honest_as_at_200_hz(tmp_path
     slow multi-sine. A slow lever's quantisation error persists; its inflation was capped at
     200 samples, 1 s at 200 Hz but 0.2 s at 1 kHz, so the faster rig read errors that last
     as fresh ones: Kw's interval held the truth on 30 % of the in-contact samples from 10 s
-    (at 200 Hz: 100 %). The cap is a time now (``ekf.QUANT_CAP_RATE``; measured 100 %)."""
+    (at 200 Hz: 100 %). The cap is a time (``estimator.config.QUANT_CAP_RATE``)."""
     rig_file = tmp_path / 'vsaut2_1khz.yaml'
     rig_file.write_text(RIG10.read_text().replace('sample_rate: 200.0', 'sample_rate: 1000.0'))
     assert read_rig_yaml(rig_file)['sample_rate'] == 1000.0

@@ -5,7 +5,8 @@ import math
 import numpy as np
 import pytest
 
-from vss_ros.ekf import DETECT_WINDOW, EstimatorConfig, IDW, IK, IKW, IQE, IXW, STATE_NAMES
+from vss_ros.estimator import EstimatorConfig, State, STATE_NAMES
+from vss_ros.estimator.contact import DETECT_WINDOW
 from vss_ros.pipeline import estimate
 from vss_ros.profiles import Profile
 from vss_ros.rig import load_rig
@@ -56,7 +57,7 @@ def test_wall_found_at_14_bit_gives_kw_dw_as_if_its_place_were_known(offset, see
     # from half a second after the contact (the wall place's walk decaying over 2 s, stop
     # 19: 86 and 84 %; the walk looked like damping)
     late = rec.t > res.first_contact() + 0.5
-    assert coverage(res.dw[late], res.var[late, IDW], 2.0) > 0.9
+    assert coverage(res.dw[late], res.var[late, State.DW], 2.0) > 0.9
 
 
 def test_wall_that_can_only_pull():
@@ -73,8 +74,8 @@ def test_wall_that_can_only_pull():
     assert res.final('kw')[0] == pytest.approx(1000.0, rel=0.005)
     # and honest: with the linearised spring torque and Kvsa read at the total deflection
     # the estimate ended 13 sd low in Dw (498.05 +- 0.15) and 1.6 sd in Kw
-    kw, sd_kw = res.kw[-1], math.sqrt(res.var[-1, IKW])
-    dw, sd_dw = res.dw[-1], math.sqrt(res.var[-1, IDW])
+    kw, sd_kw = res.kw[-1], math.sqrt(res.var[-1, State.KW])
+    dw, sd_dw = res.dw[-1], math.sqrt(res.var[-1, State.DW])
     assert abs(kw - 1000.0) < 2.0 * sd_kw and abs(dw - 500.0) < 4.0 * sd_dw, (kw, sd_kw,
                                                                             dw, sd_dw)
     # what the clip costs unmodelled: a biased wall (Dw 380, Kw 1168 at 40 s) or, with the
@@ -119,7 +120,7 @@ def test_softer_wall_held_deep_and_still_is_detected(seed, t_change):
     starts = res.restarts()
     assert starts.size == 1 and t_change < starts[0] < t_change + 0.5, starts
     after = rec.t > t_change + 0.5
-    assert coverage(res.kw[after], res.var[after, IKW], 200.0) > 0.9
+    assert coverage(res.kw[after], res.var[after, State.KW], 200.0) > 0.9
     assert abs(res.kw[-1] - 200.0) < 30.0
 
 
@@ -139,7 +140,7 @@ def test_stiffness_step_in_contact_is_detected_and_relearnt():
     assert np.all(np.abs(res.kw[rec.t > 22.0] - 1000.0) < 60.0)
     assert abs(res.kw[-1] - 1000.0) < 20.0
     late = rec.t > 20.5
-    assert coverage(res.kw[late], res.var[late, IKW], 1000.0) > 0.9
+    assert coverage(res.kw[late], res.var[late, State.KW], 1000.0) > 0.9
     # the same motion on an unchanging wall: no change seen, no accuracy lost
     still = simulate(R10, 32.0, kvsa_reference=400.0, wall=Wall(1000.0, 2.0),
                      profile=Profile(kind='random', seed=3), effects=PARASITIC)
@@ -165,7 +166,7 @@ def test_damping_step_at_14_bit_is_detected(seed, t_change):
 
 
 def test_width_set_to_zero_live_puts_the_rig_file_wall_back_in_the_model():
-    from vss_ros.ekf import Estimator
+    from vss_ros.estimator import Estimator
     est = Estimator(R10, EstimatorConfig(wall_rest_std=0.01))
     z = [0.1, 0.019, 0.11, np.nan]                  # r L = 20 mm: past the rig file's wall
     ul = [np.nan] * 7
@@ -198,7 +199,7 @@ def test_softer_wall_at_14_bit_is_learnt_at_once_and_honestly():
     res = estimate(R14, rec.t, rec.y, rec.t, rec.u, EstimatorConfig())
     assert np.all(np.abs(res.kw[rec.t > 11.0] - 200.0) < 4.0)
     late = rec.t > 10.5
-    assert coverage(res.kw[late], res.var[late, IKW], 200.0) > 0.95
+    assert coverage(res.kw[late], res.var[late, State.KW], 200.0) > 0.95
     assert res.restarts()[res.restarts() > 9.0].size >= 1      # the change is reported
 
 
@@ -215,7 +216,7 @@ def test_softer_wall_at_10_bit_is_learnt_from_where_it_changed():
     kw, low, high = res.final('kw')
     assert low <= 200.0 <= high and abs(kw - 200.0) < 6.0, (kw, low, high)
     late = rec.t > 30.5
-    assert coverage(res.dw[late], res.var[late, IDW], 2.0) > 0.9
+    assert coverage(res.dw[late], res.var[late, State.DW], 2.0) > 0.9
 
 
 def _wall_gone_and_back(seed):
@@ -238,7 +239,7 @@ def test_wall_gone_then_a_new_one_at_10_bit_is_learnt_as_a_new_wall():
     assert after.size == 2 and 31.0 < after[1] < 31.4, after   # gone at 30, back at 31
     assert abs(res.final('kw')[0] - 200.0) < 10.0
     late = rec.t > 31.5
-    assert coverage(res.kw[late], res.var[late, IKW], 200.0) > 0.9
+    assert coverage(res.kw[late], res.var[late, State.KW], 200.0) > 0.9
 
 
 def test_returning_wall_is_learnt_as_fast_as_a_fresh_start_on_the_same_samples():
@@ -253,7 +254,7 @@ def test_returning_wall_is_learnt_as_fast_as_a_fresh_start_on_the_same_samples()
     relearnt = time_to_2pc(rec.t[after], res.kw[after], 200.0, 31.0, R10.ts)
     assert relearnt <= time_to_2pc(rec.t[k:], fresh.kw, 200.0, 31.0, R10.ts) + 1.0, relearnt
     i = np.searchsorted(rec.t, 31.5)
-    assert abs(res.dw[i] - 2.0) < 1.96 * math.sqrt(res.var[i, IDW]) < 10.0
+    assert abs(res.dw[i] - 2.0) < 1.96 * math.sqrt(res.var[i, State.DW]) < 10.0
 
 
 UNKNOWN = EstimatorConfig(wall_rest_std=0.01)
@@ -261,7 +262,7 @@ UNKNOWN = EstimatorConfig(wall_rest_std=0.01)
 
 def _z(res, i, truth):
     """Kw's error at sample ``i`` in its own standard deviations."""
-    return (res.x[i, IKW] - truth) / math.sqrt(res.var[i, IKW])
+    return (res.x[i, State.KW] - truth) / math.sqrt(res.var[i, State.KW])
 
 
 def test_brisk_motion_against_a_stiff_damper_leaves_the_walls_place_and_kw_unbiased():
@@ -277,10 +278,10 @@ def test_brisk_motion_against_a_stiff_damper_leaves_the_walls_place_and_kw_unbia
     kws = []
     for nsub in (4, 16):
         res = estimate(rig, rec.t, rec.y, rec.t, rec.u, UNKNOWN.replace(n_substeps=nsub))
-        assert abs(_z(res, -1, 481.2)) < 2.5, (nsub, res.x[-1, IKW], res.var[-1, IKW])
-        xz = (res.x[-1, IXW] - rig.wall_rest) / math.sqrt(res.var[-1, IXW])
-        assert abs(xz) < 2.5, (nsub, res.x[-1, IXW])
-        kws.append(res.x[-1, IKW])
+        assert abs(_z(res, -1, 481.2)) < 2.5, (nsub, res.x[-1, State.KW], res.var[-1, State.KW])
+        xz = (res.x[-1, State.WALL_REST] - rig.wall_rest) / math.sqrt(res.var[-1, State.WALL_REST])
+        assert abs(xz) < 2.5, (nsub, res.x[-1, State.WALL_REST])
+        kws.append(res.x[-1, State.KW])
     assert abs(kws[0] - kws[1]) < 1e-3 * 481.2
 
 
@@ -295,10 +296,11 @@ def test_brisk_motion_through_the_drives_lag_leaves_the_walls_place_and_kw_unbia
                    profile=Profile(kind='multisine', frequency=3.71, amplitude=0.055,
                                    center=0.141, seed=90))
     res = estimate(rig, rec.t, rec.y, rec.t, rec.u, UNKNOWN)
-    assert abs(_z(res, -1, 377.7)) < 2.0, (res.x[-1, IKW], res.var[-1, IKW])
-    assert abs(res.x[-1, IKW] / 377.7 - 1.0) < 0.002
-    xz = (res.x[-1, IXW] - rig.wall_rest) / math.sqrt(res.var[-1, IXW])
-    assert abs(xz) < 2.0 and abs(res.x[-1, IXW] - rig.wall_rest) < 2e-5, res.x[-1, IXW]
+    assert abs(_z(res, -1, 377.7)) < 2.0, (res.x[-1, State.KW], res.var[-1, State.KW])
+    assert abs(res.x[-1, State.KW] / 377.7 - 1.0) < 0.002
+    xz = (res.x[-1, State.WALL_REST] - rig.wall_rest) / math.sqrt(res.var[-1, State.WALL_REST])
+    xw = res.x[-1, State.WALL_REST]
+    assert abs(xz) < 2.0 and abs(xw - rig.wall_rest) < 2e-5, xw
 
 
 def test_stiff_wall_at_12_bit_with_its_place_unknown_is_learnt_honestly():
@@ -314,8 +316,9 @@ def test_stiff_wall_at_12_bit_with_its_place_unknown_is_learnt_honestly():
     t0 = res.first_contact()
     for t in (t0 + 1.0, 10.0, 29.99):
         i = int(round(t * rig.sample_rate))
-        assert abs(_z(res, i, 3810.6)) < 2.5, (t, res.x[i, IKW], math.sqrt(res.var[i, IKW]))
-    assert abs(res.x[-1, IKW] / 3810.6 - 1.0) < 0.01
+        assert abs(_z(res, i, 3810.6)) < 2.5, (t, res.x[i, State.KW],
+                                               math.sqrt(res.var[i, State.KW]))
+    assert abs(res.x[-1, State.KW] / 3810.6 - 1.0) < 0.01
 
 
 def test_contact_that_comes_slowly_in_the_first_window_is_found():
@@ -361,11 +364,11 @@ def test_parked_pivots_quantisation_is_one_error_not_white_noise():
     assert np.ptp(q1) < 0.5 * rig.q1_resolution           # parked within a step
     res = estimate(rig, rec.t, rec.y, rec.t, rec.u)
     late = rec.t > res.first_contact() + 0.5
-    for j, true in ((IDW, 500.0), (IKW, 1000.0), (IK, rec.truth[late, 6])):
+    for j, true in ((State.DW, 500.0), (State.KW, 1000.0), (State.KVSA, rec.truth[late, 6])):
         assert coverage(res.x[late, j], res.var[late, j], true) > 0.9, STATE_NAMES[j]
     # the error the filter holds for it: one draw of a step's quantisation, kept all along
     # (never renewed while parked; the dynamics tell a little about it)
-    qe_sd = np.sqrt(res.var[late, IQE]) / (rig.q1_resolution / math.sqrt(12.0))
+    qe_sd = np.sqrt(res.var[late, State.Q1_ERROR]) / (rig.q1_resolution / math.sqrt(12.0))
     assert np.all((qe_sd > 0.8) & (qe_sd <= 1.0)) and np.all(np.diff(qe_sd) <= 1e-9)
 
 
@@ -383,14 +386,14 @@ def test_first_contact_does_not_move_the_wall_on_the_readings_noise():
     force only through Kw: learnt then, it moved on the output reading's noise, 1.4 mm far
     on average 0.3 s after the contact at 14 bit (with an exact reading it does not move),
     and at 10 bit the slow information kept a third of that for a minute, Kw +0.8 % with
-    it. The place is learnt once Kw is known to a third (``ekf.PLACE_HOLD_Z``)."""
+    it. The place is learnt once Kw is known to a third (``estimator.update.PLACE_HOLD_Z``)."""
     rig = encoder_rig(14, 200.0)
     place, kw_err = [], []
     for offset in (-0.005, -0.001, 0.001, 0.005):
         for seed in (3, 4, 5):
             rest, res = _offset_wall(rig, offset, seed, 3.0, effects=None)
             k = np.searchsorted(res.t, res.first_contact()) + int(0.3 * rig.sample_rate)
-            place.append(res.x[k, IXW] - rest)
+            place.append(res.x[k, State.WALL_REST] - rest)
             _, res = _offset_wall(R10, offset, seed)
             kw_err.append(res.kw[-1] / 1000.0 - 1.0)
     assert abs(np.mean(place)) < 0.6e-3, np.round(1e3 * np.array(place), 2)
@@ -402,8 +405,8 @@ def test_a_wall_found_lightly_touched_is_learnt_at_11_bit():
     found 0.93 mm in with the free motion's own torque rising along the window): the hinge
     found no kink, the place stayed at its prior, 10 +- 10 mm, and held until Kw was known
     to a third it deadlocked: Kw 392 N/m at 60 s for 1000 (Dw 40 +- 5 for 2). Now the
-    hinge is fitted on the free motion's torque (``ekf._hinge_fit``), and a place the
-    detector cannot fit is learnt from the first sample (``ekf.A_XWFREE``)."""
+    hinge is fitted on the free motion's torque (``estimator.hinge.hinge_fit``), and a place the
+    detector cannot fit is learnt from the first sample (``Mem.PLACE_FREE``)."""
     rest, res = _offset_wall(encoder_rig(11, 200.0), 0.005, seed=4)
     kw, lo, hi = res.final('kw')
     assert abs(kw / 1000.0 - 1.0) < 0.01 and lo <= 1000.0 <= hi, (kw, lo, hi)
@@ -423,7 +426,8 @@ def test_a_light_first_touch_is_fitted_above_the_free_motions_own_torque():
     for bits in (11, 12):
         rest, res = _offset_wall(encoder_rig(bits, 200.0), 0.001, seed=8)
         k = np.searchsorted(res.t, res.first_contact()) + 2
-        assert abs(res.x[k, IXW] - rest) < 1.5e-3, (bits, res.x[k, IXW], rest)
+        xw = res.x[k, State.WALL_REST]
+        assert abs(xw - rest) < 1.5e-3, (bits, xw, rest)
         kw, lo, hi = res.final('kw')
         assert abs(kw / 1000.0 - 1.0) < 0.01 and lo <= 1000.0 <= hi, (bits, kw, lo, hi)
 
@@ -449,14 +453,14 @@ def test_a_change_the_fading_found_is_learnt_afresh_from_where_it_came():
     changes = res.restarts()
     assert changes.size == 1 and 30.0 <= changes[0] < 30.3, changes
     late = rec.t > 30.5
-    assert coverage(res.dw[late], res.var[late, IDW], 2.0) > 0.9
+    assert coverage(res.dw[late], res.var[late, State.DW], 2.0) > 0.9
     assert np.all(res.dw[rec.t > 31.0] < 20.0), res.dw[rec.t > 31.0].max()
     assert abs(res.kw[-1] / 1000.0 - 1.0) < 0.01
     rec, res = _wall_gone_and_back(seed=9)
     after = res.restarts()[res.restarts() > 29.0]
     assert after.size == 2 and 31.0 < after[1] < 31.4, after
     late = rec.t > 31.5
-    assert coverage(res.kw[late], res.var[late, IKW], 200.0) > 0.9
+    assert coverage(res.kw[late], res.var[late, State.KW], 200.0) > 0.9
 
 
 def test_a_wall_relearnt_at_a_change_is_not_faded_while_the_lever_rings():
@@ -470,7 +474,7 @@ def test_a_wall_relearnt_at_a_change_is_not_faded_while_the_lever_rings():
         rec, res = _stiffer_at_30_s(12, seed, duration=34.0)
         late = rec.t > 30.5
         assert np.all(res.dw[late] < 20.0), (seed, res.dw[late].max())
-        assert coverage(res.dw[late], res.var[late, IDW], 2.0) > 0.9, seed
+        assert coverage(res.dw[late], res.var[late, State.DW], 2.0) > 0.9, seed
         assert np.all(np.abs(res.kw[late] / 1000.0 - 1.0) < 0.02), seed
 
 
@@ -495,6 +499,6 @@ def test_more_unmodelled_torque_than_assumed_is_learnt_not_taken_for_a_changing_
     assert abs(kw - 1000.0) < 5.0 and lo <= 1000.0 <= hi, (kw, lo, hi)
     assert res.restarts().size <= 1, res.restarts()
     late = rec.t > 10.0
-    assert coverage(res.kw[late], res.var[late, IKW], 1000.0) > 0.8
+    assert coverage(res.kw[late], res.var[late, State.KW], 1000.0) > 0.8
     assert 0.5 < res.dw[-1] < 4.0, res.dw[-1]
 

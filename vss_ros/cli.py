@@ -301,7 +301,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     from vss_ros.bag import BagError
-    from vss_ros.ekf import ConfigError
+    from vss_ros.estimator import ConfigError
     from vss_ros.rig import RigError
     from vss_ros_sim.effects import EffectError
     args = build_parser().parse_args(argv)

@@ -100,7 +100,7 @@ def run_graph(args) -> int:
     import rclpy
 
     from vss_ros.bag import read_recording
-    from vss_ros.ekf import IKW, N_STATES, Z95
+    from vss_ros.estimator import N_STATES, State, Z95
     from vss_ros.nodes.common import make_executor
     from vss_ros.nodes.controller_node import ControllerNode
     from vss_ros.nodes.estimator_node import EstimatorNode
@@ -182,7 +182,7 @@ def run_graph(args) -> int:
             # the first estimate
             t_sim = e[-1][0] - e[0][0] if e else 0.0
             if t_sim >= next_print:
-                kw, var = e[-1][1 + IKW], e[-1][1 + N_STATES + IKW]
+                kw, var = e[-1][1 + State.KW], e[-1][1 + N_STATES + State.KW]
                 # the truth at that sample (a wall changed live shows here), else the set one
                 truth = monitor.truth.get(round(e[-1][0], 6), (args.wall_stiffness,))[0]
                 print(f'  t = {t_sim:5.1f} s   Kw = {kw:8.1f} +- {Z95 * np.sqrt(var):6.1f} N/m '
@@ -217,15 +217,15 @@ def run_graph(args) -> int:
         if device is not None:      # after the bridge, which stops the motors first
             device.terminate()
             device.wait(timeout=10)
-    return _summary(args, rig, monitor, bag, read_recording, replay, IKW)
+    return _summary(args, rig, monitor, bag, read_recording, replay, State.KW)
 
 
-def _summary(args, rig, monitor, bag, read_recording, replay, IKW) -> int:
+def _summary(args, rig, monitor, bag, read_recording, replay, ikw) -> int:
     e = monitor.arrays()
     if e.shape[0] == 0:
         print('vss graph: error: no estimates were published', file=sys.stderr)
         return 1
-    t, kw = e[:, 0], e[:, 1 + IKW]
+    t, kw = e[:, 0], e[:, 1 + ikw]
     truth_kw = args.wall_stiffness
     contact_t = [tt for tt, (_kw, _dw, c) in sorted(monitor.truth.items()) if c > 0.5]
     t_contact = contact_t[0] if contact_t else None

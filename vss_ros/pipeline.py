@@ -1,7 +1,7 @@
 """The estimation pipeline over whole recordings: alignment, SVF, update-law inputs, EKF.
 
 This is what ``vss replay`` runs; the live nodes run the same kernels sample by sample
-(``svf.svf_step``, ``update_law.wall_torque_rate``, ``ekf.ekf_update/ekf_predict``) with the
+(``svf.svf_step``, ``update_law.wall_torque_rate``, ``estimator.Estimator``) with the
 same command rule (``command_index``) and the same sample grid.
 """
 from __future__ import annotations
@@ -12,21 +12,7 @@ import math
 from numba import njit
 import numpy as np
 
-from vss_ros.ekf import (
-    EstimatorConfig,
-    IDW,
-    IKW,
-    initial_state,
-    kernel_config,
-    new_aux,
-    new_history,
-    new_record,
-    process_noise,
-    run_batch,
-    STATE_NAMES,
-    torque_noise_in_use,
-    Z95,
-)
+from vss_ros.estimator import Estimator, EstimatorConfig, State, STATE_NAMES, Z95
 from vss_ros.rig import Rig
 from vss_ros.svf import discretise, svf_run, SvfConfig
 from vss_ros.update_law import N_UL, wall_torque_rate
@@ -35,9 +21,9 @@ from vss_ros.update_law import N_UL, wall_torque_rate
 def command_shift(rig: Rig) -> float:
     """[s] added to a sample's time to find the command in effect over the interval it
     begins: a command acts ``command_delay`` after it was sent (the drives' lag,
-    ``drive_time_constant``, the filter models: ``ekf._drive``), and the one acting at the
-    interval's middle is taken (with 1 ns for a command stamped on that instant). Live
-    (``estimator_node``) and offline alike."""
+    ``drive_time_constant``, the filter models: ``estimator.dynamics.drive``), and the one
+    acting at the interval's middle is taken (with 1 ns for a command stamped on that
+    instant). Live (``estimator_node``) and offline alike."""
     return 0.5 * rig.ts - rig.command_delay + 1e-9
 
 
@@ -85,11 +71,11 @@ def hold_missing(y: np.ndarray) -> np.ndarray:
 class EstimateResult:
     """Estimator output over a recording: posterior at each sample time.
 
-    t (n,) [s]; x (n, 7) states (``STATE_NAMES``); var (n, 7) variances; innov (n, 5)
+    t (n,) [s]; x (n, N_STATES) states (``STATE_NAMES``); var (n, N_STATES) variances; innov (n, 5)
     innovations (r, q1, q2, r_dot, Kvsa); contact (n,) bool; svf (n, 4, 3); wall_starts (n,)
     the count of wall (re)starts so far; repeats (n,) the earlier periods each sample's
-    readings repeat bit for bit (``ekf._repeats``); torque_noise [Nm/sqrt(Hz)] the filter ran
-    with at the end (``torque_noise`` or more, ``ekf.torque_noise_in_use``).
+    readings repeat bit for bit (``estimator.repeats``); torque_noise [Nm/sqrt(Hz)] the filter ran
+    with at the end (``torque_noise`` or more, ``Estimator.torque_noise``).
     """
 
     t: np.ndarray
@@ -112,11 +98,11 @@ class EstimateResult:
 
     @property
     def kw(self) -> np.ndarray:
-        return self.x[:, IKW]
+        return self.x[:, State.KW]
 
     @property
     def dw(self) -> np.ndarray:
-        return self.x[:, IDW]
+        return self.x[:, State.DW]
 
     def final(self, name: str) -> tuple[float, float, float]:
         """(estimate, 95 % low, 95 % high) of a state at the last sample."""
@@ -167,19 +153,13 @@ def estimate(rig: Rig, t: np.ndarray, y: np.ndarray, u_t: np.ndarray, u: np.ndar
     Z = np.column_stack([y, svf_states[:, 1, 0]])
     Z[missing] = np.nan
     first = int(np.flatnonzero(~missing)[0])
-    x0, P0 = initial_state(Z[first], rig, config)
-    aux = new_aux(found=config.wall_rest_std == 0.0)
-    X, Pd, Y, S, Cw, contact, starts, repeats = run_batch(
-        x0, P0, np.ascontiguousarray(Z[first:]), np.ascontiguousarray(U[first:]),
-        np.ascontiguousarray(UL[first:]), kernel_config(rig, config, svf), phys,
-        process_noise(config, rig), aux, new_history(rig), new_record(rig))
-    pad = first
-    if pad:
-        def _p(a):
-            return np.concatenate([np.full((pad,) + a.shape[1:], np.nan), a])
-        X, Pd, Y, S, Cw, contact, starts, repeats = map(
-            _p, (X, Pd, Y, S, Cw, contact, starts, repeats))
-    return EstimateResult(t=np.asarray(t), x=X, var=Pd, innov=Y, innov_var=S,
-                          contact=contact > 0.5, svf=svf_states, cov_kw_dw=Cw,
-                          wall_starts=starts, torque_noise=torque_noise_in_use(config, aux),
-                          repeats=repeats)
+    est = Estimator(rig, config, svf)
+    b = est.run(Z[first:], U[first:], UL[first:])
+
+    def _pad(a):        # the samples before the first reading: none
+        return np.concatenate([np.full((first,) + a.shape[1:], np.nan), a]) if first else a
+    return EstimateResult(t=np.asarray(t), x=_pad(b.x), var=_pad(b.var),
+                          innov=_pad(b.innov), innov_var=_pad(b.innov_var),
+                          contact=_pad(b.contact) > 0.5, svf=svf_states,
+                          cov_kw_dw=_pad(b.cov_kw_dw), wall_starts=_pad(b.starts),
+                          torque_noise=est.torque_noise, repeats=_pad(b.repeats))

@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 
 from vss_ros.bag import BagData, BagWriter, joint_state, TOPIC_ESTIMATE, TOPIC_SVF
-from vss_ros.ekf import EstimatorConfig, STATE_NAMES
+from vss_ros.estimator import EstimatorConfig, STATE_NAMES
 from vss_ros.pipeline import estimate, EstimateResult
 from vss_ros.rig import Rig
 from vss_ros.svf import flatten, SVF_NAMES, SvfConfig

@@ -37,6 +37,8 @@ class Tunable:
                 f'{self.name} must be true or false, got {value!r}'
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             return f'{self.name} must be a number [{self.unit}], got {value!r}'
+        if math.isnan(value):
+            return f'{self.name} must be a number [{self.unit}], got {value!r}'
         if not math.isfinite(value):
             return f'{self.name} must be finite, got {value!r}' + \
                 (f' (0: {self.off})' if self.off else '')

@@ -34,7 +34,7 @@ def wall_torque_rate(svf: np.ndarray, phys: np.ndarray, belt: bool) -> np.ndarra
     """UL inputs ``[T_w_dot, r_dot, r_ddot, q2_dot, q2_ddot, T_w, r]`` from SVF states.
 
     q2_dot, q2_ddot are the instruments of the instrumental-variable form of the law (see
-    ``ekf.ekf_predict``): clean signals in phase with r_dot, r_ddot. ``T_w`` [Nm] (the wall
+    ``estimator.predict``): clean signals in phase with r_dot, r_ddot. ``T_w`` [Nm] (the wall
     torque itself) and the filtered ``r`` [rad] feed the contact detector (``ekf``); both
     carry the SVF's delay, so they are aligned with each other.
 

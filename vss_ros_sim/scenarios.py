@@ -10,7 +10,7 @@ import math
 
 import numpy as np
 
-from vss_ros.ekf import EstimatorConfig, IDW, IKW
+from vss_ros.estimator import EstimatorConfig, State
 from vss_ros.pipeline import estimate, Z95
 from vss_ros.profiles import Profile
 from vss_ros.rig import load_rig, Rig
@@ -125,7 +125,7 @@ def run(sc: Scenario, seed: int = 0) -> Outcome:
     rec = simulate(sc.rig, sc.duration, kvsa_reference=sc.kvsa, wall=Wall(sc.kw, sc.dw),
                    profile=profile, effects=sc.effects)
     res = estimate(sc.rig, rec.t, rec.y, rec.t, rec.u, sc.config, sc.svf)
-    kw, dw = res.x[:, IKW], res.x[:, IDW]
+    kw, dw = res.x[:, State.KW], res.x[:, State.DW]
     late = rec.t > 20.0
     err = (kw - sc.kw) / sc.kw
     contact = np.flatnonzero(res.contact)
@@ -139,5 +139,5 @@ def run(sc: Scenario, seed: int = 0) -> Outcome:
         kw_rms=float(np.sqrt(np.mean(err[late] ** 2))), kw_final=kwv, kw_low=kwlo,
         kw_high=kwhi, dw_final=dwv, dw_low=dwlo, dw_high=dwhi,
         dw_mean=float(np.mean(dw[late])), t_within_2pct=float(t2),
-        nees_kw=float((kwv - sc.kw) ** 2 / res.var[-1, IKW]),
-        nees_dw=float((dwv - sc.dw) ** 2 / res.var[-1, IDW]))
+        nees_kw=float((kwv - sc.kw) ** 2 / res.var[-1, State.KW]),
+        nees_dw=float((dwv - sc.dw) ** 2 / res.var[-1, State.DW]))

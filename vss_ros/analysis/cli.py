@@ -10,7 +10,7 @@ import numpy as np
 
 from vss_ros.analysis.analyze import Analysis, analyze
 from vss_ros.bag import read_recording
-from vss_ros.ekf import EstimatorConfig
+from vss_ros.estimator import EstimatorConfig
 from vss_ros.pipeline import estimate
 from vss_ros.rig import load_rig
 

@@ -85,20 +85,15 @@ def ekf_step(x, P, z, u_cmd, ul, cfg, phys, qc, mem, buf, rec, y_out, s_out, x_p
 
 
 @njit(cache=True)
-def run_batch(x0, P0, Z, U, UL, cfg, phys, qc, mem, buf, rec):
-    """Run the filter over whole recordings (offline replay).
-
-    ``Z`` (n, 4) measurements at t(k) (NaN rows: sample missing, predict only), ``U`` (n, 2)
-    commands in effect from t(k) to t(k+1), ``UL`` (n, 5) update-law inputs. Returns the
-    posterior states (n, 7), their covariance diagonals (n, 7), innovations (n, 5), the
-    Kw/Dw covariance (n,), the contact flags (n,), the count of wall (re)starts so far
-    (n,: contacts found, changes detected) and the earlier periods each sample's readings
-    repeat bit for bit (n,: ``repeats``). ``mem``, ``buf`` and ``rec`` (``new_memory``,
-    ``new_history``, ``new_record``) are updated in place.
-    """
+def run_batch(x, P, Z, U, UL, cfg, phys, qc, mem, buf, rec, y, s):
+    """Run the filter over a whole recording from (x, P), in place (``x``, ``P``, ``mem``,
+    ``buf``, ``rec`` carry on; ``y``, ``s`` hold the last innovations). ``Z`` (n, 4)
+    measurements at t(k) (NaN rows: sample missing, predict only), ``U`` (n, 2) commands in
+    effect from t(k) to t(k+1), ``UL`` (n, N_UL) update-law inputs. Returns the posterior
+    states (n, N_STATES), their variances (n, N_STATES), the innovations and their variances
+    (n, 5), the Kw/Dw covariance (n,), the contact flags (n,), the walls learnt afresh so
+    far (n,) and the earlier periods each sample's readings repeat bit for bit (n,)."""
     n = Z.shape[0]
-    x = x0.copy()
-    P = P0.copy()
     X = np.empty((n, N_STATES))
     Pd = np.empty((n, N_STATES))
     Y = np.empty((n, 5))
@@ -106,9 +101,7 @@ def run_batch(x0, P0, Z, U, UL, cfg, phys, qc, mem, buf, rec):
     Cw = np.empty(n)
     contact = np.empty(n)
     starts = np.empty(n)
-    repeats = np.empty(n)
-    y = np.empty(5)
-    s = np.empty(5)
+    rep = np.empty(n)
     xp = np.empty(N_STATES)
     Pp = np.empty((N_STATES, N_STATES))
     for kk in range(n):
@@ -121,5 +114,5 @@ def run_batch(x0, P0, Z, U, UL, cfg, phys, qc, mem, buf, rec):
         Y[kk] = y
         S[kk] = s
         starts[kk] = mem[Mem.STARTS]
-        repeats[kk] = last_repeats(mem, rec)
-    return X, Pd, Y, S, Cw, contact, starts, repeats
+        rep[kk] = last_repeats(mem, rec)
+    return X, Pd, Y, S, Cw, contact, starts, rep

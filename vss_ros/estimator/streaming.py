@@ -2,6 +2,7 @@
 sample by sample (the live node) or over a whole recording (the offline replay)."""
 from __future__ import annotations
 
+from dataclasses import dataclass
 import math
 
 import numpy as np
@@ -18,13 +19,33 @@ from vss_ros.estimator.config import (
 )
 from vss_ros.estimator.layout import Mem, N_STATES
 from vss_ros.estimator.repeats import last_repeats
-from vss_ros.estimator.step import ekf_step
+from vss_ros.estimator.step import ekf_step, run_batch
 from vss_ros.rig import Rig
 from vss_ros.svf import SvfConfig
 
 
+@dataclass
+class Batch:
+    """The posterior at each sample of a ``run`` (n samples): ``x`` (n, N_STATES) states
+    (``STATE_NAMES``), ``var`` (n, N_STATES) their variances, ``innov``, ``innov_var``
+    (n, 5) innovations (r, q1, q2, r_dot, Kvsa) and their variances, ``cov_kw_dw`` (n,) the
+    Kw/Dw covariance, ``contact`` (n,) 1 in contact at the prior, ``starts`` (n,) walls
+    learnt afresh so far, ``repeats`` (n,) the earlier periods each sample's readings
+    repeat bit for bit."""
+
+    x: np.ndarray
+    var: np.ndarray
+    innov: np.ndarray
+    innov_var: np.ndarray
+    cov_kw_dw: np.ndarray
+    contact: np.ndarray
+    starts: np.ndarray
+    repeats: np.ndarray
+
+
 class Estimator:
-    """Streaming estimator for the live node: the same kernels as ``run_batch``.
+    """The estimator: one sample at a time (``step``, the live node) or a whole recording
+    at once (``run``, the offline replay), with the same kernels.
 
     ``step(z, u, ul)`` takes the measurements at t(k), returns the posterior at t(k), and
     predicts to t(k+1) with command ``u`` and update-law inputs ``ul``.
@@ -73,6 +94,22 @@ class Estimator:
                  self.buf, self.rec, self.y, self.s, x, P)
         self.samples += 1
         return x, P
+
+    def run(self, z: np.ndarray, u: np.ndarray, ul: np.ndarray) -> Batch:
+        """Step over whole arrays in one compiled loop (``step.run_batch``): ``z`` (n, 4)
+        measurements at t(k) (NaN rows: missing, predict only), ``u`` (n, 2) commands in
+        effect from t(k) to t(k+1), ``ul`` (n, N_UL) update-law inputs. Starts from the
+        first row when nothing was stepped yet; the state carries on afterwards."""
+        z = np.ascontiguousarray(z, dtype=np.float64)
+        if self.x is None:
+            if np.isnan(z[0, :3]).any():
+                raise ValueError('the first sample must contain r, q1 and q2')
+            self.x, self.P = initial_state(z[0], self.rig, self.config)
+        out = run_batch(self.x, self.P, z, np.ascontiguousarray(u, dtype=np.float64),
+                        np.ascontiguousarray(ul, dtype=np.float64), self.cfg, self.phys,
+                        self.qc, self.mem, self.buf, self.rec, self.y, self.s)
+        self.samples += z.shape[0]
+        return Batch(*out)
 
     def predict(self, u: np.ndarray, ul: np.ndarray) -> None:
         """Predict only (a missing sample: recorded as one, as the replay does)."""

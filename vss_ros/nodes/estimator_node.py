@@ -23,7 +23,7 @@ for the command that acts over its interval to be final. The command used from t
 t(k+1) is chosen with the same rule as
 the offline replay (``pipeline.command_index``), so a recorded run replays to the same numbers.
 
-Output ``estimate`` (sensor_msgs/JointState): name = ``ekf.STATE_NAMES`` (r, r_dot, q1, q2,
+Output ``estimate`` (sensor_msgs/JointState): name = ``estimator.STATE_NAMES`` (r, r_dot, q1, q2,
 kvsa, kw, dw, wall_rest, q1_error), position = posterior mean, effort = posterior variance, stamp =
 sample time.
 """
@@ -44,14 +44,7 @@ from sensor_msgs.msg import JointState
 from std_srvs.srv import SetBool, Trigger
 
 from vss_ros.controller import q1_reference
-from vss_ros.ekf import (
-    Estimator,
-    EstimatorConfig,
-    IDW,
-    IKW,
-    IXW,
-    STATE_NAMES,
-)
+from vss_ros.estimator import Estimator, EstimatorConfig, State, STATE_NAMES
 from vss_ros.nodes.common import (
     accept,
     boolean,
@@ -457,11 +450,11 @@ class EstimatorNode(Node):
             values['svf_parameters'] = (f'from {self.svf_node}' if self.svf_known else
                                         f'defaults ({self.svf_node} not reached)')
         if self.est.initialised and hasattr(self, 'last_x'):
-            values['kw'] = f'{self.last_x[IKW]:.2f}'
-            values['kw_std'] = f'{math.sqrt(max(self.last_var[IKW], 0.0)):.2f}'
-            values['dw'] = f'{self.last_x[IDW]:.3f}'
-            values['dw_std'] = f'{math.sqrt(max(self.last_var[IDW], 0.0)):.3f}'
-            values['wall_rest'] = f'{self.last_x[IXW]:.5f}'
+            values['kw'] = f'{self.last_x[State.KW]:.2f}'
+            values['kw_std'] = f'{math.sqrt(max(self.last_var[State.KW], 0.0)):.2f}'
+            values['dw'] = f'{self.last_x[State.DW]:.3f}'
+            values['dw_std'] = f'{math.sqrt(max(self.last_var[State.DW], 0.0)):.3f}'
+            values['wall_rest'] = f'{self.last_x[State.WALL_REST]:.5f}'
             values['wall_starts'] = self.est.wall_starts
             values['periods_repeated'] = self.est.periods_repeated
             values['wall_changes'] = self.est.wall_changes

@@ -2,9 +2,18 @@
 
 Run: ``python benchmarks/speed.py``. Targets: step <= 20 us, replay >= 500x, plant >= 200x
 real time at a 1 kHz or finer mechanics step. Compiled kernels (numba) are warmed first.
+``--baseline DIR`` runs this script and the one of another checkout (DIR, e.g. a ``git
+worktree`` of an earlier commit) alternately, ``--rounds`` times each, and prints their
+figures side by side: the machine's load then moves both alike.
 """
 from __future__ import annotations
 
+import argparse
+import os
+from pathlib import Path
+import re
+import subprocess
+import sys
 import time
 
 import numpy as np
@@ -54,7 +63,7 @@ def main() -> None:
     est = Estimator(rig, EstimatorConfig(alpha_k=300.0, alpha_d=300.0))
     est.step(np.array([0.1, 0.019, 0.11, np.nan]), u, np.full(N_UL, np.nan))
     cfgv, qc = est.cfg, est.qc
-    x, P, aux, buf = est.x, est.P, est.aux, est.buf
+    x, P, mem, buf = est.x, est.P, est.mem, est.buf
     yv, sv = np.empty(5), np.empty(5)
     ul = np.array([0.01, 0.1, 0.2, 0.1, 0.2, 1.0, 0.1])
     zz = np.array([0.1, 0.019, 0.11, 0.0])
@@ -62,8 +71,8 @@ def main() -> None:
 
     def kernel_loop(n=20000):
         for _ in range(n):
-            ekf_update(x, P, zz, cfgv, phys, aux, yv, sv)
-            ekf_predict(x, P, u4, ul, cfgv, phys, qc, aux, buf)
+            ekf_update(x, P, zz, cfgv, phys, mem, yv, sv)
+            ekf_predict(x, P, u4, ul, cfgv, phys, qc, mem, buf)
     kernel_loop(10)
     t = best_of(kernel_loop, 3) / 20000
     print(f'EKF + update law kernel step (update + predict, compiled): {1e6 * t:6.2f} us '
@@ -116,5 +125,43 @@ def change_step(rate: float) -> tuple[float, int]:
     return worst, est.wall_changes
 
 
+FIGURES = (('live sample, EKF only [us]', r'EKF only +: .*?([\d.]+) us'),
+           ('live sample, EKF + update law [us]', r'EKF \+ update law +: .*?([\d.]+) us'),
+           ('kernel step [us]', r'kernel step .*?: +([\d.]+) us'),
+           ('replay 200 Hz [x real time]', r'of 60 s at 200 Hz: .*?= (\d+)x'),
+           ('replay 400 Hz [x real time]', r'replay at 400 Hz: (\d+)x'))
+
+
+def side_by_side(baseline: Path, rounds: int) -> None:
+    """This checkout's figures and ``baseline``'s, each measured by its own script in a
+    fresh interpreter, alternately."""
+    here = Path(__file__).resolve().parent.parent
+    runs = {'baseline': [], 'this': []}
+    for _ in range(rounds):
+        for label, tree in (('baseline', baseline.resolve()), ('this', here)):
+            env = dict(os.environ, PYTHONPATH=str(tree))
+            out = subprocess.run([sys.executable, str(tree / 'benchmarks' / 'speed.py')],
+                                 cwd=tree, env=env, capture_output=True, text=True,
+                                 check=True).stdout
+            runs[label].append([float(m.group(1)) if (m := re.search(rx, out)) else
+                                float('nan') for _, rx in FIGURES])
+    print(f'{"figure":38s} {"baseline (each round)":>28s} {"this (each round)":>28s} '
+          f'{"this / baseline (medians)":>26s}')
+    for i, (name, _) in enumerate(FIGURES):
+        b = [r[i] for r in runs['baseline']]
+        t = [r[i] for r in runs['this']]
+        print(f'{name:38s} {", ".join(f"{v:g}" for v in b):>28s} '
+              f'{", ".join(f"{v:g}" for v in t):>28s} {np.median(t) / np.median(b):26.3f}')
+    print(f'baseline: {baseline}; {rounds} rounds, alternating; {os.cpu_count()} cores')
+
+
 if __name__ == '__main__':
-    main()
+    ap = argparse.ArgumentParser(description=__doc__)
+    ap.add_argument('--baseline', type=Path, default=None,
+                    help='another checkout whose own speed.py to run alternately with this')
+    ap.add_argument('--rounds', type=int, default=2, help='runs of each with --baseline')
+    a = ap.parse_args()
+    if a.baseline:
+        side_by_side(a.baseline, a.rounds)
+    else:
+        main()

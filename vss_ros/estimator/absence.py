@@ -59,8 +59,8 @@ def _watch_return(ul, cfg, phys, mem, xw):
     (and ``contact_torque_min``) with r beyond the wall, ``DETECT_SAMPLES`` in a row: it is
     then learnt afresh from the sample it most likely came at (``rerun_changed``). Unlike
     the contact detector's (``watch_contact``) the level has no frozen quantisation term:
-    the lever is beyond the wall's known place, and with it a 200 N/m wall back at 31 s at
-    10 bit was found at 31.77 s instead of before 31.4 s."""
+    the lever is beyond the wall's known place (with it a weak wall's return is found
+    late)."""
     tw, rs = ul[5], ul[6]
     if math.isnan(tw):
         return

@@ -234,14 +234,20 @@ def initial_state(z: np.ndarray, rig: Rig, cfg: EstimatorConfig) -> tuple[np.nda
     """(x0, P0) from the first measurement ``z = [r, q1, q2, ...]``."""
     x = np.zeros(N_STATES)
     x[State.R], x[State.Q1], x[State.Q2] = z[0], z[1], z[2]
-    # as the measurement reads it (ekf_update): at the spring's own deflection
+    # as the measurement reads it (update.ekf_update): at the spring's own deflection
     k0 = zero_deflection_stiffness(z[1], rig.spring_stiffness, rig.pivot_travel)
     x[State.KVSA] = k0 * math.cos(2.0 * spring_deflection(z[2] - z[0], k0, rig.belt_stiffness,
-                                                  cfg.belt_anticipation))
+                                                          cfg.belt_anticipation))
     x[State.KW], x[State.DW] = cfg.kw0, cfg.dw0
     x[State.WALL_REST] = rig.wall_rest
-    p = np.array([rig.r_resolution ** 2, FRESH_RATE_STD ** 2, rig.q1_resolution ** 2,
-                  rig.q2_resolution ** 2, (0.1 * x[State.KVSA] + 1.0) ** 2,
-                  cfg.kw0_std ** 2, cfg.dw0_std ** 2, cfg.wall_rest_std ** 2,
-                  rig.q1_resolution ** 2 / 12.0])
+    p = np.zeros(N_STATES)
+    p[State.R] = rig.r_resolution ** 2
+    p[State.R_DOT] = FRESH_RATE_STD ** 2
+    p[State.Q1] = rig.q1_resolution ** 2
+    p[State.Q2] = rig.q2_resolution ** 2
+    p[State.KVSA] = (0.1 * x[State.KVSA] + 1.0) ** 2
+    p[State.KW] = cfg.kw0_std ** 2
+    p[State.DW] = cfg.dw0_std ** 2
+    p[State.WALL_REST] = cfg.wall_rest_std ** 2
+    p[State.Q1_ERROR] = rig.q1_resolution ** 2 / 12.0
     return x, np.diag(p)

@@ -123,9 +123,8 @@ def bilinear_force_var(P, L):
     which the linearised filter leaves out, has the variance ``P_KK P_xx + P_Kx^2`` (the
     Gaussian second-order filter's term ``tr(H P H P) / 2`` for that pair). At a first
     contact both are uncertain and the force pins only their product at one penetration;
-    without the term the filter took the contact's onset as knowing xw0 to 0.18 mm after
-    30 ms (24 bit, a 3810 N/m wall placed 1 mm near: Kw 10 % off at 5 sd a second later).
-    Zero with the position known."""
+    without the term the filter takes the contact's onset as knowing the place. Zero with
+    the position known."""
     kw, xw = State.KW, State.WALL_REST
     return P[kw, kw] * P[xw, xw] + P[kw, xw] * P[kw, xw]
 

@@ -53,8 +53,8 @@ def pair_update(x, P, i, j, g, y, R, freeze, K):
 def project_state(x, P, j, bound):
     """Move the wall parameter ``x[j]`` onto ``bound`` along the covariance (the
     constrained least-squares estimate): the other wall parameter (Kw or Dw), correlated
-    with it, moves with it; the output states are left as the update put them (moving
-    them too took a 14-bit -1 mm offset's coverage from 100 to 2 %)."""
+    with it, moves with it; the output states are left as the update put them (moved too,
+    they lose what the reading told them)."""
     d = x[j] - bound
     pjj = P[j, j]
     if pjj > 0.0:

@@ -40,10 +40,8 @@ def restart_output(x, P, cfg):
     cross-covariances cleared, where a changed or returning wall is learnt afresh. The
     change point is the likeliest sample, not a known one, and the state there may hold
     the change's first samples taken with the old wall; and a new wall met at speed sets
-    the lever ringing (25-40 Hz after a returning wall at 10 bit), which a filter sure of
-    the rate the old wall gave did not follow: its rate stayed near 0 for +-1 rad/s, the
-    new Dw came out 16 +- 10 N s/m for 2, and Kw took 15 s to 2 % where a fresh start on
-    the same samples took 7 s."""
+    the lever ringing, which a filter sure of the rate the old wall gave does not follow
+    (the new Dw then absorbs the ringing)."""
     for j in (State.R, State.R_DOT):
         for i in range(x.shape[0]):
             P[i, j] = 0.0
@@ -56,12 +54,10 @@ def restart_output(x, P, cfg):
 def place_wall(x, P, mem, xw, pxw, kw, dw, cfg):
     """The wall as the detector found it, on a state from before the contact: learnt afresh
     at the prior widths, but linearised about ``kw``, ``dw`` (the hinge fit's Kw, Dw; the
-    estimate's in ``relinearise``) instead of kw0, dw0.
-    At Kw ~ 0 the wall position has no effect in the linearised model, so the first samples
-    moved xw0, Kw and Dw along the wrong lines: at 14 bit a +1 mm wall ran to xw0 14 mm with
-    Dw 74 in the first 0.1 s and Kw's interval lay beside the truth for 10 s. The means are
-    the data's, the widths the prior's (Kw 3000 N/m for an interval of 2 at the end): next
-    to nothing is counted twice."""
+    estimate's in ``relinearise``) instead of kw0, dw0: at Kw ~ 0 the wall position has no
+    effect in the linearised model, and the first samples move xw0, Kw and Dw along the
+    wrong lines. The means are the data's, the widths the prior's: next to nothing is
+    counted twice."""
     restart_wall(x, P, cfg, mem)
     mem[Mem.RELEARNT] = 0.0           # the means are the fit's, not kw0, dw0
     for i in range(x.shape[0]):
@@ -70,7 +66,6 @@ def place_wall(x, P, mem, xw, pxw, kw, dw, cfg):
     P[State.WALL_REST, State.WALL_REST] = pxw
     x[State.WALL_REST] = xw
     # within two prior widths: a fit on the few samples beyond a quantised kink can be as
-    # steep as they like (60 000 N/m for 1000, 10 bit, the wall 2 mm in: a start 20 prior
-    # widths off that the data never pulled back)
+    # steep as they like, a start the data never pull back
     x[State.KW] = min(kw, cfg[Cfg.KW0] + 2.0 * cfg[Cfg.KW0_STD])
     x[State.DW] = min(dw, cfg[Cfg.DW0] + 2.0 * cfg[Cfg.DW0_STD])

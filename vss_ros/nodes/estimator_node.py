@@ -13,7 +13,8 @@ With ``svf_source: topic`` it takes the ``svf`` topic instead, and the filter's 
 ``svf_damping`` (the contact and change detectors allow for its delay) are the svf node's
 (``svf_node``): asked for at start through its parameter services and followed through
 ``/parameter_events`` when they are retuned there. Inputs are synchronised by
-stamp on the rig's sample grid, never by arrival order: sample k is processed when its
+stamp on the rig's sample grid, never by arrival order (``alignment.SampleAligner``; this node
+converts the messages and steps the estimator): sample k is processed when its
 joint_states and its svf message (same stamp) are both in, or, if the svf message has not
 come within ``svf_wait_samples`` later samples, without it (the update law and the SVF
 velocity are skipped for that sample; WARN). A joint_states sample missing
@@ -29,7 +30,6 @@ sample time.
 """
 from __future__ import annotations
 
-from bisect import bisect_right
 import math
 import time
 
@@ -43,6 +43,7 @@ from rclpy.qos import qos_profile_parameter_events
 from sensor_msgs.msg import JointState
 from std_srvs.srv import SetBool, Trigger
 
+from vss_ros.alignment import AlignedStep, SampleAligner
 from vss_ros.controller import q1_reference
 from vss_ros.ekf import (
     Estimator,
@@ -132,8 +133,12 @@ class EstimatorNode(Node):
         self.grid = GridSvf(StateVariableFilter(svf.wn, svf.a, self.rig.ts,
                                                 channels=len(CHANNELS)))
         self.phys = self.rig.physics_array()
-        # the command acting over [t(k), t(k+1)) is the last one stamped <= t(k) + this
-        self.cmd_shift = command_shift(self.rig)
+        # the command acting over [t(k), t(k+1)) is the last one stamped <= t(k) + the shift
+        self.align = SampleAligner(
+            self.rig.sample_rate, command_shift(self.rig),
+            svf_filter=self.grid if self.svf_source == 'internal' else None,
+            svf_wait=self.get_parameter('svf_wait_samples').value,
+            command_wait=self.get_parameter('command_wait_samples').value)
         self.load_kernels(self.rig)      # (again, cheaply, after spin_nodes: direct
                                          # constructions, vss graph and tests, need it too)
         self.read_joints = JointStateDecoder(CHANNELS)
@@ -261,24 +266,30 @@ class EstimatorNode(Node):
                 self.grid.filter.retune(svf.wn, svf.a)
             changed = ', '.join(f'{p.name}={p.value}' for p in params)
             self.get_logger().info(f'estimator retuned: {changed}')
+        for p in params:
+            if p.name == 'svf_wait_samples':
+                self.align.svf_wait = p.value
+            elif p.name == 'command_wait_samples':
+                self.align.command_wait = p.value
 
     # services ---------------------------------------------------------------------------
     def _reset_streams(self) -> None:
-        self.t0: float | None = None
-        self.next_slot = 0
-        self.grid.reset()
-        self.samples: dict[int, np.ndarray] = {}
-        self.svf: dict[int, np.ndarray] = {}
-        self.max_slot = -1
-        self.cmd_t: list[float] = []
-        self.cmd_u: list[np.ndarray] = []
-        self.stats = {'processed': 0, 'missing_joint_states': 0, 'missing_svf': 0,
-                      'late_svf': 0, 'late_command': 0, 'bad_messages': 0}
-        self.commands_come = True
+        self.align.reset()
+        self.processed = 0
+        self.bad_messages = 0       # unreadable here; the aligner counts those it refuses
         self.window = {'joint_states': 0, 'svf': 0, 'missing_joint_states': 0,
                        'missing_svf': 0}
         self.last_joint_wall = time.monotonic()
         self.last_svf_wall = time.monotonic()
+
+    @property
+    def stats(self) -> dict[str, int]:
+        """Counts since the last reset (on ``/diagnostics``): samples processed, and the
+        inputs lost (``INPUT_LOSSES``) and SVF outputs that came too late."""
+        c = self.align.counts
+        return {'processed': self.processed, 'missing_joint_states': c.missing_samples,
+                'missing_svf': c.missing_svf, 'late_svf': c.late_svf,
+                'late_command': c.late_command, 'bad_messages': self.bad_messages + c.refused}
 
     def _srv_reset(self, request, response):
         self.est.reset()
@@ -299,120 +310,54 @@ class EstimatorNode(Node):
         return response
 
     # inputs -----------------------------------------------------------------------------
-    def _slot(self, t: float) -> int:
-        if self.t0 is None:
-            self.t0 = t
-        return int(round((t - self.t0) * self.rig.sample_rate))
-
     def _on_joints(self, msg: bytes) -> None:
         if not self.enabled:
             return
         read = read_or_warn(self, self.read_joints, msg, 'joint_states')
         if read is None:
-            self.stats['bad_messages'] += 1
+            self.bad_messages += 1
             return
         t, z = read
         self.last_joint_wall = time.monotonic()
         self.window['joint_states'] += 1
-        k = self._slot(t)
-        if k < self.next_slot or not np.isfinite(z).all():
-            self.stats['bad_messages'] += 1
-            return
-        self.samples[k] = z
-        self.max_slot = max(self.max_slot, k)
-        self._drain()
+        self._estimate(self.align.add_sample(t, z))
 
     def _on_svf(self, msg: bytes) -> None:
         if not self.enabled:
             return
         read = read_or_warn(self, self.read_svf, msg, 'svf')
         if read is None:
-            self.stats['bad_messages'] += 1
+            self.bad_messages += 1
             return
         t, values = read
         self.last_svf_wall = time.monotonic()
         self.window['svf'] += 1
-        if self.t0 is None:
-            return
-        k = self._slot(t)
-        if k < self.next_slot:
-            self.stats['late_svf'] += 1
-            return
-        self.svf[k] = unflatten(values)
-        self._drain()
+        self._estimate(self.align.add_svf(t, unflatten(values)))
 
     def _on_command(self, msg: bytes) -> None:
         read = read_or_warn(self, self.read_cmd, msg, 'command')
         if read is None:
-            self.stats['bad_messages'] += 1
+            self.bad_messages += 1
             return
         t, u = read
-        if not np.isfinite(u).all():
-            self.stats['bad_messages'] += 1
-            return
-        i = bisect_right(self.cmd_t, t)
-        self.cmd_t.insert(i, t)
-        self.cmd_u.insert(i, u)
-        if len(self.cmd_t) > 4096:  # keep a few seconds
-            del self.cmd_t[:2048], self.cmd_u[:2048]
-        self.commands_come = True
-        if self.enabled:
-            self._drain()               # a sample may be waiting for this command
-
-    def _command_for(self, t: float) -> np.ndarray:
-        i = bisect_right(self.cmd_t, t + self.cmd_shift) - 1
-        return self.cmd_u[i] if i >= 0 else np.zeros(2)
-
-    def _command_final(self, k: int, t: float) -> bool:
-        """Whether the command acting over sample k's interval is known for good: a later
-        one has come (they come in stamp order), or it waited ``command_wait_samples``.
-
-        Without the wait a burst of samples (the bridge's reader thread, a process start)
-        is estimated before the controller's commands for them come in, with the command
-        before: the replay of the bag, which has them all, then differs.
-        """
-        if self.cmd_t and self.cmd_t[-1] > t + self.cmd_shift:
-            return True
-        if not self.commands_come:
-            return True
-        if self.max_slot - k >= self.get_parameter('command_wait_samples').value:
-            self.stats['late_command'] += 1
-            if not self.cmd_t:
-                self.commands_come = False      # none at all: do not wait for them
-            return True
-        return False
+        # stored while disabled too; a sample may be waiting for this command
+        self._estimate(self.align.add_command(t, u, drain=self.enabled))
 
     # the estimator step -------------------------------------------------------------------
-    def _drain(self) -> None:
-        wait = self.get_parameter('svf_wait_samples').value
-        while self.next_slot <= self.max_slot:
-            k = self.next_slot
-            z = self.samples.get(k)     # None: missing (a later sample, max_slot, is in)
-            t = self.t0 + k * self.rig.ts
-            if not self._command_final(k, t):
-                return                  # its command may still come
-            if z is not None:
-                if self.svf_source == 'internal':
-                    s = self.grid.step(k, z)
-                else:
-                    s = self.svf.get(k)
-                    if s is None and self.max_slot - k < wait:
-                        return          # its svf message may still come
-                self._step(t, z, s)
-            else:
-                self.stats['missing_joint_states'] += 1
-                self.window['missing_joint_states'] += 1
-                self.get_logger().warn(f'joint_states sample at t={t:.3f} s missing: '
-                                       'predict only', throttle_duration_sec=2.0)
-                if self.est.initialised:
-                    self.est.predict(self._command_for(t), NO_UL)
-            self.samples.pop(k, None)
-            self.svf.pop(k, None)
-            self.next_slot += 1
+    def _estimate(self, steps: list[AlignedStep]) -> None:
+        """Step the estimator through the aligned ``steps`` (in slot order)."""
+        for s in steps:
+            if s.z is not None:
+                self._step(s.t, s.z, s.u, s.svf)
+                continue
+            self.window['missing_joint_states'] += 1
+            self.get_logger().warn(f'joint_states sample at t={s.t:.3f} s missing: '
+                                   'predict only', throttle_duration_sec=2.0)
+            if self.est.initialised:
+                self.est.predict(s.u, NO_UL)
 
-    def _step(self, t: float, z: np.ndarray, svf: np.ndarray | None) -> None:
+    def _step(self, t: float, z: np.ndarray, u: np.ndarray, svf: np.ndarray | None) -> None:
         if svf is None:
-            self.stats['missing_svf'] += 1
             self.window['missing_svf'] += 1
             self.get_logger().warn(f'no svf message for t={t:.3f} s: update law and SVF '
                                    'velocity skipped this sample', throttle_duration_sec=2.0)
@@ -421,8 +366,8 @@ class EstimatorNode(Node):
         else:
             zz = np.array([z[0], z[1], z[2], svf[1, 0]])
             ul = wall_torque_rate(svf, self.phys, self.est.config.belt_anticipation)
-        x, P = self.est.step(zz, self._command_for(t), ul)
-        self.stats['processed'] += 1
+        x, P = self.est.step(zz, u, ul)
+        self.processed += 1
         self.last_x, self.last_var = x, np.diag(P)
         self.pub.publish(self.write.encode(t, x, self.last_var))
 

@@ -16,16 +16,24 @@ from scipy.stats import chi2
 from vss_ros_sim.scenarios import run, scenarios
 
 
-def main() -> None:
+def arguments() -> argparse.ArgumentParser:
+    """The command line's options."""
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument('--seeds', type=int, default=5, help='random-motion seeds per scenario')
     ap.add_argument('--only', default=None, help='run scenarios whose name contains this')
-    args = ap.parse_args()
+    return ap
+
+
+def tabulate(args: argparse.Namespace, echo=print) -> list[tuple]:
+    """The table: [(columns, rows, notes)], each cell as printed (padded; one space between
+    cells), the notes the lines under it; ``echo`` is given each printed line when ready."""
     t0 = time.time()
     rows = []
-    print(f'{"scenario":48s} {"report":28s} {"target":22s} {"Kw RMS":>8s} {"Kw final":>10s} '
-          f'{"2% in":>6s} {"Dw final [95 %]":>24s} {"seeds Kw RMS":>14s} {"cover":>6s} '
-          f'{"NEES":>5s}')
+    columns = [f'{"scenario":48s}', f'{"report":28s}', f'{"target":22s}', f'{"Kw RMS":>8s}',
+               f'{"Kw final":>10s}', f'{"2% in":>6s}', f'{"Dw final [95 %]":>24s}',
+               f'{"seeds Kw RMS":>14s}', f'{"cover":>6s}', f'{"NEES":>5s}']
+    echo(' '.join(columns))
+    cells = []
     for sc in scenarios():
         if args.only and args.only not in sc.name:
             continue
@@ -36,16 +44,26 @@ def main() -> None:
         nees = np.mean([x.nees_kw for x in allo])
         seeds_rms = np.mean([x.kw_rms for x in others]) if others else math.nan
         dw = f'{o.dw_final:7.2f} [{o.dw_low:6.1f},{o.dw_high:6.1f}]'
-        print(f'{sc.name:48s} {sc.report:28s} {sc.target:22s} {100 * o.kw_rms:7.3f}% '
-              f'{o.kw_final:10.1f} {o.t_within_2pct:5.2f}s {dw:>24s} '
-              f'{100 * seeds_rms:13.3f}% {100 * cover_kw:5.0f}% {nees:5.2f}')
+        cells.append([f'{sc.name:48s}', f'{sc.report:28s}', f'{sc.target:22s}',
+                      f'{100 * o.kw_rms:7.3f}%', f'{o.kw_final:10.1f}',
+                      f'{o.t_within_2pct:5.2f}s', f'{dw:>24s}', f'{100 * seeds_rms:13.3f}%',
+                      f'{100 * cover_kw:5.0f}%', f'{nees:5.2f}'])
+        echo(' '.join(cells[-1]))
         rows.append((sc, o, others))
     n = len(rows) * (args.seeds + 1)
     lo, hi = chi2.ppf([0.025, 0.975], n) / n
-    print(f'\nNEES: mean of (Kw_hat - Kw)^2 / P_kw over runs; consistent filters give ~1 '
-          f'(95 % band for the mean over all {n} runs: {lo:.2f} .. {hi:.2f}).')
-    print(f'Kw RMS after t = 20 s, seed 0 (0.5 Hz sine); "2% in": time from first contact '
-          f'until Kw stays within 2 %. Wall time {time.time() - t0:.1f} s.')
+    notes = [f'NEES: mean of (Kw_hat - Kw)^2 / P_kw over runs; consistent filters give ~1 '
+             f'(95 % band for the mean over all {n} runs: {lo:.2f} .. {hi:.2f}).',
+             f'Kw RMS after t = 20 s, seed 0 (0.5 Hz sine); "2% in": time from first contact '
+             f'until Kw stays within 2 %. Wall time {time.time() - t0:.1f} s.']
+    echo('')
+    for note in notes:
+        echo(note)
+    return [(columns, cells, notes)]
+
+
+def main() -> None:
+    tabulate(arguments().parse_args())
 
 
 if __name__ == '__main__':

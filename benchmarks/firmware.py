@@ -62,15 +62,23 @@ def run(elf: Path, rate: float, duration: float) -> tuple[str, float, tuple[int,
     return (stats[-1] if stats else log.read_text()[-300:]), got / wall, (lost, skipped)
 
 
-def main() -> None:
+def arguments() -> argparse.ArgumentParser:
+    """The command line's options."""
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument('--duration', type=float, default=10.0)
-    args = ap.parse_args()
+    return ap
+
+
+def tabulate(args: argparse.Namespace, echo=print) -> list[tuple]:
+    """The table: [(columns, rows, notes)], a row per baud and rate, the notes the memory
+    line (and the runs without timing); ``echo`` is given each printed line when ready."""
     out = subprocess.run(['bash', 'scripts/firmware.sh'], cwd=ROOT, capture_output=True,
                          text=True, check=True).stdout
     subprocess.run(['make', '-s', '-C', 'firmware', 'VSS_BAUD=1000000'], cwd=ROOT, check=True,
                    capture_output=True)
-    print(re.search(r'flash .*', out).group(0) + ' (the Mega 2560: 256 KiB flash, 8 KiB RAM)')
+    notes = [re.search(r'flash .*', out).group(0) + ' (the Mega 2560: 256 KiB flash, 8 KiB RAM)']
+    echo(notes[0])
+    rows = []
     for baud, elf in ((115200, 'firmware/build-mega2560/firmware.elf'),
                       (1000000, 'firmware/build-mega2560-1000000/firmware.elf')):
         for rate in (200.0, 1000.0):
@@ -79,17 +87,30 @@ def main() -> None:
                           r'(\d+)\) in the sampling interrupt = ([\d.]+) us.*: ([\d.]+) % busy',
                           line)
             if not m:
-                print(f'{baud} baud {rate:.0f} Hz: no timing from the harness: {line}')
+                notes.append(f'{baud} baud {rate:.0f} Hz: no timing from the harness: {line}')
+                echo(notes[-1])
                 continue
             proc_c, proc_max, isr_c, isr_max, us, busy = m.groups()
             sim, wall = map(float, re.search(r'simulated ([\d.]+) s in ([\d.]+) s wall',
                                              line).groups())
-            print(f'{baud:7d} baud, {rate:5.0f} Hz: {fps:6.1f} samples/s received '
-                  f'({100 * fps / rate:.0f} %), {lost[0]} lost on the link, {lost[1]} periods '
-                  f'skipped by the device; per sample {proc_c} cycles '
-                  f'processing (max {proc_max}) + {isr_c} in the interrupt (max {isr_max}) = '
-                  f'{us} us; {busy} % of the period busy, headroom {100 - float(busy):.0f} %; '
-                  f'simavr ran at {100 * sim / wall:.0f} % of real time')
+            rows.append([f'{baud}', f'{rate:.0f} Hz', f'{fps:.1f}', f'{100 * fps / rate:.0f} %',
+                         f'{lost[0]}', f'{lost[1]}', f'{proc_c} (max {proc_max})',
+                         f'{isr_c} (max {isr_max})', f'{us} us', f'{busy} %',
+                         f'{100 - float(busy):.0f} %', f'{100 * sim / wall:.0f} %'])
+            echo(f'{baud:7d} baud, {rate:5.0f} Hz: {fps:6.1f} samples/s received '
+                 f'({100 * fps / rate:.0f} %), {lost[0]} lost on the link, {lost[1]} periods '
+                 f'skipped by the device; per sample {proc_c} cycles '
+                 f'processing (max {proc_max}) + {isr_c} in the interrupt (max {isr_max}) = '
+                 f'{us} us; {busy} % of the period busy, headroom {100 - float(busy):.0f} %; '
+                 f'simavr ran at {100 * sim / wall:.0f} % of real time')
+    columns = ['baud', 'rate', 'samples/s received', 'received', 'lost on the link',
+               'periods skipped by the device', 'cycles processing', 'cycles in the interrupt',
+               'per sample', 'period busy', 'headroom', 'simavr speed (of real time)']
+    return [(columns, rows, notes)]
+
+
+def main() -> None:
+    tabulate(arguments().parse_args())
 
 
 if __name__ == '__main__':

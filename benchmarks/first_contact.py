@@ -52,13 +52,22 @@ def run(job: tuple[int, float, int]) -> list[float]:
     return err + sd + [res.x[idx[1], State.DW], 100.0 * (res.x[-1, State.KW] / KW - 1.0)]
 
 
-def main() -> None:
+def arguments() -> argparse.ArgumentParser:
+    """The command line's options."""
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument('--bits', type=int, nargs='+', default=[10, 12, 14, 24])
-    args = ap.parse_args()
+    return ap
+
+
+def tabulate(args: argparse.Namespace, echo=print) -> list[tuple]:
+    """The table: [(columns, rows, notes)], each cell as printed (padded; one space between
+    cells), the notes the line under it; ``echo`` is given each printed line when ready."""
     t0 = time.time()
-    print(f'{"encoder":>8s} {"found":>20s} {"+0.3 s":>20s} {"10 s":>20s} {"60 s":>20s} '
-          f'{"Dw +0.3 s":>10s} {"Kw err end":>16s} {"within 1 %":>10s}')
+    columns = [f'{"encoder":>8s}', f'{"found":>20s}', f'{"+0.3 s":>20s}', f'{"10 s":>20s}',
+               f'{"60 s":>20s}', f'{"Dw +0.3 s":>10s}', f'{"Kw err end":>16s}',
+               f'{"within 1 %":>10s}']
+    echo(' '.join(columns))
+    rows = []
     with Pool(min(2, os.cpu_count() or 1)) as pool:
         for bits in args.bits:
             jobs = [(bits, off, seed) for off in OFFSETS for seed in MOTIONS]
@@ -66,12 +75,19 @@ def main() -> None:
             cells = [f'{a[:, j].mean():+.2f}+-{a[:, j].std():.2f} ({np.median(a[:, 4 + j]):.2f})'
                      for j in range(4)]
             kw = a[:, 9]
-            print(f'{bits:>5d} bit ' + ' '.join(f'{c:>20s}' for c in cells)
-                  + f' {a[:, 8].mean():10.1f} {kw.mean():+7.2f}+-{kw.std():.2f} %'
-                  + f' {int((np.abs(kw) < 1.0).sum()):>5d} of {len(kw)}')
-    print("Wall place error [mm]: mean+-spread over the recordings (the filter's median sd); "
-          '"found": the sample after the contact was found and the window re-run. '
-          f'Wall time {time.time() - t0:.1f} s.')
+            rows.append([f'{bits:>5d} bit', *(f'{c:>20s}' for c in cells),
+                         f'{a[:, 8].mean():10.1f}', f'{kw.mean():+7.2f}+-{kw.std():.2f} %',
+                         f'{int((np.abs(kw) < 1.0).sum()):>5d} of {len(kw)}'])
+            echo(' '.join(rows[-1]))
+    notes = ["Wall place error [mm]: mean+-spread over the recordings (the filter's median sd); "
+             '"found": the sample after the contact was found and the window re-run. '
+             f'Wall time {time.time() - t0:.1f} s.']
+    echo(notes[0])
+    return [(columns, rows, notes)]
+
+
+def main() -> None:
+    tabulate(arguments().parse_args())
 
 
 if __name__ == '__main__':

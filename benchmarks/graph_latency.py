@@ -57,7 +57,8 @@ BEFORE = {200: ('100 %', '0', '22 / 13 / 11 / 26 %', '1.72 / 3.53'),
           1000: ('99 %', '27220 of 44416', '43 / 39 / 35 / 50 %', '189 / 237')}
 
 
-def run(rate: float, duration: float, source: str = 'plant', mode: str = 'processes') -> dict:
+def run(rate: float, duration: float, source: str = 'plant', mode: str = 'processes',
+        echo=print) -> dict:
     import rclpy
     from rclpy.executors import SingleThreadedExecutor
     from sensor_msgs.msg import JointState
@@ -170,19 +171,19 @@ def run(rate: float, duration: float, source: str = 'plant', mode: str = 'proces
     missing_est = sum(k not in arrivals_est for k in ks[:-10] if k >= k_first)
     before = sum(k < k_first for k in ks)
     sim_rate = produced / wall
-    print(f'{rate:6.0f} Hz for {wall:.0f} s ({source}, {mode}): {produced} samples produced '
-          f'({sim_rate:.0f}/s, {100 * sim_rate / rate:.0f} % of real time), '
-          f'{expected - produced} stamps skipped, {missing_est} samples without an estimate '
-          f'(after {before} samples published before the first estimate)')
+    echo(f'{rate:6.0f} Hz for {wall:.0f} s ({source}, {mode}): {produced} samples produced '
+         f'({sim_rate:.0f}/s, {100 * sim_rate / rate:.0f} % of real time), '
+         f'{expected - produced} stamps skipped, {missing_est} samples without an estimate '
+         f'(after {before} samples published before the first estimate)')
     if bridge_diag:
-        print(f'        bridge: {bridge_diag.get("samples")} samples received from the device, '
-              f'{bridge_diag.get("lost")} lost on the link, {bridge_diag.get("device_skipped")} '
-              f'periods the device skipped, {bridge_diag.get("published")} '
-              f'published, {bridge_diag.get("bad_frames")} bad frames')
+        echo(f'        bridge: {bridge_diag.get("samples")} samples received from the device, '
+             f'{bridge_diag.get("lost")} lost on the link, {bridge_diag.get("device_skipped")} '
+             f'periods the device skipped, {bridge_diag.get("published")} '
+             f'published, {bridge_diag.get("bad_frames")} bad frames')
     order = ('plant_sim', 'bridge', 'composed', 'controller', 'svf', 'estimator',
              'device emulator')
     cpu = {n: 100 * (cpu1[n] - cpu0[n]) / wall for n in sorted(cpu1, key=order.index)}
-    print('        CPU per process: ' + ', '.join(f'{n} {c:.0f} %' for n, c in cpu.items()))
+    echo('        CPU per process: ' + ', '.join(f'{n} {c:.0f} %' for n, c in cpu.items()))
     row = {'rate': rate, 'mode': mode, 'produced': f'{100 * sim_rate / rate:.0f} %',
            'missing': f'{missing_est} of {len(ks)}', 'cpu': ' / '.join(f'{c:.0f}' for c in
                                                                       cpu.values()) + ' %',
@@ -190,26 +191,33 @@ def run(rate: float, duration: float, source: str = 'plant', mode: str = 'proces
     if lat_warm.size:
         p50, p99, mx = (1e3 * np.percentile(lat_warm, 50), 1e3 * np.percentile(lat_warm, 99),
                         1e3 * lat_warm.max())
-        print(f'        latency joint_states -> estimate after {WARMUP:g} s: p50 {p50:.2f} ms, '
-              f'p99 {p99:.2f} ms, max {mx:.2f} ms (whole run: p99 '
-              f'{1e3 * np.percentile(lat, 99):.2f} ms, max {1e3 * lat.max():.2f} ms)')
+        echo(f'        latency joint_states -> estimate after {WARMUP:g} s: p50 {p50:.2f} ms, '
+             f'p99 {p99:.2f} ms, max {mx:.2f} ms (whole run: p99 '
+             f'{1e3 * np.percentile(lat, 99):.2f} ms, max {1e3 * lat.max():.2f} ms)')
         row['latency'] = f'{p50:.2f} / {p99:.2f} / {mx:.1f}'
     return row
 
 
-def table(rows: list[dict], source: str) -> None:
-    """The rows as a markdown table, the numbers from when issue 10 was filed beside."""
-    print('\n| rate | mode | produced | without estimate | CPU per process | '
-          'latency p50 / p99 / max [ms] | before (issue 10): without estimate, p50 / p99 |')
-    print('|---|---|---|---|---|---|---|')
+def table(rows: list[dict], source: str, echo=print) -> tuple[list[str], list[list[str]]]:
+    """The rows as a markdown table, the numbers from when issue 10 was filed beside; returns
+    its columns and cells, ``echo`` given each line."""
+    columns = ['rate', 'mode', 'produced', 'without estimate', 'CPU per process',
+               'latency p50 / p99 / max [ms]', 'before (issue 10): without estimate, p50 / p99']
+    echo('')
+    echo('| ' + ' | '.join(columns) + ' |')
+    echo('|' + '---|' * len(columns))
+    cells = []
     for r in rows:
         before = BEFORE.get(int(r['rate'])) if source == 'plant' else None
         was = f'{before[1]}, {before[3]}' if before and r['mode'] == 'processes' else ''
-        print(f"| {r['rate']:g} Hz | {r['mode']} | {r['produced']} | {r['missing']} | "
-              f"{r['cpu']} | {r['latency']} | {was} |")
+        cells.append([f"{r['rate']:g} Hz", r['mode'], r['produced'], r['missing'], r['cpu'],
+                      r['latency'], was])
+        echo('| ' + ' | '.join(cells[-1]) + ' |')
+    return columns, cells
 
 
-def main() -> None:
+def arguments() -> argparse.ArgumentParser:
+    """The command line's options."""
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument('--duration', type=float, default=60.0)
     ap.add_argument('--rates', type=float, nargs='+', default=[200.0, 400.0, 1000.0])
@@ -217,10 +225,25 @@ def main() -> None:
                     default=['processes', 'composed'])
     ap.add_argument('--source', choices=('plant', 'emulator'), default='plant',
                     help='plant_sim, or the bridge + device emulator over a pty')
-    args = ap.parse_args()
-    rows = [run(rate, args.duration, args.source, mode)
+    return ap
+
+
+def tabulate(args: argparse.Namespace, echo=print) -> list[tuple]:
+    """The table: [(columns, rows, notes)], the notes each run's lines (what ``run`` prints:
+    samples, CPU per process by name, latency); ``echo`` is given each printed line."""
+    notes = []
+
+    def keep(line: str) -> None:
+        notes.append(line.strip())
+        echo(line)
+    rows = [run(rate, args.duration, args.source, mode, keep)
             for rate in args.rates for mode in args.modes]
-    table(rows, args.source)
+    columns, cells = table(rows, args.source, echo)
+    return [(columns, cells, notes)]
+
+
+def main() -> None:
+    tabulate(arguments().parse_args())
 
 
 if __name__ == '__main__':

@@ -174,12 +174,24 @@ def within(sd: float, tol: float) -> float:
     return math.erf(tol / (sd * math.sqrt(2.0)))
 
 
-def main() -> None:
+def arguments() -> argparse.ArgumentParser:
+    """The command line's options."""
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument('--bits', type=int, default=10, help='output encoder bits (200 Hz rig)')
     ap.add_argument('--reference', action='store_true',
                     help="reference.py's 10-bit cases on the independent plant instead")
-    args = ap.parse_args()
+    return ap
+
+
+def _line(cells: list[str]) -> str:
+    """A row as printed: the case, the bound's cells, the filter's, split by ``|``."""
+    return ' | '.join(' '.join(cells[i:j]) for i, j in ((0, 2), (2, 5), (5, 7)))
+
+
+def tabulate(args: argparse.Namespace, echo=print) -> list[tuple]:
+    """The table: [(columns, rows, notes)], each cell as printed (padded; the ``|`` between
+    the groups not a column), the notes the line under it; ``echo`` is given each printed
+    line when ready."""
     t_start = time.time()
     rows = reference_rows() if args.reference else tracking_rows(args.bits)
     with Pool(min(os.cpu_count() or 1, 4)) as pool:
@@ -189,8 +201,11 @@ def main() -> None:
         out.append(np.array(flat[:len(jobs)]))
         flat = flat[len(jobs):]
     bits = 10 if args.reference else args.bits
-    print(f'{"scenario":48s} {"target":>16s} | {"bound sd: place known":>22s} '
-          f'{"unknown":>17s} {"P(target)":>9s} | {"filter RMS":>10s} {"within":>6s}')
+    columns = [f'{"scenario":48s}', f'{"target":>16s}', f'{"bound sd: place known":>22s}',
+               f'{"unknown":>17s}', f'{"P(target)":>9s}', f'{"filter RMS":>10s}',
+               f'{"within":>6s}']
+    echo(_line(columns))
+    cells = []
     for (name, t_from, t_end, tol, _), res in zip(rows, out):
         known, unknown, err = res[:, 0], res[:, 1], res[:, 2]
         sd = unknown if np.all(np.isfinite(unknown)) else known
@@ -198,16 +213,24 @@ def main() -> None:
         unk = (f'{100 * np.median(unknown):.2f} [{100 * unknown.min():.2f}, '
                f'{100 * unknown.max():.2f}]' if np.all(np.isfinite(unknown)) else '-')
         target = f'{100 * tol:.0f} % at {t_end - t_from:.0f} s'
-        print(f'{name:48s} {target:>16s} | {100 * np.median(known):9.2f} '
-              f'[{100 * known.min():.2f}, {100 * known.max():.2f}] % {unk:>17s} '
-              f'{100 * p:8.0f}% | {100 * math.sqrt(np.mean(err ** 2)):9.2f}% '
-              f'{int(np.sum(np.abs(err) <= tol)):3d}/{len(err)}')
-    print(f'bound sd: median [min, max] over the motions of the Cramer-Rao sd '
-          'of Kw (relative) with the reading as white noise of q^2/12, the rest known (place '
-          'known: Kw and Dw unknown; unknown: the place too). P(target): the mean chance that '
-          'an error of that sd is within the target. Filter: its Kw error at the same time '
-          f'(RMS; how many within). {bits} bit, 200 Hz. Wall time '
-          f'{time.time() - t_start:.1f} s.')
+        cells.append([f'{name:48s}', f'{target:>16s}',
+                      f'{100 * np.median(known):9.2f} [{100 * known.min():.2f}, '
+                      f'{100 * known.max():.2f}] %', f'{unk:>17s}', f'{100 * p:8.0f}%',
+                      f'{100 * math.sqrt(np.mean(err ** 2)):9.2f}%',
+                      f'{int(np.sum(np.abs(err) <= tol)):3d}/{len(err)}'])
+        echo(_line(cells[-1]))
+    notes = [f'bound sd: median [min, max] over the motions of the Cramer-Rao sd '
+             'of Kw (relative) with the reading as white noise of q^2/12, the rest known (place '
+             'known: Kw and Dw unknown; unknown: the place too). P(target): the mean chance that '
+             'an error of that sd is within the target. Filter: its Kw error at the same time '
+             f'(RMS; how many within). {bits} bit, 200 Hz. Wall time '
+             f'{time.time() - t_start:.1f} s.']
+    echo(notes[0])
+    return [(columns, cells, notes)]
+
+
+def main() -> None:
+    tabulate(arguments().parse_args())
 
 
 if __name__ == '__main__':

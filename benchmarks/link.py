@@ -48,7 +48,9 @@ def connect(rig, ser: serial.Serial, timeout: float) -> LinkSession:
     return session
 
 
-def link_only(rate: float, duration: float) -> None:
+def link_only(rate: float, duration: float) -> list[str]:
+    """The link alone at ``rate`` [Hz] for ``duration`` [s]: prints its two lines, returns
+    its row of ``LINK_COLUMNS``."""
     tmp = Path(tempfile.mkdtemp())
     rig_file = write_rig(rate, tmp)
     rig = load_rig(rig_file)
@@ -99,21 +101,53 @@ def link_only(rate: float, duration: float) -> None:
           f'stamp jitter p50 {1e3 * np.percentile(jit, 50):.3f} ms, p99 '
           f'{1e3 * np.percentile(jit, 99):.3f} ms; CPU bridge loop {100 * host:.0f} %, '
           f'emulator {100 * dcpu / wall:.0f} %')
+    return [f'{rate:.0f} Hz', f'{wall:.0f} s', f'{got / wall:.1f}', f'{lost}',
+            f'{session.stats.bad_frames}', f'{sample_b} B', f'{cmd_b} B',
+            f'{10 * sample_b * rate:.0f}', f'{10 * cmd_b * rate:.0f}',
+            f'{1e3 * np.percentile(lat, 50):.2f} ms', f'{1e3 * np.percentile(lat, 99):.2f} ms',
+            f'{1e3 * np.percentile(jit, 50):.3f} ms', f'{1e3 * np.percentile(jit, 99):.3f} ms',
+            f'{100 * host:.0f} %', f'{100 * dcpu / wall:.0f} %']
 
 
-def main() -> None:
+# the columns of link_only's rows
+LINK_COLUMNS = ['rate', 'for', 'frames/s received', 'lost', 'bad', 'sample frame',
+                'command frame', 'needs bit/s down (8N1)', 'up', 'latency command -> sample p50',
+                'p99', 'stamp jitter p50', 'p99', 'CPU bridge loop', 'emulator']
+
+
+def arguments() -> argparse.ArgumentParser:
+    """The command line's options."""
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument('--duration', type=float, default=60.0)
     ap.add_argument('--rates', type=float, nargs='+', default=[200.0, 400.0])
     ap.add_argument('--no-graph', action='store_true', help='only the link alone')
-    args = ap.parse_args()
+    return ap
+
+
+def tabulate(args: argparse.Namespace, echo=print) -> list[tuple]:
+    """The link alone's table and the graph's over it: [(columns, rows, notes)], the graph's
+    notes each run's lines. ``link_only`` prints its lines itself; ``echo`` is given the
+    graph's."""
+    from graph_latency import table
+
     from vss_ros.graph import localhost_env
     os.environ.update(localhost_env(dict(os.environ)))
-    for rate in args.rates:
-        link_only(rate, min(args.duration, 20.0))
+    parts = [(LINK_COLUMNS, [link_only(rate, min(args.duration, 20.0)) for rate in args.rates],
+              [])]
     if not args.no_graph:
-        for rate in args.rates:
-            run_graph(rate, args.duration, source='emulator')
+        notes = []
+
+        def keep(line: str) -> None:
+            notes.append(line.strip())
+            echo(line)
+        rows = [run_graph(rate, args.duration, source='emulator', echo=keep)
+                for rate in args.rates]
+        parts.append((*table(rows, 'emulator', lambda line: None), notes))
+    return parts
+
+
+def main() -> None:
+    tabulate(arguments().parse_args())
 
 
 if __name__ == '__main__':

@@ -120,11 +120,17 @@ def noisier(args: tuple) -> tuple[float, ...]:
             coverage(res.dw[late], res.var[late, State.DW], DW), res.torque_noise)
 
 
-def main() -> None:
+def arguments() -> argparse.ArgumentParser:
+    """The command line's options."""
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument('--motions', type=int, default=3)
     ap.add_argument('--duration', type=float, default=40.0, help="[s] per part 1's recording")
-    a = ap.parse_args()
+    return ap
+
+
+def tabulate(a: argparse.Namespace, echo=print) -> list[tuple]:
+    """The two tables: [(columns, rows, notes)], the notes their captions (and the wall time
+    [s] at the end); ``echo`` is given each printed line (Markdown tables) when ready."""
     start = time.time()
     jobs = [(row, m, a.duration) for row in ROWS for m in range(a.motions)]
     jobs2 = [(rig, times, learn, m) for rig in RIGS for times in TIMES for learn in LEARN
@@ -133,21 +139,35 @@ def main() -> None:
         out = np.array(pool.map(lean, jobs)).reshape(len(ROWS), a.motions, 4)
         out2 = np.array(pool.map(noisier, jobs2)).reshape(len(RIGS), len(TIMES), len(LEARN),
                                                           a.motions, 6)
-    print(f'Dw {DW:g} N s/m on an unchanged wall (Kw 1000 N/m, Kvsa 400, 200 Hz), '
-          f'{a.motions} motions of {a.duration:g} s\n')
-    print('| reading / filter / plant | Dw at the end | Dw sd | Dw covered (least) | r lag |')
-    print('|---|---|---|---|---|')
+    parts = []
+    caption = (f'Dw {DW:g} N s/m on an unchanged wall (Kw 1000 N/m, Kvsa 400, 200 Hz), '
+               f'{a.motions} motions of {a.duration:g} s')
+    columns = ['reading / filter / plant', 'Dw at the end', 'Dw sd', 'Dw covered (least)',
+               'r lag']
+    echo(caption)
+    echo('')
+    echo('| ' + ' | '.join(columns) + ' |')
+    echo('|' + '---|' * len(columns))
+    rows = []
     for row, o in zip(ROWS, out):
         dw, sd, cover, lag = o.T
         lag_s = f'{np.median(lag):.3f} ms' if row[4] is None else '-'
-        print(f'| {row[0]} | {np.median(dw):.2f} [{dw.min():.2f}, {dw.max():.2f}] | '
-              f'{np.median(sd):.2f} | {100 * cover.min():.0f} % | {lag_s} |')
+        rows.append([row[0], f'{np.median(dw):.2f} [{dw.min():.2f}, {dw.max():.2f}]',
+                     f'{np.median(sd):.2f}', f'{100 * cover.min():.0f} %', lag_s])
+        echo('| ' + ' | '.join(rows[-1]) + ' |')
+    parts.append((columns, rows, [caption]))
     tn = EstimatorConfig().torque_noise
-    print(f'\nA plant with more unmodelled torque: Kw 1000 N/m, Dw {DW:g}, 60 s, '
-          f'{a.motions} motions; torque_noise {1e3 * tn:g} mNm/sqrt(Hz) as given | learnt\n')
-    print('| rig | plant [mNm/sqrt(Hz)] | walls re-learnt | Kw error, worst | Kw covered '
-          '(least) | Dw at the end | Dw covered (least) | torque noise at the end |')
-    print('|---|---|---|---|---|---|---|---|')
+    caption = (f'A plant with more unmodelled torque: Kw 1000 N/m, Dw {DW:g}, 60 s, '
+               f'{a.motions} motions; torque_noise {1e3 * tn:g} mNm/sqrt(Hz) as given | learnt')
+    columns = ['rig', 'plant [mNm/sqrt(Hz)]', 'walls re-learnt', 'Kw error, worst',
+               'Kw covered (least)', 'Dw at the end', 'Dw covered (least)',
+               'torque noise at the end']
+    echo('')
+    echo(caption)
+    echo('')
+    echo('| ' + ' | '.join(columns) + ' |')
+    echo('|' + '---|' * len(columns))
+    rows = []
     for rig, per_rig in zip(RIGS, out2):
         for times, per_times in zip(TIMES, per_rig):
             cells = [[] for _ in range(6)]
@@ -159,9 +179,17 @@ def main() -> None:
                 cells[3].append(f'{np.median(dw):.2f} [{dw.min():.2f}, {dw.max():.2f}]')
                 cells[4].append(f'{100 * dc.min():.0f} %')
                 cells[5].append(f'{1e3 * np.median(tq):.2f}')
-            print(f'| {rig[0]} | {1e3 * times * tn:g} | '
-                  + ' | '.join(' / '.join(c) for c in cells) + ' |')
-    print(f'\n{time.time() - start:.0f} s')
+            rows.append([rig[0], f'{1e3 * times * tn:g}', *(' / '.join(c) for c in cells)])
+            echo('| ' + ' | '.join(rows[-1]) + ' |')
+    notes = [caption, f'{time.time() - start:.0f} s']
+    echo('')
+    echo(notes[1])
+    parts.append((columns, rows, notes))
+    return parts
+
+
+def main() -> None:
+    tabulate(arguments().parse_args())
 
 
 if __name__ == '__main__':

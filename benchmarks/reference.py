@@ -142,18 +142,30 @@ def run(case: Case) -> tuple:
     return (100.0 * (res.kw[-1] - kw_true[-1]) / kw_true[-1], dw, lo, hi, kc, dc, to2, clip)
 
 
-def main() -> None:
+def tabulate(args=None, echo=print) -> list[tuple]:
+    """The table: [(columns, rows, notes)], the notes the lines under it; ``echo`` is given
+    each printed line (a Markdown table) when ready. ``args``: none, there are no options."""
     start = time.time()
     with Pool(min(os.cpu_count() or 1, len(CASES))) as pool:
         out = pool.map(run, CASES)
-    print('| scenario (reference plant, 60 s; the 0.5 Hz sine unless said) | report | Kw error | '
-          'Dw [95 %] | Kw covered | Dw covered | to 2 % | clip active |')
-    print('|---|---|---|---|---|---|---|---|')
+    columns = ['scenario (reference plant, 60 s; the 0.5 Hz sine unless said)', 'report',
+               'Kw error', 'Dw [95 %]', 'Kw covered', 'Dw covered', 'to 2 %', 'clip active']
+    echo('| ' + ' | '.join(columns) + ' |')
+    echo('|' + '---|' * len(columns))
+    rows = []
     for case, (ke, dw, lo, hi, kc, dc, to2, clip) in zip(CASES, out):
         to2_s = '' if np.isnan(to2) else f'{to2:.2f} s'
-        print(f'| {case.name} | {case.report} | {ke:+.3f} % | {dw:.2f} [{lo:.1f}, {hi:.1f}] | '
-              f'{100 * kc:.1f} % | {100 * dc:.1f} % | {to2_s} | {100 * clip:.0f} % |')
-    print(f'\nWall time {time.time() - start:.0f} s.')
+        rows.append([case.name, case.report, f'{ke:+.3f} %', f'{dw:.2f} [{lo:.1f}, {hi:.1f}]',
+                     f'{100 * kc:.1f} %', f'{100 * dc:.1f} %', to2_s, f'{100 * clip:.0f} %'])
+        echo('| ' + ' | '.join(rows[-1]) + ' |')
+    notes = [f'Wall time {time.time() - start:.0f} s.']
+    echo('')
+    echo(notes[0])
+    return [(columns, rows, notes)]
+
+
+def main() -> None:
+    tabulate()
 
 
 if __name__ == '__main__':

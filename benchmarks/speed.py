@@ -36,6 +36,17 @@ def best_of(fn, repeat=5):
 
 
 def main() -> None:
+    tabulate()
+
+
+def tabulate(args=None, echo=print) -> list[tuple]:
+    """The figures as a table: [(columns, rows, notes)], a row per printed line (what, the
+    figure, the target); ``echo`` is given each printed line when ready. ``args``: none."""
+    rows = []
+
+    def row(what: str, figure: str, target: str, line: str) -> None:
+        rows.append([what, figure, target])
+        echo(line)
     rig = load_rig()
     rec = simulate(rig, 60.0, wall=Wall(1000.0, 2.0))
     for label, cfg in (('EKF only', EstimatorConfig()),
@@ -55,8 +66,10 @@ def main() -> None:
                 est.step(z, u, wall_torque_rate(s, phys, True))
         live_loop(50)
         t = best_of(live_loop, 3) / 4000
-        print(f'{label:18s}: one live sample (SVF + update-law inputs + EKF update/predict, '
-              f'the Python calls the node makes) {1e6 * t:6.1f} us')
+        what = ('one live sample (SVF + update-law inputs + EKF update/predict, the Python '
+                'calls the node makes)')
+        row(f'{label}: {what}', f'{1e6 * t:.1f} us', '',
+            f'{label:18s}: {what} {1e6 * t:6.1f} us')
     from vss_ros.estimator.predict import ekf_predict
     from vss_ros.estimator.update import ekf_update
     from vss_ros.update_law import N_UL
@@ -75,26 +88,31 @@ def main() -> None:
             ekf_predict(x, P, u4, ul, cfgv, phys, qc, mem, buf)
     kernel_loop(10)
     t = best_of(kernel_loop, 3) / 20000
-    print(f'EKF + update law kernel step (update + predict, compiled): {1e6 * t:6.2f} us '
-          f'(target <= 20 us)')
+    what = 'EKF + update law kernel step (update + predict, compiled)'
+    row(what, f'{1e6 * t:.2f} us', '<= 20 us', f'{what}: {1e6 * t:6.2f} us (target <= 20 us)')
     estimate(rig, rec.t, rec.y, rec.t, rec.u)
     t = best_of(lambda: estimate(rig, rec.t, rec.y, rec.t, rec.u), 3)
-    print(f'offline replay (SVF + EKF + UL) of 60 s at {rig.sample_rate:g} Hz: {t * 1e3:.1f} ms '
-          f'= {60.0 / t:.0f}x real time (target >= 500x)')
+    what = f'offline replay (SVF + EKF + UL) of 60 s at {rig.sample_rate:g} Hz'
+    figure = f'{t * 1e3:.1f} ms = {60.0 / t:.0f}x real time'
+    row(what, figure, '>= 500x', f'{what}: {figure} (target >= 500x)')
     rig14 = load_rig().replace(sample_rate=400.0, output_encoder_bits=14)
     rec14 = simulate(rig14, 60.0)
     t = best_of(lambda: estimate(rig14, rec14.t, rec14.y, rec14.t, rec14.u), 3)
-    print(f'offline replay at 400 Hz: {60.0 / t:.0f}x real time')
+    figure = f'{60.0 / t:.0f}x real time'
+    row('offline replay at 400 Hz', figure, '', f'offline replay at 400 Hz: {figure}')
     for sub, label in ((None, 'default 0.25 ms'), (5, '1 ms'), (50, '0.1 ms')):
         simulate(rig, 1.0, substeps=sub)
         t = best_of(lambda: simulate(rig, 60.0, wall=Wall(1000.0, 2.0), substeps=sub), 3)
-        print(f'plant simulation, 60 s, mechanics step {label}: {t * 1e3:.1f} ms = '
-              f'{60.0 / t:.0f}x real time (target >= 200x at <= 1 ms)')
+        what = f'plant simulation, 60 s, mechanics step {label}'
+        figure = f'{t * 1e3:.1f} ms = {60.0 / t:.0f}x real time'
+        row(what, figure, '>= 200x at <= 1 ms', f'{what}: {figure} (target >= 200x at <= 1 ms)')
     for rate in (200.0, 1000.0):
         step, changes = change_step(rate)
-        print(f'the step that finds a wall change at {rate:g} Hz (10 bit; the record re-run '
-              f'from each candidate change point): {1e3 * step:.1f} ms, once per change '
-              f'({changes} changes)')
+        what = (f'the step that finds a wall change at {rate:g} Hz (10 bit; the record re-run '
+                'from each candidate change point)')
+        figure = f'{1e3 * step:.1f} ms, once per change ({changes} changes)'
+        row(what, figure, '', f'{what}: {figure}')
+    return [(['measurement', 'figure', 'target'], rows, [])]
 
 
 def change_step(rate: float) -> tuple[float, int]:

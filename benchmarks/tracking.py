@@ -163,7 +163,8 @@ def missed_changes() -> tuple[int, int, int]:
     return steps, missed, wrong
 
 
-def main() -> None:
+def arguments() -> argparse.ArgumentParser:
+    """The command line's options."""
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument('--seeds', type=int, default=8,
                     help="further random motions per scenario (0: the scenario's own only)")
@@ -178,52 +179,85 @@ def main() -> None:
                     help="output encoder bits of the 200 Hz rig's scenarios (the report's 10)")
     ap.add_argument('--only', default='',
                     help='only the scenarios whose name contains this text')
-    args = ap.parse_args()
+    return ap
+
+
+def _line(cells: list[str]) -> str:
+    """A row of the scenarios' table as printed: the own motion's cells, the further motions'
+    (blank without), the restarts."""
+    spread = ' '.join(cells[6:10]) if any(cells[6:10]) else ''
+    return ' '.join(cells[:6]) + f'  {spread}  ' + cells[10]
+
+
+def tabulate(args: argparse.Namespace, echo=print) -> list[tuple]:
+    """The tables: [(columns, rows, notes)], the scenarios' and with ``--oracle`` the fresh
+    starts', each cell as printed (padded), the notes the lines under them; ``echo`` is given
+    each printed line when ready."""
     todo = [c for c in cases(args.bits) if args.only in c.name]
     t_start = time.time()
-    print(f'{"scenario":44s} {"to 2 %":>7s} {"Kw err":>7s} {"Dw end":>7s} {"cover":>6s} '
-          f'{"Dw cov":>6s}  {"to 2 %: median, worst":>22s} {"|Kw err| worst":>14s} '
-          f'{"cover worst":>11s} {"Dw cov worst":>12s}  restarts [s]')
+    columns = [f'{"scenario":44s}', f'{"to 2 %":>7s}', f'{"Kw err":>7s}', f'{"Dw end":>7s}',
+               f'{"cover":>6s}', f'{"Dw cov":>6s}', f'{"to 2 %: median, worst":>22s}',
+               f'{"|Kw err| worst":>14s}', f'{"cover worst":>11s}', f'{"Dw cov worst":>12s}',
+               'restarts [s]']
+    echo(_line(columns))
+    rows, notes, parts = [], [], []
     for c in todo:
         r = run(c)
         more = [run(c, k) for k in range(1, args.seeds + 1)]
         rs = ', '.join(f'{t:.2f}' for t in r['restarts'][:3])
-        spread = ''
+        spread = ['', '', '', '']
         if more:
             t2 = [m['t2'] for m in more]
-            spread = (f'{np.median(t2):10.2f}s {max(t2):9.2f}s '
-                      f'{100 * max(abs(m["kw_err"]) for m in more):13.2f}% '
-                      f'{100 * min(m["cover"] for m in more):10.1f}% '
-                      f'{100 * min(m["cover_dw"] for m in more):11.1f}%')
-        print(f'{c.name:44s} {r["t2"]:6.2f}s {100 * r["kw_err"]:+6.2f}% {r["dw"]:7.1f} '
-              f'{100 * r["cover"]:5.1f}% {100 * r["cover_dw"]:5.1f}%  {spread}  {rs}')
+            spread = [f'{np.median(t2):10.2f}s {max(t2):9.2f}s',
+                      f'{100 * max(abs(m["kw_err"]) for m in more):13.2f}%',
+                      f'{100 * min(m["cover"] for m in more):10.1f}%',
+                      f'{100 * min(m["cover_dw"] for m in more):11.1f}%']
+        rows.append([f'{c.name:44s}', f'{r["t2"]:6.2f}s', f'{100 * r["kw_err"]:+6.2f}%',
+                     f'{r["dw"]:7.1f}', f'{100 * r["cover"]:5.1f}%',
+                     f'{100 * r["cover_dw"]:5.1f}%', *spread, rs])
+        echo(_line(rows[-1]))
+    parts.append((columns, rows, notes))
     if args.oracle:
-        print('oracle: a fresh start at the change on the same motions, with the new wall '
-              'there throughout | on the recording itself (own motion; median, worst over '
-              'the further ones)')
+        caption = ('oracle: a fresh start at the change on the same motions, with the new wall '
+                   'there throughout | on the recording itself (own motion; median, worst over '
+                   'the further ones)')
+        echo(caption)
+        oracle_rows = []
         for c in todo:
             if isinstance(c.walls, list):
-                cols = []
+                cols = [f'{c.name:44s}']
                 for same in (False, True):
                     t2 = [oracle(c, k, same) for k in range(1, args.seeds + 1)]
-                    cols.append(f'{oracle(c, 0, same):6.2f}s  '
-                                + (f'{np.median(t2):10.2f}s {max(t2):9.2f}s' if t2 else ''))
-                print(f'{c.name:44s} ' + ' | '.join(cols))
+                    cols += [f'{oracle(c, 0, same):6.2f}s',
+                             f'{np.median(t2):10.2f}s {max(t2):9.2f}s' if t2 else '']
+                echo(f'{cols[0]} ' + ' | '.join(f'{a}  {b}' for a, b in (cols[1:3], cols[3:])))
+                oracle_rows.append(cols)
+        parts.append((['scenario', 'new wall throughout: own motion', 'median, worst',
+                       'on the recording itself: own motion', 'median, worst'], oracle_rows,
+                      [caption]))
     if args.false_changes:
         count, minutes = false_changes()
-        print(f'false changes: {count} in {minutes:g} minutes of unchanging walls (10 and 14 '
-              'bit, Kw 200 and 1000 N/m, Dw 2 and 50 N s/m, two motions each)')
+        notes.append(f'false changes: {count} in {minutes:g} minutes of unchanging walls (10 '
+                     'and 14 bit, Kw 200 and 1000 N/m, Dw 2 and 50 N s/m, two motions each)')
+        echo(notes[-1])
     if args.missed_changes:
         steps, missed, wrong = missed_changes()
-        print(f'missed changes: {missed} of {steps} steps 200 <-> 1000 N/m not detected within '
-              f'0.6 s ({wrong} of them with Kw off by more than 10 % 2.5 s after; the rig '
-              "file's sine and 10-bit random motions, random change times)")
-    print('to 2 %: from the change (first contact for the offsets, the clip and the fresh '
-          'starts) until Kw stays within 2 %; cover (Dw cov): samples from 0.5 s after it '
-          "whose 95 % interval holds the true Kw (Dw). Left: the scenario's own motion; "
-          'right: over '
-          f'{args.seeds} further motions (seeds +1..+{args.seeds}). The accuracy table: '
-          f'benchmarks/accuracy.py. Wall time {time.time() - t_start:.1f} s.')
+        notes.append(f'missed changes: {missed} of {steps} steps 200 <-> 1000 N/m not detected '
+                     f'within 0.6 s ({wrong} of them with Kw off by more than 10 % 2.5 s after; '
+                     "the rig file's sine and 10-bit random motions, random change times)")
+        echo(notes[-1])
+    notes.append('to 2 %: from the change (first contact for the offsets, the clip and the fresh '
+                 'starts) until Kw stays within 2 %; cover (Dw cov): samples from 0.5 s after '
+                 "it whose 95 % interval holds the true Kw (Dw). Left: the scenario's own "
+                 'motion; right: over '
+                 f'{args.seeds} further motions (seeds +1..+{args.seeds}). The accuracy table: '
+                 f'benchmarks/accuracy.py. Wall time {time.time() - t_start:.1f} s.')
+    echo(notes[-1])
+    return parts
+
+
+def main() -> None:
+    tabulate(arguments().parse_args())
 
 
 if __name__ == '__main__':

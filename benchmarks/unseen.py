@@ -73,7 +73,8 @@ def run(k: int, duration: float = 30.0, torque: float = 0.0) -> dict:
     return d
 
 
-def main() -> None:
+def arguments() -> argparse.ArgumentParser:
+    """The command line's options."""
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument('--draws', type=int, default=120)
     ap.add_argument('--first', type=int, default=0, help='the first draw')
@@ -81,33 +82,51 @@ def main() -> None:
     ap.add_argument('--torque', type=float, default=0.0,
                     help="[Nm/sqrt(Hz)] the plant's unmodelled white torque at the output")
     ap.add_argument('--quiet', action='store_true', help='the sum only')
-    args = ap.parse_args()
+    return ap
+
+
+def tabulate(args: argparse.Namespace, echo=print) -> list[tuple]:
+    """The table: [(columns, rows, notes)], each cell as printed (padded; one space between
+    cells), the notes the lines under it; ``echo`` is given each printed line when ready
+    (with ``--quiet`` the sum only, the rows still returned)."""
     t0 = time.time()
     ks = range(args.first, args.first + args.draws)
     with Pool(min(2, os.cpu_count() or 1)) as pool:
         rows = pool.starmap(run, [(k, args.duration, args.torque) for k in ks])
+    columns = [f'{"draw":>4s}', f'{"rig":>12s}', f'{"Kw":>7s}', f'{"Dw":>6s}', f'{"Kvsa":>5s}',
+               f'{"offset":>7s}', f'{"motion":>16s}', 'par', f'{"found":>7s}',
+               f'{"Kw err":>7s}', f'{"+- sd":>6s}', f'{"cover":>6s}']
+    cells = []
+    for d in rows:
+        p = d['profile']
+        flag = ' <' if d['cover'] < 0.9 else ''
+        cells.append([f'{d["draw"]:4d}', f'{d["bits"]:3d} bit {d["rate"]:4.0f}',
+                      f'{d["kw"]:7.0f}', f'{d["dw"]:6.1f}', f'{d["kvsa"]:5.0f}',
+                      f'{1e3 * d["offset"]:+5.1f}mm',
+                      f'{p.kind[:5]:>5s} {p.frequency:.2f} Hz {p.amplitude:.3f}',
+                      'yes' if d['parasitic'] else ' no', f'{d["delay"]:+6.3f}s',
+                      f'{100 * d["kw_err"]:+6.2f}%', f'{100 * d["kw_sd"]:5.2f}%',
+                      f'{100 * d["cover"]:5.1f}%{flag}'])
     if not args.quiet:
-        print(f'{"draw":>4s} {"rig":>12s} {"Kw":>7s} {"Dw":>6s} {"Kvsa":>5s} {"offset":>7s} '
-              f'{"motion":>16s} par {"found":>7s} {"Kw err":>7s} {"+- sd":>6s} {"cover":>6s}')
-        for d in rows:
-            p = d['profile']
-            flag = ' <' if d['cover'] < 0.9 else ''
-            print(f'{d["draw"]:4d} {d["bits"]:3d} bit {d["rate"]:4.0f} {d["kw"]:7.0f} '
-                  f'{d["dw"]:6.1f} {d["kvsa"]:5.0f} {1e3 * d["offset"]:+5.1f}mm '
-                  f'{p.kind[:5]:>5s} {p.frequency:.2f} Hz {p.amplitude:.3f} '
-                  f'{"yes" if d["parasitic"] else " no"} {d["delay"]:+6.3f}s '
-                  f'{100 * d["kw_err"]:+6.2f}% {100 * d["kw_sd"]:5.2f}% '
-                  f'{100 * d["cover"]:5.1f}%{flag}')
+        for line in (columns, *cells):
+            echo(' '.join(line))
     delay = np.array([d['delay'] for d in rows])
     found = np.isfinite(delay)
     err = np.abs([d['kw_err'] for d in rows])[found]
     cover = np.array([d['cover'] for d in rows])
-    print(f'{len(rows)} draws, {args.duration:g} s each: contact missed {int(np.sum(~found))}, '
-          f'found > 0.5 s late {int(np.sum(delay[found] > 0.5))}, before the true contact '
-          f'{int(np.sum(delay[found] < -0.02))}; |Kw err| at the end median '
-          f'{100 * np.median(err):.2f} %, 90th percentile {100 * np.quantile(err, 0.9):.2f} %; '
-          f'Kw covered >= 90 % of the time on {int(np.sum(cover >= 0.9))} of {len(rows)} '
-          f'(worst {100 * cover.min():.1f} %). Wall time {time.time() - t0:.0f} s.')
+    notes = [f'{len(rows)} draws, {args.duration:g} s each: contact missed '
+             f'{int(np.sum(~found))}, found > 0.5 s late {int(np.sum(delay[found] > 0.5))}, '
+             f'before the true contact {int(np.sum(delay[found] < -0.02))}; |Kw err| at the '
+             f'end median {100 * np.median(err):.2f} %, 90th percentile '
+             f'{100 * np.quantile(err, 0.9):.2f} %; Kw covered >= 90 % of the time on '
+             f'{int(np.sum(cover >= 0.9))} of {len(rows)} (worst {100 * cover.min():.1f} %). '
+             f'Wall time {time.time() - t0:.0f} s.']
+    echo(notes[0])
+    return [(columns, cells, notes)]
+
+
+def main() -> None:
+    tabulate(arguments().parse_args())
 
 
 if __name__ == '__main__':

@@ -6,6 +6,8 @@ import random
 import subprocess
 import sys
 
+import pytest
+
 # Set before rclpy is imported anywhere: discovery on loopback only, private domain.
 os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
 os.environ.setdefault('ROS_DOMAIN_ID', str(random.Random(os.getpid()).randint(1, 100)))
@@ -22,3 +24,19 @@ def vss(*args, check=True):
     if check:
         assert proc.returncode == 0, proc.stdout + proc.stderr
     return proc
+
+
+# The kinds of test (pytest.ini's markers; README, Running the tests). A module says its kind
+# with ``pytestmark``; those listed here, which do not import pytest, are marked by name.
+KINDS = ('ros', 'device', 'accuracy')
+MODULE_KINDS = {'test_reference_plant.py': ('accuracy',)}
+
+
+@pytest.hookimpl(tryfirst=True)   # before ``-m`` selects
+def pytest_collection_modifyitems(items):
+    """Mark the modules of ``MODULE_KINDS``; every test of none of ``KINDS`` is ``unit``."""
+    for item in items:
+        for kind in MODULE_KINDS.get(item.path.name, ()):
+            item.add_marker(kind)
+        if not any(item.get_closest_marker(kind) for kind in KINDS):
+            item.add_marker('unit')

@@ -13,6 +13,8 @@ from vss_ros.profiles import Profile
 from vss_ros_sim.plant import simulate, Wall
 from vss_ros_sim.scenarios import encoder_rig, ideal_rig, PARASITIC, run, Scenario
 
+pytestmark = pytest.mark.accuracy
+
 
 def _sc(**kw):
     kw.setdefault('duration', 30.0)

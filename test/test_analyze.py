@@ -17,7 +17,7 @@ from vss_ros.rig import config_path, load_rig
 from vss_ros_sim.hidden import CAUSES, draw, write_bags
 
 ROOT = Path(__file__).resolve().parent.parent
-pytestmark = pytest.mark.slow
+pytestmark = [pytest.mark.accuracy, pytest.mark.slow]
 
 
 def vss_analyze(bags, out, *extra, rig=None):

@@ -32,7 +32,7 @@ from vss_ros.rig import load_rig
 from vss_ros_sim.device import DeviceCore, DeviceOptions, ForeignDevice, PtyDevice
 from vss_ros_sim.link_proxy import Faults, LinkProxy
 
-pytestmark = pytest.mark.ros
+pytestmark = [pytest.mark.ros, pytest.mark.device]
 RIG = load_rig()
 DEVICES = ['emulator', 'firmware']
 ROOT = Path(__file__).resolve().parent.parent

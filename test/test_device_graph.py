@@ -13,7 +13,7 @@ from vss_ros.bag import read_recording
 from vss_ros.graph import localhost_env
 from vss_ros.rig import load_rig
 
-pytestmark = pytest.mark.ros
+pytestmark = [pytest.mark.ros, pytest.mark.device]
 ROOT = Path(__file__).resolve().parent.parent
 
 

@@ -3,8 +3,8 @@
 The modules at this level are the ROS-free core (numpy, scipy, numba); ``vss_ros.nodes``
 holds the thin rclpy wrappers.
 """
-from vss_ros.kernel_cache import drop_stale_kernels
+from vss_ros import kernel_cache
 
 __version__ = '0.1.0'
 
-drop_stale_kernels()     # before any compiled kernel loads (kernel_cache says why)
+kernel_cache.register()  # before any kernel of the packages is cached (kernel_cache says why)

@@ -43,10 +43,10 @@ import time
 
 import numpy as np
 
+from vss_ros.effects import Effects
 from vss_ros.ekf import EstimatorConfig, IDW, IKW, IR
 from vss_ros.pipeline import estimate
 from vss_ros.profiles import Profile
-from vss_ros_sim.effects import Effects
 from vss_ros_sim.plant import simulate, TRUTH_NAMES, Wall
 from vss_ros_sim.scenarios import coverage, encoder_rig, PARASITIC
 

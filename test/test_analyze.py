@@ -111,7 +111,7 @@ def test_bag_from_another_rig_is_refused(tmp_path):
 def test_two_causes_at_once_are_reported_as_the_main_one_plus_the_other(tmp_path):
     import dataclasses
 
-    from vss_ros_sim.effects import Effects
+    from vss_ros.effects import Effects
     rig = load_rig()
     case = dataclasses.replace(draw(3001, rig, cause='backlash'),
                                effects=Effects(backlash_width=0.015, sensor_delay=0.03))

@@ -5,9 +5,9 @@ import numpy as np
 from numpy.testing import assert_allclose
 import pytest
 
+from vss_ros.effects import EffectError, Effects, parse_effect
 from vss_ros.profiles import Profile
 from vss_ros.rig import load_rig
-from vss_ros_sim.effects import EffectError, Effects, parse_effect
 from vss_ros_sim.plant import simulate, TRUTH_NAMES, Wall
 
 RIG = load_rig()

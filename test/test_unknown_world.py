@@ -5,11 +5,11 @@ import math
 import numpy as np
 import pytest
 
+from vss_ros.effects import Effects
 from vss_ros.ekf import DETECT_WINDOW, EstimatorConfig, IDW, IK, IKW, IQE, IXW, STATE_NAMES
 from vss_ros.pipeline import estimate
 from vss_ros.profiles import Profile
 from vss_ros.rig import load_rig
-from vss_ros_sim.effects import Effects
 from vss_ros_sim.plant import simulate, Wall
 from vss_ros_sim.scenarios import coverage, encoder_rig, ideal_rig, PARASITIC, time_to_2pc
 

@@ -72,8 +72,8 @@ def _estimator_config(args):
 
 def cmd_simulate(args) -> int:
     from vss_ros.bag import write_recording
+    from vss_ros.effects import Effects, parse_effect
     from vss_ros.profiles import Profile
-    from vss_ros_sim.effects import Effects, parse_effect
     from vss_ros_sim.plant import simulate, Wall
     rig = load_rig(args.rig)
     effects = Effects()
@@ -174,8 +174,8 @@ def cmd_device(args) -> int:
     import signal
     import threading
 
+    from vss_ros.effects import Effects, parse_effect
     from vss_ros_sim.device import DeviceCore, DeviceOptions, ForeignDevice, PtyDevice
-    from vss_ros_sim.effects import Effects, parse_effect
     from vss_ros_sim.plant import Wall
     rig = load_rig(args.rig)
     if args.foreign:
@@ -315,9 +315,9 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     from vss_ros.bag import BagError
+    from vss_ros.effects import EffectError
     from vss_ros.ekf import ConfigError
     from vss_ros.rig import RigError
-    from vss_ros_sim.effects import EffectError
     args = build_parser().parse_args(argv)
     try:
         return int(args.func(args) or 0)

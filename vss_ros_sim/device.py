@@ -33,6 +33,7 @@ import tty
 import numpy as np
 
 from vss_ros.controller import q1_reference
+from vss_ros.effects import Effects
 from vss_ros.protocol import (
     Command,
     Config,
@@ -54,7 +55,6 @@ from vss_ros.protocol import (
     VersionMismatch,
 )
 from vss_ros.rig import Rig
-from vss_ros_sim.effects import Effects
 from vss_ros_sim.plant import Plant, S_Q1, S_Q2, S_R, S_RD, S_V1, S_V2, Wall
 
 FIRMWARE = (1, 0, 0)

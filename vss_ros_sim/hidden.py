@@ -13,9 +13,9 @@ from pathlib import Path
 import numpy as np
 
 from vss_ros.bag import write_recording
+from vss_ros.effects import CATALOGUE, Effects
 from vss_ros.profiles import Profile
 from vss_ros.rig import Rig
-from vss_ros_sim.effects import CATALOGUE, Effects
 from vss_ros_sim.plant import simulate, Wall
 
 CAUSES = ('none', *CATALOGUE, 'out_of_catalogue')

@@ -18,6 +18,20 @@ from numba import njit
 import numpy as np
 
 from vss_ros.controller import controller_step, ControllerGains, q1_reference
+from vss_ros.effects import (
+    E_BACKLASH,
+    E_COULOMB,
+    E_DELAY,
+    E_ECC,
+    E_ECC_HARM,
+    E_FRAME,
+    E_HC,
+    E_KSTOP,
+    E_LIMIT,
+    E_RB,
+    E_TDIST,
+    Effects,
+)
 from vss_ros.model import (
     dead_zone,
     P_DVSA,
@@ -33,20 +47,6 @@ from vss_ros.model import (
 )
 from vss_ros.profiles import Profile
 from vss_ros.rig import Rig
-from vss_ros_sim.effects import (
-    E_BACKLASH,
-    E_COULOMB,
-    E_DELAY,
-    E_ECC,
-    E_ECC_HARM,
-    E_FRAME,
-    E_HC,
-    E_KSTOP,
-    E_LIMIT,
-    E_RB,
-    E_TDIST,
-    Effects,
-)
 
 # mechanical state
 S_Q1, S_Q2, S_V1, S_V2, S_R, S_RD, S_STRETCH, S_PHI = range(8)

@@ -18,6 +18,7 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 
 from vss_ros.controller import q1_reference
+from vss_ros.effects import CATALOGUE, EffectError, Effects, EXTRA
 from vss_ros.nodes.common import (
     accept,
     boolean,
@@ -31,7 +32,6 @@ from vss_ros.nodes.common import (
 )
 from vss_ros.nodes.conversions import to_stamp
 from vss_ros.nodes.joint_state_cdr import JointStateDecoder, JointStateEncoder
-from vss_ros_sim.effects import CATALOGUE, EffectError, Effects, EXTRA
 from vss_ros_sim.plant import GROUND_TRUTH_NAMES, Plant, Wall
 
 EFFECT_PARAMS = {f'effects.{name}': fname for name, (fname, _k, _u) in

@@ -10,12 +10,12 @@ import math
 
 import numpy as np
 
+from vss_ros.effects import Effects
 from vss_ros.ekf import EstimatorConfig, IDW, IKW
 from vss_ros.pipeline import estimate, Z95
 from vss_ros.profiles import Profile
 from vss_ros.rig import load_rig, Rig
 from vss_ros.svf import SvfConfig
-from vss_ros_sim.effects import Effects
 from vss_ros_sim.plant import simulate, Wall
 
 PARASITIC = Effects(belt_damping=0.05, frame_damping=0.005)

@@ -30,8 +30,8 @@ import numpy as np
 from scipy.optimize import least_squares
 
 from vss_ros.bag import BagData
+from vss_ros.effects import CATALOGUE, Effects
 from vss_ros.rig import Rig
-from vss_ros_sim.effects import CATALOGUE, Effects
 from vss_ros_sim.plant import output_response, plant_constants
 
 CANDIDATES = tuple(CATALOGUE)

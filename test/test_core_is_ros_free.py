@@ -7,7 +7,7 @@ CORE = ['vss_ros.rig', 'vss_ros.model', 'vss_ros.svf', 'vss_ros.ekf', 'vss_ros.u
         'vss_ros.replay', 'vss_ros.settings', 'vss_ros.cli', 'vss_ros.analysis.analyze',
         'vss_ros.analysis.cli', 'vss_ros.analysis.report', 'vss_ros_sim.hidden',
         'vss_ros_sim.scenarios',
-        'vss_ros_sim.plant', 'vss_ros.effects']
+        'vss_ros_sim.plant', 'vss_ros.effects', 'vss_ros.output_model']
 
 
 def test_core_imports_no_rclpy():

@@ -58,7 +58,7 @@ def test_backlash_takes_up_half_the_play_under_load():
 
 def test_coulomb_friction_makes_the_output_stick():
     rec = simulate(FINE, 6.0, wall=Wall(1000.0, 2.0), profile=Profile(kind='hold'),
-                   effects=Effects(coulomb_torque=0.05))
+                   effects=Effects(coulomb_friction_torque=0.05))
     rd = rec.truth[int(4.0 / RIG.ts):, T['r_dot']]
     assert np.all(rd == 0.0)
 
@@ -72,7 +72,7 @@ def test_sensor_delay_shifts_the_output_reading():
 
 def test_spring_saturation_caps_the_deflection():
     rec = simulate(FINE, 6.0, kvsa_reference=150.0, wall=Wall(1000.0, 2.0),
-                   profile=Profile(center=0.25), effects=Effects(spring_limit=0.01))
+                   profile=Profile(center=0.25), effects=Effects(spring_saturation_limit=0.01))
     free = simulate(FINE, 6.0, kvsa_reference=150.0, wall=Wall(1000.0, 2.0),
                     profile=Profile(center=0.25))
     assert free.truth[:, T['phi']].max() > 0.02
@@ -80,7 +80,7 @@ def test_spring_saturation_caps_the_deflection():
 
 
 def test_hunt_crossley_wall_force():
-    rec = simulate(FINE, 4.0, wall=Wall(20000.0, 2.0), effects=Effects(hc_exponent=1.5))
+    rec = simulate(FINE, 4.0, wall=Wall(20000.0, 2.0), effects=Effects(hunt_crossley_exponent=1.5))
     tr = rec.truth[-1]
     delta = tr[T['r']] * RIG.lever_length - RIG.wall_rest
     dn = delta ** 1.5
@@ -116,7 +116,7 @@ def test_bad_effects_are_refused(text, match):
 def test_active_effects_use_the_catalogue_names_and_keys():
     e = parse_effect('backlash:width=0.01', parse_effect('sensor_delay:delay=0.01'))
     assert e.active() == {'backlash': {'width': 0.01}, 'sensor_delay': {'delay': 0.01}}
-    assert math.isinf(Effects().spring_limit)
+    assert math.isinf(Effects().spring_saturation_limit)
 
 
 def test_plant_output_and_drives_are_integrated_to_second_order_or_exactly():

@@ -4,8 +4,8 @@ Topics (namespace ``/vsa``):
 - ``/vsa/joint_states`` sensor_msgs/JointState, name [q1, q2, r], position (contract).
 - ``/vsa/command`` sensor_msgs/JointState, name [q1, q2], velocity (contract).
 - ``/vsa/ground_truth`` sensor_msgs/JointState (simulated recordings only): name = the truth
-  quantities of ``vss_ros_sim.plant.GROUND_TRUTH_NAMES`` (the state's truth, the wall in effect);
-  position = their values.
+  quantities of ``vss_ros.output_model.GROUND_TRUTH_NAMES`` (the state's truth, the wall in
+  effect); position = their values.
 - ``/vsa/svf``, ``/vsa/estimate``: see the README.
 Bag metadata ``custom_data`` holds ``vss_ros.rig`` (the rig file as JSON) and
 ``vss_ros.scenario`` (how a simulated recording was made).
@@ -132,7 +132,7 @@ def write_recording(path: str | Path, rig: Rig, rec, progress=None,
     ``with_truth=False`` writes only what a rig recording holds: no ground truth topic and
     no scenario metadata (what the tests of the analysis use, so it cannot peek).
     """
-    from vss_ros_sim.plant import GROUND_TRUTH_NAMES
+    from vss_ros.output_model import GROUND_TRUTH_NAMES
     # the wall in effect at each sample: one wall, or a schedule [{t, stiffness, ...}, ...]
     steps = rec.meta.get('wall', {})
     steps = steps if isinstance(steps, list) else [{'t': 0.0, **steps}]

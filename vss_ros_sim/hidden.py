@@ -71,7 +71,7 @@ def draw(seed: int, rig: Rig, cause: str | None = None) -> Case:
     if cause == 'hunt_crossley':
         kw = kw * TYPICAL_DELTA ** (1.0 - value)   # the same force at typical penetration
     if cause == 'out_of_catalogue':
-        eff = Effects(eccentricity=steps * rig.r_resolution / 2)
+        eff = Effects().with_effect('encoder_eccentricity', steps * rig.r_resolution / 2)
     return Case(cause=cause, key=key, value=value, effects=eff, wall=Wall(kw, 2.0),
                 profile=profile)
 

@@ -18,7 +18,7 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 
 from vss_ros.controller import q1_reference
-from vss_ros.effects import CATALOGUE, EffectError, Effects, EXTRA
+from vss_ros.effects import CATALOGUE, EffectError, Effects, EXTRA, field_name
 from vss_ros.nodes.common import (
     accept,
     boolean,
@@ -32,10 +32,12 @@ from vss_ros.nodes.common import (
 )
 from vss_ros.nodes.conversions import to_stamp
 from vss_ros.nodes.joint_state_cdr import JointStateDecoder, JointStateEncoder
-from vss_ros_sim.plant import GROUND_TRUTH_NAMES, Plant, Wall
+from vss_ros.output_model import GROUND_TRUTH_NAMES
+from vss_ros_sim.plant import Plant, Wall
 
-EFFECT_PARAMS = {f'effects.{name}': fname for name, (fname, _k, _u) in
-                 {**CATALOGUE, **EXTRA}.items()}
+# parameter -> Effects field: effects.<field>, one per cause
+EFFECT_PARAMS = {f'effects.{field_name(c)}': field_name(c) for c in {**CATALOGUE, **EXTRA}}
+SPRING_LIMIT = field_name('spring_saturation')
 JOINTS = ('q1', 'q2', 'r')
 
 
@@ -73,7 +75,7 @@ class PlantSimNode(Node):
             d = getattr(defaults, fname)
             self.declare_parameter(pname, -1.0 if math.isinf(d) else float(d),
                                    double(f'plant effect {pname[8:]} (SPEC 4.1; -1: off for '
-                                          'spring_saturation)', 'SI', -1.0, 1e6))
+                                          f'{SPRING_LIMIT})', 'SI', -1.0, 1e6))
         self.add_on_set_parameters_callback(self._validate)
         self.add_post_set_parameters_callback(self._apply)
         self.plant = Plant(self.rig, wall=self._wall(), effects=self._effects(),
@@ -107,7 +109,7 @@ class PlantSimNode(Node):
         values = {}
         for pname, fname in EFFECT_PARAMS.items():
             v = (overrides or {}).get(pname, self.get_parameter(pname).value)
-            values[fname] = math.inf if (fname == 'spring_limit' and v < 0) else float(v)
+            values[fname] = math.inf if (fname == SPRING_LIMIT and v < 0) else float(v)
         return Effects(**values)
 
     def _validate(self, params):

@@ -4,7 +4,7 @@ from the catalogue, the extended model, and the gain.
 Method
 ------
 1. *Output error.* The measured q1, q2 of each recording drive the plant's output blocks
-   (``vss_ros_sim.plant.output_response``: belt, play, spring, wall, friction, delay); the
+   (``vss_ros.output_model.output_response``: belt, play, spring, wall, friction, delay); the
    simulated reading is compared with the measured r, in encoder steps. Missing samples and
    the first second (start-up transient) are left out.
 2. *Noise floor.* A correct model leaves only the encoder's quantisation, variance
@@ -31,8 +31,8 @@ from scipy.optimize import least_squares
 
 from vss_ros.bag import BagData
 from vss_ros.effects import CATALOGUE, Effects
+from vss_ros.output_model import output_response, plant_constants
 from vss_ros.rig import Rig
-from vss_ros_sim.plant import output_response, plant_constants
 
 CANDIDATES = tuple(CATALOGUE)
 BLOCK = 2.0          # [s] interleaved fit / held-out blocks
@@ -132,7 +132,7 @@ class Fit:
     def parameters(self) -> dict:
         if self.cause == 'none' or self.value is None:
             return {}
-        return {CATALOGUE[self.cause][1]: float(self.value)}
+        return {CATALOGUE[self.cause].key: float(self.value)}
 
 
 class OutputErrorModel:
@@ -496,7 +496,7 @@ def analyze(datas: list[BagData], rig: Rig, wall_stiffness=None, wall_damping=No
         ext = _refit_all(model, specs, ext)
         model.finish(ext)
     others = [] if cause in ('none', 'unexplained') else [
-        {'cause': c, 'parameters': {CATALOGUE[c][1]: float(v)}} for c, v in ext.second.items()]
+        {'cause': c, 'parameters': {CATALOGUE[c].key: float(v)}} for c, v in ext.second.items()]
     return Analysis(cause=cause, parameters=ext.parameters if cause not in
                     ('none', 'unexplained') else {}, confidence=conf, nominal=nominal,
                     extended=ext, candidates=cands, floor=floor, n_eff=n_eff, others=others,

@@ -10,25 +10,20 @@ import numpy as np
 
 from vss_ros.analysis.analyze import Analysis, analyze
 from vss_ros.bag import read_recording
+from vss_ros.effects import field_name
 from vss_ros.ekf import EstimatorConfig
 from vss_ros.pipeline import estimate
 from vss_ros.rig import load_rig
 
-# cause -> the estimator setting that learns it
-ESTIMATOR_FIELD = {'backlash': 'backlash_width', 'coulomb_friction': 'coulomb_friction_torque',
-                   'sensor_delay': 'sensor_delay', 'belt_damping': 'belt_damping',
-                   'spring_saturation': 'spring_saturation_limit',
-                   'hunt_crossley': 'hunt_crossley_exponent'}
-
 
 def extended_config(a: Analysis, base: EstimatorConfig | None = None) -> EstimatorConfig:
-    """The estimator configuration that carries the named cause (and any second cause)."""
+    """The estimator configuration that carries the named cause (and any second cause):
+    the estimator's setting of a cause has the cause's field name (``effects.field_name``)."""
     cfg = base or EstimatorConfig()
     changes = {}
     for item in [{'cause': a.cause, 'parameters': a.parameters}, *a.others]:
-        name = ESTIMATOR_FIELD.get(item['cause'])
-        if name and item['parameters']:
-            changes[name] = float(next(iter(item['parameters'].values())))
+        if item['parameters']:
+            changes[field_name(item['cause'])] = float(next(iter(item['parameters'].values())))
     return cfg.replace(**changes)
 
 

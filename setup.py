@@ -7,7 +7,7 @@ package_name = 'vss_ros'
 setup(
     name=package_name,
     version='0.1.0',
-    packages=['vss_ros', 'vss_ros.nodes', 'vss_ros.analysis', 'vss_ros_sim'],
+    packages=['vss_ros', 'vss_ros.apps', 'vss_ros.nodes', 'vss_ros.analysis', 'vss_ros_sim'],
     data_files=[
         ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
         ('share/' + package_name, ['package.xml']),
@@ -24,14 +24,14 @@ setup(
     tests_require=['pytest', 'hypothesis'],
     entry_points={
         'console_scripts': [
-            'vss = vss_ros.cli:main',
+            'vss = vss_ros.apps.cli:main',
             'estimator = vss_ros.nodes.estimator_node:main',
             'svf = vss_ros.nodes.svf_node:main',
             'controller = vss_ros.nodes.controller_node:main',
             'recorder = vss_ros.nodes.recorder_node:main',
             'plant_sim = vss_ros_sim.plant_sim_node:main',
             'bridge = vss_ros.nodes.bridge_node:main',
-            'composed = vss_ros.composed:main',
+            'composed = vss_ros.apps.composed:main',
         ],
     },
 )

@@ -13,7 +13,7 @@ from collections import Counter, defaultdict
 import tempfile
 import time
 
-from vss_ros.analysis.cli import analyze_bags
+from vss_ros.analysis.workflow import analyze_bags
 from vss_ros.rig import load_rig
 from vss_ros_sim.hidden import CAUSES, draw, write_bags
 

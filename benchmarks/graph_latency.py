@@ -23,7 +23,7 @@ import time
 
 import numpy as np
 
-from vss_ros.graph import localhost_env
+from vss_ros.apps.graph import localhost_env
 from vss_ros.nodes.common import PIPELINE_QOS
 
 WARMUP = 5.0   # [s] excluded from the steady-state latency
@@ -81,7 +81,7 @@ def run(rate: float, duration: float, source: str = 'plant', mode: str = 'proces
     params.write_text(f'/vsa/{src}:\n  ros__parameters:\n'
                       + ''.join(f'    {k}: {v}\n' for k, v in own.items()))
     if mode == 'composed':
-        nodes = {'composed': 'vss_ros.composed'}
+        nodes = {'composed': 'vss_ros.apps.composed'}
     # the bridge last: it sends samples as soon as the device is homed, and a controller
     # still loading its kernels then trips the device watchdog (a re-homing in the numbers)
     for name, module in sorted(nodes.items(), key=lambda item: item[0] == 'bridge'):

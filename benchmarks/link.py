@@ -107,7 +107,7 @@ def main() -> None:
     ap.add_argument('--rates', type=float, nargs='+', default=[200.0, 400.0])
     ap.add_argument('--no-graph', action='store_true', help='only the link alone')
     args = ap.parse_args()
-    from vss_ros.graph import localhost_env
+    from vss_ros.apps.graph import localhost_env
     os.environ.update(localhost_env(dict(os.environ)))
     for rate in args.rates:
         link_only(rate, min(args.duration, 20.0))

@@ -17,7 +17,7 @@ ROOT = Path(__file__).resolve().parent.parent
 def vss(*args, check=True):
     """Run ``vss ARGS`` in a subprocess from this checkout; ``check``: exit status 0."""
     env = dict(os.environ, PYTHONPATH=str(ROOT))
-    proc = subprocess.run([sys.executable, '-m', 'vss_ros.cli', *map(str, args)],
+    proc = subprocess.run([sys.executable, '-m', 'vss_ros.apps.cli', *map(str, args)],
                           capture_output=True, text=True, env=env, timeout=300)
     if check:
         assert proc.returncode == 0, proc.stdout + proc.stderr

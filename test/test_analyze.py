@@ -21,8 +21,8 @@ pytestmark = pytest.mark.slow
 
 
 def vss_analyze(bags, out, *extra, rig=None):
-    args = [sys.executable, '-m', 'vss_ros.cli', 'analyze', *map(str, bags), '--json', str(out),
-            *map(str, extra)]
+    args = [sys.executable, '-m', 'vss_ros.apps.cli', 'analyze', *map(str, bags), '--json',
+            str(out), *map(str, extra)]
     if rig:
         args += ['--rig', str(rig)]
     proc = subprocess.run(args, capture_output=True, text=True, timeout=600,
@@ -102,7 +102,7 @@ def test_known_wall_shows_the_kvsa_dependence_and_the_extended_estimator_removes
 def test_bag_from_another_rig_is_refused(tmp_path):
     rig14 = load_rig(config_path('vsaut2_14bit.yaml'))
     bags = write_bags(draw(1, rig14, cause='none'), rig14, tmp_path, duration=3.0)
-    proc = subprocess.run([sys.executable, '-m', 'vss_ros.cli', 'analyze', *map(str, bags),
+    proc = subprocess.run([sys.executable, '-m', 'vss_ros.apps.cli', 'analyze', *map(str, bags),
                            '--json', str(tmp_path / 'o.json')], capture_output=True, text=True,
                           env=dict(os.environ, PYTHONPATH=str(ROOT)), timeout=120)
     assert proc.returncode == 2 and 'rig.output_encoder_bits' in proc.stderr

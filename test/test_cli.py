@@ -43,7 +43,7 @@ def test_replay_of_a_14_bit_bag_with_the_10_bit_rig_says_which_keys_differ(tmp_p
     (['simulate', '--out', 'x', '--duration', '-1'], 'duration must be > 0'),
 ])
 def test_bad_input_gets_a_clear_error(tmp_path, args, message):
-    proc = subprocess.run([sys.executable, '-m', 'vss_ros.cli', *args], capture_output=True,
+    proc = subprocess.run([sys.executable, '-m', 'vss_ros.apps.cli', *args], capture_output=True,
                           text=True, cwd=tmp_path,
                           env=dict(os.environ, PYTHONPATH=str(ROOT)), timeout=120)
     assert proc.returncode == 2

@@ -8,7 +8,7 @@ import time
 
 import pytest
 
-from vss_ros.graph import localhost_env
+from vss_ros.apps.graph import localhost_env
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 ROOT = Path(__file__).resolve().parent.parent

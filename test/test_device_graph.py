@@ -9,8 +9,8 @@ import sys
 import numpy as np
 import pytest
 
+from vss_ros.apps.graph import localhost_env
 from vss_ros.bag import read_recording
-from vss_ros.graph import localhost_env
 from vss_ros.rig import load_rig
 
 pytestmark = pytest.mark.ros
@@ -19,7 +19,7 @@ ROOT = Path(__file__).resolve().parent.parent
 
 def _vss(*args, timeout=300):
     env = localhost_env(dict(os.environ))
-    return subprocess.run([sys.executable, '-m', 'vss_ros.cli', *args], env=env, cwd=ROOT,
+    return subprocess.run([sys.executable, '-m', 'vss_ros.apps.cli', *args], env=env, cwd=ROOT,
                           capture_output=True, text=True, timeout=timeout)
 
 

@@ -9,8 +9,8 @@ import time
 import pytest
 from rosbags.highlevel import AnyReader
 
+from vss_ros.apps.graph import localhost_env
 from vss_ros.bag import TYPESTORE
-from vss_ros.graph import localhost_env
 from vss_ros.rig import load_rig, write_rig
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
@@ -29,7 +29,7 @@ def test_every_sample_gets_an_estimate_at_400_hz_in_processes(tmp_path):
     rig_file = write_rig(load_rig().replace(sample_rate=400.0, name='vsaut2_400hz'),
                          tmp_path / 'rig400.yaml')
     bag = tmp_path / 'live'
-    res = subprocess.run([sys.executable, '-m', 'vss_ros.cli', 'graph', '--processes',
+    res = subprocess.run([sys.executable, '-m', 'vss_ros.apps.cli', 'graph', '--processes',
                           '--rig', str(rig_file), '--duration', '8', '--record', str(bag)],
                          env=localhost_env(dict(os.environ)), cwd=ROOT, capture_output=True,
                          text=True, timeout=300)
@@ -63,7 +63,7 @@ def test_composed_entry_point_at_1_khz_estimates_every_sample(tmp_path):
     plant = tmp_path / 'plant.yaml'     # one node's parameters: a parameter file section
     plant.write_text('/vsa/plant_sim:\n  ros__parameters:\n    start_delay: 3.0\n'
                      '    wall_stiffness: 200.0\n')
-    proc = subprocess.Popen([sys.executable, '-m', 'vss_ros.composed', '--source', 'plant',
+    proc = subprocess.Popen([sys.executable, '-m', 'vss_ros.apps.composed', '--source', 'plant',
                              '--ros-args', '-r', '__ns:=/vsa', '-p', f'rig_file:={rig_file}',
                              '--params-file', str(plant)],
                             env=env, cwd=ROOT, stdout=subprocess.DEVNULL,

@@ -286,7 +286,7 @@ def test_vss_param_sets_gets_and_reports_refusals():
     env = dict(os.environ, PYTHONPATH=str(ROOT))
 
     def vss(*args):
-        return subprocess.run([sys.executable, '-m', 'vss_ros.cli', 'param', *args],
+        return subprocess.run([sys.executable, '-m', 'vss_ros.apps.cli', 'param', *args],
                               capture_output=True, text=True, env=env, timeout=60)
     try:
         p = vss('set', '/vsa/estimator', 'alpha_k', '250.0')
@@ -311,7 +311,7 @@ def test_wall_changed_with_vss_param_set_is_tracked_live():
     try:
         g.wait_sim(8.0)
         t_before = g.estimates[-1][0]           # the change comes between these two
-        p = subprocess.run([sys.executable, '-m', 'vss_ros.cli', 'param', 'set',
+        p = subprocess.run([sys.executable, '-m', 'vss_ros.apps.cli', 'param', 'set',
                             '/vsa/plant_sim', 'wall_stiffness', '1000.0'],
                            capture_output=True, text=True, env=env, timeout=60)
         assert p.returncode == 0, p.stderr

@@ -1,7 +1,8 @@
 """vss_ros: a variable stiffness actuator used as a variable stiffness sensor.
 
-The modules at this level are the ROS-free core (numpy, scipy, numba); ``vss_ros.nodes``
-holds the thin rclpy wrappers.
+Layers, imports run down: ``apps`` (rclpy applications: ``vss``, the live graph) -> ``nodes``
+(thin rclpy wrappers) -> the core, every other module (numpy, scipy, numba; no rclpy, no
+``vss_ros_sim``). The simulator ``vss_ros_sim`` builds on the core (plant_sim on ``nodes``).
 """
 from vss_ros import kernel_cache
 

@@ -377,7 +377,7 @@ def spawn(rig_file: str | Path, link: str | Path, *args: str) -> subprocess.Pope
 
     Raises RuntimeError with what it printed if the port did not appear.
     """
-    proc = subprocess.Popen([sys.executable, '-m', 'vss_ros.cli', 'device', '--rig',
+    proc = subprocess.Popen([sys.executable, '-m', 'vss_ros.apps.cli', 'device', '--rig',
                              str(rig_file), '--link', str(link), *args],
                             stdout=subprocess.PIPE, text=True)
     line = proc.stdout.readline()

@@ -16,7 +16,7 @@ def parse_value(text: str):
 
 
 def run_param(args) -> int:
-    from vss_ros.graph import localhost_env
+    from vss_ros.apps.graph import localhost_env
     localhost_env()
     import rclpy
     from rclpy.executors import SingleThreadedExecutor

@@ -159,12 +159,12 @@ def cmd_replay(args) -> int:
 
 
 def cmd_analyze(args) -> int:
-    from vss_ros.analysis.cli import run_analyze
+    from vss_ros.analysis.workflow import run_analyze
     return run_analyze(args)
 
 
 def cmd_graph(args) -> int:
-    from vss_ros.graph import run_graph
+    from vss_ros.apps.graph import run_graph
     if args.port is not None:
         args.device = args.port
     return run_graph(args)
@@ -205,7 +205,7 @@ def cmd_device(args) -> int:
 
 
 def cmd_param(args) -> int:
-    from vss_ros.param_tool import run_param
+    from vss_ros.apps.param_tool import run_param
     return run_param(args)
 
 

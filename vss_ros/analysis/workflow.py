@@ -1,4 +1,5 @@
-"""``vss analyze``: read the bags, analyse, run the estimator nominal vs extended, write JSON."""
+"""The analysis workflow behind ``vss analyze``: read the bags, analyse, run the estimator
+nominal vs extended, write the JSON (and the report)."""
 from __future__ import annotations
 
 import json

@@ -3,7 +3,7 @@
 numba stamps a cached kernel with its own file's contents only. A kernel that calls a
 compiled function of another module (the estimator calls ``model.spring_torque_exact``)
 keeps the callee it was compiled with when only the callee's file changes: after an edit of
-``model.py`` alone, the estimator ran the old spring torque without a word. The locators
+``model.py`` alone, the estimator would run the old spring torque without a word. The locators
 here take the place of numba's for the files of ``PACKAGES`` (the same cache directories)
 and stamp every kernel with a hash of all the packages' sources instead: after an edit
 anywhere, each cached kernel of the packages is stale for numba, which compiles it afresh

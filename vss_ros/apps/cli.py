@@ -58,8 +58,8 @@ def _estimator_config(args):
 
 def cmd_simulate(args) -> int:
     from vss_ros.bag import write_recording
+    from vss_ros.effects import Effects, parse_effect
     from vss_ros.profiles import Profile
-    from vss_ros_sim.effects import Effects, parse_effect
     from vss_ros_sim.plant import simulate, Wall
     rig = load_rig(args.rig)
     effects = Effects()
@@ -145,12 +145,12 @@ def cmd_replay(args) -> int:
 
 
 def cmd_analyze(args) -> int:
-    from vss_ros.analysis.cli import run_analyze
+    from vss_ros.analysis.workflow import run_analyze
     return run_analyze(args)
 
 
 def cmd_graph(args) -> int:
-    from vss_ros.graph import run_graph
+    from vss_ros.apps.graph import run_graph
     if args.port is not None:
         args.device = args.port
     return run_graph(args)
@@ -160,8 +160,8 @@ def cmd_device(args) -> int:
     import signal
     import threading
 
+    from vss_ros.effects import Effects, parse_effect
     from vss_ros_sim.device import DeviceCore, DeviceOptions, ForeignDevice, PtyDevice
-    from vss_ros_sim.effects import Effects, parse_effect
     from vss_ros_sim.plant import Wall
     rig = load_rig(args.rig)
     if args.foreign:
@@ -191,7 +191,7 @@ def cmd_device(args) -> int:
 
 
 def cmd_param(args) -> int:
-    from vss_ros.param_tool import run_param
+    from vss_ros.apps.param_tool import run_param
     return run_param(args)
 
 
@@ -301,9 +301,9 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     from vss_ros.bag import BagError
+    from vss_ros.effects import EffectError
     from vss_ros.estimator import ConfigError
     from vss_ros.rig import RigError
-    from vss_ros_sim.effects import EffectError
     args = build_parser().parse_args(argv)
     try:
         return int(args.func(args) or 0)

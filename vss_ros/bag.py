@@ -169,6 +169,77 @@ def _index(names, wanted, topic):
                        'node, or rename the joints') from None
 
 
+def _recording_rig(path: Path, rig: Rig | None, bag_rig: Rig | None, check_rig: bool) -> Rig:
+    """The rig to read the bag with: the user's, checked against the one the bag stores."""
+    if rig is None:
+        if bag_rig is None:
+            raise BagError(f'bag {path} stores no rig: pass --rig with the rig file it was '
+                           'recorded with')
+        return bag_rig
+    if check_rig and bag_rig is not None:
+        diff = rig.mismatch(bag_rig)
+        if diff:
+            raise BagError(f'bag {path} was recorded on rig {bag_rig.name!r}, which differs '
+                           f'from the rig file {rig.name!r} in: ' + '; '.join(diff)
+                           + '. Pass --rig with the rig file of this recording (or '
+                           '--ignore-rig-mismatch if the difference is intended)')
+    return rig
+
+
+def _messages(reader) -> dict[str, list]:
+    """The joint samples (t, [r, q1, q2]), commands (t, [u1, u2]) and ground truth (t, names,
+    positions, efforts) of an open reader, in the bag's order."""
+    data: dict[str, list] = {TOPIC_JOINTS: [], TOPIC_COMMAND: [], TOPIC_TRUTH: []}
+    idx_cache: dict = {}
+    conns = [c for c in reader.connections if c.topic in data]
+    for conn, _ts, raw in reader.messages(connections=conns):
+        msg = reader.deserialize(raw, conn.msgtype)
+        topic = conn.topic
+        if topic == TOPIC_JOINTS:
+            key = (topic, tuple(msg.name))
+            if key not in idx_cache:
+                idx_cache[key] = _index(msg.name, ('r', 'q1', 'q2'), topic)
+            if len(msg.position) < len(msg.name):
+                raise BagError(f'{topic} message at t={_t(msg):.6f} s has fewer positions '
+                               'than names')
+            data[topic].append((_t(msg), msg.position[idx_cache[key]]))
+        elif topic == TOPIC_COMMAND:
+            key = (topic, tuple(msg.name))
+            if key not in idx_cache:
+                idx_cache[key] = _index(msg.name, COMMAND_NAMES, topic)
+            data[topic].append((_t(msg), msg.velocity[idx_cache[key]]))
+        else:
+            data[topic].append((_t(msg), list(msg.name), np.array(msg.position),
+                                np.array(msg.effort)))
+    return data
+
+
+def _sample_grid(path: Path, joints: list, rig: Rig):
+    """(tj, yj, slot): the joint samples' stamps, readings and slots on the rig's grid,
+    checked (enough samples, increasing stamps, the rig's rate, one sample a slot)."""
+    if len(joints) < 10:
+        raise BagError(f'bag {path} has only {len(joints)} {TOPIC_JOINTS} messages; at least '
+                       '10 are needed')
+    tj = np.array([j[0] for j in joints])
+    yj = np.array([j[1] for j in joints])
+    bad = np.flatnonzero(np.diff(tj) <= 0.0)
+    if bad.size:
+        i = int(bad[0]) + 1
+        raise BagError(f'{TOPIC_JOINTS} stamps are not increasing at message {i} '
+                       f'(t={tj[i]:.6f} s after {tj[i - 1]:.6f} s): the bag mixes runs or '
+                       'clocks; re-record, or split it into bags with monotonic stamps')
+    dt = float(np.median(np.diff(tj)))
+    if abs(dt * rig.sample_rate - 1.0) > 0.05:
+        raise BagError(f'{TOPIC_JOINTS} in {path} is sampled at {1.0 / dt:.1f} Hz but the rig '
+                       f'file says rig.sample_rate = {rig.sample_rate} Hz: a bag from another '
+                       'rig? Pass --rig with the matching rig file')
+    slot = np.rint((tj - tj[0]) * rig.sample_rate).astype(np.int64)
+    if np.any(np.diff(slot) <= 0):
+        raise BagError(f'{TOPIC_JOINTS} stamps in {path} are not on a regular '
+                       f'{rig.sample_rate} Hz grid (two samples share a slot)')
+    return tj, yj, slot
+
+
 def read_recording(path: str | Path, rig: Rig | None = None, *,
                    check_rig: bool = True) -> BagData:
     """Read a rig recording; ``rig`` is the rig file given by the user.
@@ -198,63 +269,11 @@ def read_recording(path: str | Path, rig: Rig | None = None, *,
             custom.update(getattr(meta, 'custom', None) or {})
         bag_rig = rig_from_json(custom[RIG_KEY]) if RIG_KEY in custom else None
         scenario = json.loads(custom.get(SCENARIO_KEY, '{}') or '{}')
-        if rig is None:
-            if bag_rig is None:
-                raise BagError(f'bag {path} stores no rig: pass --rig with the rig file it was '
-                               'recorded with')
-            rig = bag_rig
-        elif check_rig and bag_rig is not None:
-            diff = rig.mismatch(bag_rig)
-            if diff:
-                raise BagError(f'bag {path} was recorded on rig {bag_rig.name!r}, which differs '
-                               f'from the rig file {rig.name!r} in: ' + '; '.join(diff)
-                               + '. Pass --rig with the rig file of this recording (or '
-                               '--ignore-rig-mismatch if the difference is intended)')
-        data: dict[str, list] = {TOPIC_JOINTS: [], TOPIC_COMMAND: [], TOPIC_TRUTH: []}
-        idx_cache: dict = {}
-        conns = [c for c in reader.connections if c.topic in data]
-        for conn, _ts, raw in reader.messages(connections=conns):
-            msg = reader.deserialize(raw, conn.msgtype)
-            topic = conn.topic
-            if topic == TOPIC_JOINTS:
-                key = (topic, tuple(msg.name))
-                if key not in idx_cache:
-                    idx_cache[key] = _index(msg.name, ('r', 'q1', 'q2'), topic)
-                if len(msg.position) < len(msg.name):
-                    raise BagError(f'{topic} message at t={_t(msg):.6f} s has fewer positions '
-                                   'than names')
-                data[topic].append((_t(msg), msg.position[idx_cache[key]]))
-            elif topic == TOPIC_COMMAND:
-                key = (topic, tuple(msg.name))
-                if key not in idx_cache:
-                    idx_cache[key] = _index(msg.name, COMMAND_NAMES, topic)
-                data[topic].append((_t(msg), msg.velocity[idx_cache[key]]))
-            else:
-                data[topic].append((_t(msg), list(msg.name), np.array(msg.position),
-                                    np.array(msg.effort)))
+        rig = _recording_rig(path, rig, bag_rig, check_rig)
+        data = _messages(reader)
     finally:
         reader.close()
-    joints = data[TOPIC_JOINTS]
-    if len(joints) < 10:
-        raise BagError(f'bag {path} has only {len(joints)} {TOPIC_JOINTS} messages; at least '
-                       '10 are needed')
-    tj = np.array([j[0] for j in joints])
-    yj = np.array([j[1] for j in joints])
-    bad = np.flatnonzero(np.diff(tj) <= 0.0)
-    if bad.size:
-        i = int(bad[0]) + 1
-        raise BagError(f'{TOPIC_JOINTS} stamps are not increasing at message {i} '
-                       f'(t={tj[i]:.6f} s after {tj[i - 1]:.6f} s): the bag mixes runs or '
-                       'clocks; re-record, or split it into bags with monotonic stamps')
-    dt = float(np.median(np.diff(tj)))
-    if abs(dt * rig.sample_rate - 1.0) > 0.05:
-        raise BagError(f'{TOPIC_JOINTS} in {path} is sampled at {1.0 / dt:.1f} Hz but the rig '
-                       f'file says rig.sample_rate = {rig.sample_rate} Hz: a bag from another '
-                       'rig? Pass --rig with the matching rig file')
-    slot = np.rint((tj - tj[0]) * rig.sample_rate).astype(np.int64)
-    if np.any(np.diff(slot) <= 0):
-        raise BagError(f'{TOPIC_JOINTS} stamps in {path} are not on a regular '
-                       f'{rig.sample_rate} Hz grid (two samples share a slot)')
+    tj, yj, slot = _sample_grid(path, data[TOPIC_JOINTS], rig)
     n = int(slot[-1]) + 1
     t = tj[0] + np.arange(n) / rig.sample_rate
     y = np.full((n, 3), np.nan)

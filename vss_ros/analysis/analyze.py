@@ -405,6 +405,33 @@ class Analysis:
         }
 
 
+def _wall_start(model, n: int, kw_start) -> tuple[np.ndarray, np.ndarray]:
+    """The wall fit's start, Kw [N/m] and Dw [N s/m] per wall group: the known values, else
+    ``kw_start`` (one or one per recording; the median over a group) and 2 N s/m."""
+    if model.kw_known is not None:
+        kw0 = model.kw_known
+    else:
+        ks = np.broadcast_to(np.asarray(kw_start if kw_start is not None else 1000.0,
+                                        dtype=np.float64), (n,))
+        kw0 = np.array([float(np.median(ks[model.gid == g])) for g in range(model.ng)])
+    dw0 = model.dw_known if model.dw_known is not None else np.full(model.ng, 2.0)
+    return kw0, dw0
+
+
+def _weights(nominal, cands: list[dict], n_eff: float) -> np.ndarray:
+    """The candidates' weights (nominal first): held-out likelihood with the effective
+    sample size, a BIC parameter penalty; each candidate's ``score`` is set to its own."""
+    logw = [-0.5 * n_eff * math.log(nominal.mse_test)]
+    logw += [-0.5 * n_eff * math.log(c['fit'].mse_test) - 0.5 * math.log(max(n_eff, 2.0))
+             for c in cands]
+    logw = np.array(logw)
+    w = np.exp(logw - logw.max())
+    w /= w.sum()
+    for c, wc in zip(cands, w[1:]):
+        c['score'] = float(wc)
+    return w
+
+
 def analyze(datas: list[BagData], rig: Rig, wall_stiffness=None, wall_damping=None,
             kw_start=None, second_cause: bool = True, workers: int | None = None,
             groups: list[str] | None = None) -> Analysis:
@@ -417,13 +444,7 @@ def analyze(datas: list[BagData], rig: Rig, wall_stiffness=None, wall_damping=No
     """
     exps = [prepare(d, rig) for d in datas]
     model = OutputErrorModel(rig, exps, wall_stiffness, wall_damping, groups)
-    if model.kw_known is not None:
-        kw0 = model.kw_known
-    else:
-        ks = np.broadcast_to(np.asarray(kw_start if kw_start is not None else 1000.0,
-                                        dtype=np.float64), (len(exps),))
-        kw0 = np.array([float(np.median(ks[model.gid == g])) for g in range(model.ng)])
-    dw0 = model.dw_known if model.dw_known is not None else np.full(model.ng, 2.0)
+    kw0, dw0 = _wall_start(model, len(exps), kw_start)
     floor = 1.0 / 12.0
     specs = _specs(rig, exps)
     nominal = model.fit('none', specs, kw0, dw0)
@@ -442,15 +463,7 @@ def analyze(datas: list[BagData], rig: Rig, wall_stiffness=None, wall_damping=No
         lr = n_eff * math.log(nominal.mse_test / fit.mse_test) if fit.mse_test > 0 else 0.0
         cands.append({'fit': fit, 'lr': float(lr),
                       'gain': 1.0 - fit.mse_test / nominal.mse_test})
-    # weights: held-out likelihood with the effective sample size, BIC parameter penalty
-    logw = [-0.5 * n_eff * math.log(nominal.mse_test)]
-    logw += [-0.5 * n_eff * math.log(c['fit'].mse_test) - 0.5 * math.log(max(n_eff, 2.0))
-             for c in cands]
-    logw = np.array(logw)
-    w = np.exp(logw - logw.max())
-    w /= w.sum()
-    for c, wc in zip(cands, w[1:]):
-        c['score'] = float(wc)
+    w = _weights(nominal, cands, n_eff)
     best = cands[0]
     best_fit = best['fit']
     significant = best['lr'] > MIN_LR and best['gain'] > MIN_GAIN

@@ -195,11 +195,7 @@ def cmd_param(args) -> int:
     return run_param(args)
 
 
-def build_parser() -> argparse.ArgumentParser:
-    ap = argparse.ArgumentParser(prog='vss', description='vss_ros: a variable stiffness '
-                                 'actuator as a stiffness sensor (offline tools).')
-    sub = ap.add_subparsers(dest='command', required=True)
-
+def _parser_simulate(sub) -> None:
     p = sub.add_parser('simulate', help='simulate the rig and write a rosbag2 recording')
     _add_rig(p)
     p.add_argument('--out', required=True, help='output bag directory (must not exist)')
@@ -222,6 +218,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help='write only what a rig recording holds (no ground truth, no scenario)')
     p.set_defaults(func=cmd_simulate)
 
+
+def _parser_replay(sub) -> None:
     p = sub.add_parser('replay', help='run SVF + EKF + update law over a recording')
     p.add_argument('bag')
     _add_rig(p)
@@ -232,6 +230,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument('--ignore-rig-mismatch', action='store_true')
     p.set_defaults(func=cmd_replay)
 
+
+def _parser_analyze(sub) -> None:
     p = sub.add_parser('analyze', help='what the simulation gets wrong: name the cause, '
                        'extend the model, measure the gain')
     p.add_argument('bags', nargs='+', metavar='BAG')
@@ -249,6 +249,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument('--ignore-rig-mismatch', action='store_true')
     p.set_defaults(func=cmd_analyze)
 
+
+def _parser_graph(sub) -> None:
     p = sub.add_parser('graph', help='run the live ROS 2 graph on the simulated plant')
     _add_rig(p)
     p.add_argument('--duration', type=float, default=20.0, help='[s] of simulated time')
@@ -269,6 +271,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help='a plant effect in the device emulator (SPEC 4.1), repeatable')
     p.set_defaults(func=cmd_graph)
 
+
+def _parser_device(sub) -> None:
     p = sub.add_parser('device', help="emulate the rig's Arduino on a pseudo-terminal "
                        '(the link protocol with the plant simulation behind it)')
     _add_rig(p)
@@ -289,6 +293,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help='be a device that is not ours (streams text), to test the bridge')
     p.set_defaults(func=cmd_device)
 
+
+def _parser_param(sub) -> None:
     p = sub.add_parser('param', help='get, set or list parameters of a running node')
     p.add_argument('action', choices=('get', 'set', 'list'))
     p.add_argument('node', help='node name, e.g. /vsa/estimator')
@@ -296,6 +302,15 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument('value', nargs='?')
     p.add_argument('--timeout', type=float, default=5.0)
     p.set_defaults(func=cmd_param)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    ap = argparse.ArgumentParser(prog='vss', description='vss_ros: a variable stiffness '
+                                 'actuator as a stiffness sensor (offline tools).')
+    sub = ap.add_subparsers(dest='command', required=True)
+    for add in (_parser_simulate, _parser_replay, _parser_analyze, _parser_graph,
+                _parser_device, _parser_param):
+        add(sub)
     return ap
 
 

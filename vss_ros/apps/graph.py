@@ -95,12 +95,53 @@ def _node_params(args, rig_file: str) -> dict[str, list]:
     }
 
 
+def _spin_until_done(ex, monitor, args) -> None:
+    """Spin until ``args.duration`` s of estimates (their stamps: the plant's simulated time
+    or the host clock, counted from the first), printing Kw once a simulated second."""
+    from vss_ros.estimator import N_STATES, State, Z95
+    t_start = time.monotonic()
+    next_print = 1.0
+    deadline = t_start + args.duration / args.rate_factor * 3.0 + 30.0
+    while time.monotonic() < deadline:
+        ex.spin_once(timeout_sec=0.01)
+        e = monitor.est
+        # stamps are the plant's simulated time or the host clock (bridge): count from
+        # the first estimate
+        t_sim = e[-1][0] - e[0][0] if e else 0.0
+        if t_sim >= next_print:
+            kw, var = e[-1][1 + State.KW], e[-1][1 + N_STATES + State.KW]
+            # the truth at that sample (a wall changed live shows here), else the set one
+            truth = monitor.truth.get(round(e[-1][0], 6), (args.wall_stiffness,))[0]
+            print(f'  t = {t_sim:5.1f} s   Kw = {kw:8.1f} +- {Z95 * np.sqrt(var):6.1f} N/m '
+                  f'(truth {truth:g})', flush=True)
+            next_print += 1.0
+        if t_sim >= args.duration:
+            break
+
+
+def _stop_processes(procs) -> None:
+    for p in procs:
+        p.terminate()
+    for p in procs:
+        try:
+            p.wait(timeout=10)
+        except subprocess.TimeoutExpired:
+            p.kill()
+
+
+def _print_bridge(st) -> None:
+    print(f'bridge: {st.samples} samples, {st.lost} lost on the link, '
+          f'{st.device_skipped} skipped by the device, {st.bad_frames} bad '
+          f'frames, {st.watchdog_trips} watchdog trips ({st.host_stalls} after this '
+          'host stalled)')
+
+
 def run_graph(args) -> int:
     localhost_env()
     import rclpy
 
     from vss_ros.bag import read_recording
-    from vss_ros.estimator import N_STATES, State, Z95
+    from vss_ros.estimator import State
     from vss_ros.nodes.common import make_executor
     from vss_ros.nodes.controller_node import ControllerNode
     from vss_ros.nodes.estimator_node import EstimatorNode
@@ -172,24 +213,7 @@ def run_graph(args) -> int:
               f'(ROS_DOMAIN_ID={os.environ["ROS_DOMAIN_ID"]}, discovery LOCALHOST); '
               f'{args.duration:g} s simulated at {args.rate_factor:g}x real time; '
               f'wall {args.wall_stiffness:g} N/m, Kvsa {args.kvsa:g} Nm/rad')
-        t_start = time.monotonic()
-        next_print = 1.0
-        deadline = t_start + args.duration / args.rate_factor * 3.0 + 30.0
-        while time.monotonic() < deadline:
-            ex.spin_once(timeout_sec=0.01)
-            e = monitor.est
-            # stamps are the plant's simulated time or the host clock (bridge): count from
-            # the first estimate
-            t_sim = e[-1][0] - e[0][0] if e else 0.0
-            if t_sim >= next_print:
-                kw, var = e[-1][1 + State.KW], e[-1][1 + N_STATES + State.KW]
-                # the truth at that sample (a wall changed live shows here), else the set one
-                truth = monitor.truth.get(round(e[-1][0], 6), (args.wall_stiffness,))[0]
-                print(f'  t = {t_sim:5.1f} s   Kw = {kw:8.1f} +- {Z95 * np.sqrt(var):6.1f} N/m '
-                      f'(truth {truth:g})', flush=True)
-                next_print += 1.0
-            if t_sim >= args.duration:
-                break
+        _spin_until_done(ex, monitor, args)
         for n in nodes:
             if n is not recorder:
                 ex.remove_node(n)
@@ -198,19 +222,9 @@ def run_graph(args) -> int:
                     {k: v for k, v in n.stats.items() if k in monitor.losses})
         bag = recorder.close()
     finally:
-        for p in procs:
-            p.terminate()
-        for p in procs:
-            try:
-                p.wait(timeout=10)
-            except subprocess.TimeoutExpired:
-                p.kill()
+        _stop_processes(procs)
         if bridge is not None:
-            st = bridge.session.stats
-            print(f'bridge: {st.samples} samples, {st.lost} lost on the link, '
-                  f'{st.device_skipped} skipped by the device, {st.bad_frames} bad '
-                  f'frames, {st.watchdog_trips} watchdog trips ({st.host_stalls} after this '
-                  'host stalled)')
+            _print_bridge(bridge.session.stats)
         for n in nodes:
             n.destroy_node()
         rclpy.try_shutdown(context=ctx)

@@ -1,4 +1,4 @@
-"""Accuracy table of the report's scenarios (SPEC 3): the report's figure beside ours.
+"""Accuracy table of the report's scenarios: the report's figure beside ours.
 
 Run: ``python benchmarks/accuracy.py [--seeds N]``. Seed 0 is the report's 0.5 Hz sine;
 seeds 1..N are smooth random motions, used for the spread and the NEES check (the 95 %

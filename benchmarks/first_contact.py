@@ -1,4 +1,4 @@
-"""The unknown wall's first second, by output-encoder resolution (issue 9: the 10-bit
+"""The unknown wall's first second, by output-encoder resolution (the 10-bit
 offsets' far lean). The same 36 recordings per rig (wall -5, -1, +1, +5 mm off the rig
 file's place, nine random motions each, Kw 1000 N/m, Dw 2 N s/m, Kvsa 400, 200 Hz, 60 s,
 the position unknown with a 10 mm width) on an output encoder of 10, 12, 14 bit and of

@@ -8,8 +8,8 @@ timestamps the arrival of every joint_states and estimate message, so the latenc
 whole path plant -> estimator -> estimate as a subscriber sees it. CPU per process is read
 from /proc (user + system time over the run). ``--source emulator`` replaces plant_sim by
 the bridge node and the device emulator (``vss device``) over a pty. The table at the end
-puts the numbers beside those measured when issue 10 was filed (before: SVF topic waited
-for, rclpy message objects on every hop).
+puts the numbers beside those of the graph before its hot path was lightened (then: the SVF
+topic waited for, rclpy message objects on every hop).
 """
 from __future__ import annotations
 
@@ -50,7 +50,7 @@ def start_emulator(rig_file: Path, tmp: Path) -> tuple[subprocess.Popen, Path]:
     return spawn(rig_file, tmp / 'device'), tmp / 'device'
 
 
-# issue 10, measured before the change (processes, 45 s): produced, without estimate,
+# the graph before its hot path was lightened (processes, 45 s): produced, without estimate,
 # CPU plant / controller / svf / estimator, latency p50 / p99 [ms]
 BEFORE = {200: ('100 %', '0', '22 / 13 / 11 / 26 %', '1.72 / 3.53'),
           400: ('100 %', '0', '39 / 25 / 22 / 49 %', '1.26 / 195'),
@@ -198,9 +198,9 @@ def run(rate: float, duration: float, source: str = 'plant', mode: str = 'proces
 
 
 def table(rows: list[dict], source: str) -> None:
-    """The rows as a markdown table, the numbers from when issue 10 was filed beside."""
+    """The rows as a markdown table, beside the graph's before its hot path was lightened."""
     print('\n| rate | mode | produced | without estimate | CPU per process | '
-          'latency p50 / p99 / max [ms] | before (issue 10): without estimate, p50 / p99 |')
+          'latency p50 / p99 / max [ms] | before: without estimate, p50 / p99 |')
     print('|---|---|---|---|---|---|---|')
     for r in rows:
         before = BEFORE.get(int(r['rate'])) if source == 'plant' else None

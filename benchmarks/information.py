@@ -1,4 +1,4 @@
-"""How much the output reading can tell: issue 9's targets against the information bound.
+"""How much the output reading can tell: the unknown world's targets against the information bound.
 
 For ``tracking.py``'s scenarios on the 200 Hz rig (the four wall offsets, the softer step,
 the lost contact and the stiffer step) and its nine motions, the Cramer-Rao bound on Kw at

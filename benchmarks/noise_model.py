@@ -3,8 +3,8 @@ and a rig with more unmodelled torque than the filter assumes.
 
 1. The lean.
 
-SPEC 2.2 calls Dw the canary for timing errors: any delay between the reading and the model
-reads as wall damping of about ``Kvsa delay / L^2``. On an unchanged wall (Kw 1000, Dw 2,
+Dw is the canary for timing errors (docs/model.md §2.4): any delay between the reading and
+the model reads as wall damping of about ``Kvsa delay / L^2``. On an unchanged wall (Kw 1000, Dw 2,
 Kvsa 400, 200 Hz, random motion, no parasitic effects) the estimate leans high where the
 reading is coarse, and the filter's r lags the true r as a delay would. This benchmark
 takes that apart, one change at a time, over a few motions:

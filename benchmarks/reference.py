@@ -1,11 +1,11 @@
 """The estimator on recordings it was not built with: ``vss_ros_sim.reference_plant``
-(SPEC 1 integrated by scipy, no code shared with ``plant``, ideal drives, written to a bag
-with rosbags directly, wall-clock stamps, no rig metadata), read back and replayed as
+(docs/model.md §1 integrated by scipy, no code shared with ``plant``, ideal drives, written to a
+bag with rosbags directly, wall-clock stamps, no rig metadata), read back and replayed as
 ``vss replay`` does.
 
-Scenarios: the report's (SPEC 3: the 0.5 Hz sine of q2, Kvsa 400 unless said) and issue 9's
+Scenarios: the report's (the 0.5 Hz sine of q2, Kvsa 400 unless said) and an unknown world's
 (a wall off the rig file's place, found in the data with a 10 mm prior; a stiffness step
-while in contact; Dw 500 with the pull-only clip active); then issue 9's again on a slower
+while in contact; Dw 500 with the pull-only clip active); then those again on a slower
 multi-sine from rest, mostly a few mm in the wall. Columns: Kw's error at the end,
 Dw at the end with its 95 % interval, the share of samples (from 10 s, or 0.5 s after a
 change, in contact) whose 95 % intervals hold Kw and Dw, and for a change the time from it

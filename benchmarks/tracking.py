@@ -1,5 +1,5 @@
 """The estimator in a world it does not know: walls elsewhere, walls that change, a wall
-that can only pull (issue 9). Prints, per scenario on the plant simulation: time until Kw
+that can only pull. Prints, per scenario on the plant simulation: time until Kw
 stays within 2 % after the change, Kw and Dw errors at the end, and the share of samples
 from 0.5 s after the change on whose 95 % interval holds the true Kw; for the scenario's
 own random motion and, beside it, over ``--seeds`` further motions (median and worst).

@@ -1,4 +1,4 @@
-# vsaUT-II rig file (SPEC 1.5, contract). A ROS 2 parameter file: every node and every
+# vsaUT-II rig file (docs/model.md §1.6, contract). A ROS 2 parameter file: every node and every
 # offline tool reads it. Values marked "assumed" are not published for the vsaUT-II;
 # replace them with your rig's identified values.
 /**:

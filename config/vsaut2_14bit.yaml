@@ -1,4 +1,5 @@
-# vsaUT-II with the recommended upgrade (14-bit output encoder, 400 Hz). Rig file (SPEC 1.5, contract). A ROS 2 parameter file: every node and every
+# vsaUT-II with the recommended upgrade (14-bit output encoder, 400 Hz). Rig file
+# (docs/model.md §1.6, contract). A ROS 2 parameter file: every node and every
 # offline tool reads it. Values marked "assumed" are not published for the vsaUT-II;
 # replace them with your rig's identified values.
 /**:

@@ -1,4 +1,4 @@
-"""Test setup: DDS stays on this machine (SPEC 6) with a domain of its own per run; the
+"""Test setup: DDS stays on this machine with a domain of its own per run; the
 ``vss`` command as a user runs it."""
 import os
 from pathlib import Path

@@ -75,7 +75,7 @@ def test_update_law_on_the_ideal_rig_keeps_kw_within_half_a_percent():
 
 def test_filter_predicts_the_motors_through_their_lag():
     """On the ideal rig the motor encoders' innovations are at their resolution: the drives'
-    first-order lag is in the filter's input. Taken as a longer delay (stop 18) q2 was
+    first-order lag is in the filter's input. Taken as a longer delay q2 was
     predicted 0.2 mrad off at 400 Hz in a brisk motion."""
     rig = ideal_rig(400.0)
     rec = simulate(rig, 5.0, kvsa_reference=763.0, wall=Wall(1008.6, 17.1),

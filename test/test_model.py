@@ -18,7 +18,7 @@ def fd(f, x, h):
 
 
 def test_zero_deflection_stiffness_range_matches_the_spec():
-    # SPEC 1.5: 0.7 to 900 Nm/rad for q1 from 0.047 to 0.0145 m
+    # docs/model.md §1.6: 0.7 to 900 Nm/rad for q1 from 0.047 to 0.0145 m
     assert model.zero_deflection_stiffness(0.047, K, LP) == pytest.approx(0.7, abs=0.15)
     assert model.zero_deflection_stiffness(0.0145, K, LP) == pytest.approx(900.0, rel=0.03)
 
@@ -52,7 +52,7 @@ def test_kvsa_is_the_derivative_of_the_exact_spring_torque():
     for phi in (0.0, 0.05, 0.1, 0.3):
         dtau = fd(lambda p: model.spring_torque(k0, p), phi, 1e-7)
         assert dtau == pytest.approx(k0 * math.cos(2 * phi), rel=1e-7)
-    # linearised K0 phi vs exact torque at 0.1 rad: 0.7 % (SPEC 1.1)
+    # linearised K0 phi vs exact torque at 0.1 rad: 0.7 % (docs/model.md §1.1)
     assert model.spring_torque(k0, 0.1) / (k0 * 0.1) - 1.0 == pytest.approx(-0.0067, abs=2e-4)
 
 

@@ -1,4 +1,4 @@
-"""The live graph over real DDS on loopback (SPEC 6), a private rclpy context per test.
+"""The live graph over real DDS on loopback, a private rclpy context per test.
 
 Each test starts the nodes it needs in one context, spins them on a background executor and
 watches the topics with a helper node, with timeouts and cleanup in ``finally``.

@@ -121,7 +121,7 @@ def test_active_effects_use_the_catalogue_names_and_keys():
 
 def test_plant_output_and_drives_are_integrated_to_second_order_or_exactly():
     """Halving the plant's step nearly quarters its error against a 64-times finer one (the
-    damping split trapezoidally; before stop 19 it was first order: halved), and the
+    damping split trapezoidally; a first-order step: halved), and the
     drives' lag is integrated exactly (their positions do not depend on the step)."""
     rig = FINE.replace(sample_rate=400.0, belt_stiffness=1e9)
     kw = dict(kvsa_reference=466.0, wall=Wall(481.2, 108.1),

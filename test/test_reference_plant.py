@@ -1,4 +1,4 @@
-"""Recordings the estimator was not built with: ``vss_ros_sim.reference_plant`` (SPEC 1
+"""Recordings the estimator was not built with: ``vss_ros_sim.reference_plant`` (docs/model.md §1
 integrated by scipy, no code shared with the project's plant, ideal drives, the bag written
 with rosbags directly, wall-clock stamps, no rig metadata), replayed with ``vss replay`` as a
 user would."""
@@ -40,7 +40,7 @@ def _recording(tmp_path: Path, walls: list[ReferenceWall], rig_file: Path = RIG1
 
 
 def test_the_report_s_sine_on_an_independent_plant_gives_its_wall(tmp_path):
-    """SPEC 3's 14-bit / 400 Hz case on the 0.5 Hz sine: Kw within 0.5 %, Dw 2 within 5 %,
+    """The report's 14-bit / 400 Hz case on the 0.5 Hz sine: Kw within 0.5 %, Dw 2 within 5 %,
     both intervals holding the truth (measured: Kw -0.04 %, Dw 2.00 [0.0, 4.0] over 60 s: the
     noise-free sine's readings repeat every period, and the interval counts them once)."""
     rest = read_rig_yaml(RIG14)['wall_rest']

@@ -1,5 +1,6 @@
-"""The estimator in a world the rig file does not describe exactly (SPEC 1.3): a wall that is
-not where the rig file says, and a wall that can only pull (the clip active in contact)."""
+"""The estimator in a world the rig file does not describe exactly (docs/model.md §1.4): a
+wall that is not where the rig file says, and a wall that can only pull (the clip active in
+contact)."""
 import math
 
 import numpy as np
@@ -42,7 +43,7 @@ def test_wall_found_where_it_is_not_where_the_rig_file_says(offset):
 def test_wall_found_at_14_bit_gives_kw_dw_as_if_its_place_were_known(offset, seed):
     """At 14 bit the position found in the data costs Kw, Dw next to nothing: Kw within
     0.2 %, Dw's interval holding the truth from half a second after the contact on.
-    Before (stop 15) the position kept a random walk in contact and Dw drifted (3.7 and 4.6
+    Before, the position kept a random walk in contact and Dw drifted (3.7 and 4.6
     for 2 here, the interval holding the truth 0 and 25 % of that time)."""
     rest = R14.wall_rest + offset
     rec = simulate(R14, 40.0, kvsa_reference=400.0, wall=Wall(1000.0, 2.0, rest),
@@ -268,7 +269,7 @@ def _z(res, i, truth):
 def test_brisk_motion_against_a_stiff_damper_leaves_the_walls_place_and_kw_unbiased():
     """A 1 kHz recording of a brisk multisine (1.8 Hz) against Kw 481 N/m, Dw 108 N s/m,
     the position unknown, on the ideal rig: the estimate holds the truth at 30 s whatever
-    the sub-steps. Before (stop 18) the filter's symplectic Euler put the damping force a
+    the sub-steps. Before, the filter's symplectic Euler put the damping force a
     sub-step off the position's, read as stiffness: Kw +1.1 %, xw0 +0.19 mm, 7-8 sd off
     (the plant's own first-order damping added +0.6 % of that)."""
     rig = ideal_rig(1000.0)
@@ -288,7 +289,7 @@ def test_brisk_motion_against_a_stiff_damper_leaves_the_walls_place_and_kw_unbia
 @pytest.mark.parametrize('rig', [ideal_rig(400.0), R14], ids=['ideal', '14bit'])
 def test_brisk_motion_through_the_drives_lag_leaves_the_walls_place_and_kw_unbiased(rig):
     """A 3.7 Hz multisine at 400 Hz against Kw 378 N/m, the position unknown: Kw and the
-    wall's place hold the truth at 20 s. Before (stop 20) the filter moved the motors at
+    wall's place hold the truth at 20 s. Before, the filter moved the motors at
     the interval's mean velocity for every sub-step, a chord of the lagging drives' path;
     the spring torque's error, in phase with the acceleration, read as a softer, nearer
     wall: Kw -2.8 % and -2.0 %, xw0 -0.36 and -0.22 mm, 15 and 9 sd off."""
@@ -305,7 +306,7 @@ def test_brisk_motion_through_the_drives_lag_leaves_the_walls_place_and_kw_unbia
 
 def test_stiff_wall_at_12_bit_with_its_place_unknown_is_learnt_honestly():
     """A 3810 N/m wall at 12 bit, the position unknown: Kw's interval holds the truth from
-    the first second on. Before (stop 18) the linearised filter took the contact's onset as
+    the first second on. Before, the linearised filter took the contact's onset as
     knowing the position (the force is bilinear in Kw and xw0), moved it 6 mm the wrong way
     with Dw 600 for 4.6 and still had Kw 3.6 % off at 7 sd after 30 s."""
     rig = encoder_rig(12, 400.0)
@@ -323,7 +324,7 @@ def test_stiff_wall_at_12_bit_with_its_place_unknown_is_learnt_honestly():
 
 def test_contact_that_comes_slowly_in_the_first_window_is_found():
     """The contact 0.33 s into a 10-bit recording, its torque rising slowly through the
-    detector's first window: found, and Kw learnt. Before (stop 18) that torque entered the
+    detector's first window: found, and Kw learnt. Before, that torque entered the
     free-motion noise it was judged by (RMS 0.48 Nm for 0.10), the threshold was never
     crossed, and no wall was found in 30 s."""
     rig = encoder_rig(10, 400.0)
@@ -354,7 +355,7 @@ def test_quantisation_bump_in_free_motion_is_not_taken_for_a_contact():
 
 def test_parked_pivots_quantisation_is_one_error_not_white_noise():
     """The pivot parked at Kvsa 400 reads 0.4 of a step off for the whole recording, the
-    Kvsa reading 0.07 % low and Kw, Dw with it. Taken as white noise (before stop 20) that
+    Kvsa reading 0.07 % low and Kw, Dw with it. Taken as white noise that
     error averaged away: on a 24-bit output encoder Dw ended 499.77 +- 0.08 for 500 and its
     interval held the truth 14 % of the time."""
     rig = encoder_rig(24, 400.0)
@@ -401,7 +402,7 @@ def test_first_contact_does_not_move_the_wall_on_the_readings_noise():
 
 
 def test_a_wall_found_lightly_touched_is_learnt_at_11_bit():
-    """The recording stop 22's filter got wrong (11 bit, a wall 5 mm beyond the rig file's,
+    """A recording an earlier filter got wrong (11 bit, a wall 5 mm beyond the rig file's,
     found 0.93 mm in with the free motion's own torque rising along the window): the hinge
     found no kink, the place stayed at its prior, 10 +- 10 mm, and held until Kw was known
     to a third it deadlocked: Kw 392 N/m at 60 s for 1000 (Dw 40 +- 5 for 2). Now the
@@ -484,7 +485,7 @@ def test_more_unmodelled_torque_than_assumed_is_learnt_not_taken_for_a_changing_
     torque noise, and the wall stays one wall, learnt honestly. With the torque noise as
     given the filter was sure of too little noise, its fading read the innovations as a
     changing wall, and at 35 s Kw ran away (11200 N/m, then 250 for 1000; Dw 9000); since
-    the change test's average and the weak wall kept (stop 27) it no longer runs away but
+    the change test's average and the weak wall kept it no longer runs away but
     ends sure of the wrong wall (994.7 [991.1, 998.3], covered 73 % of the time)."""
     rig = encoder_rig(14, 200.0)
     rec = simulate(rig, 60.0, kvsa_reference=400.0, wall=Wall(1000.0, 2.0),

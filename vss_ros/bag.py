@@ -1,4 +1,5 @@
-"""Rosbag2 recordings of the rig (SPEC 5.1), written and read with ``rosbags``: no ROS runtime.
+"""Rosbag2 recordings of the rig (README: nodes and topics), written and read with ``rosbags``:
+no ROS runtime.
 
 Topics (namespace ``/vsa``):
 - ``/vsa/joint_states`` sensor_msgs/JointState, name [q1, q2, r], position (contract).
@@ -165,8 +166,8 @@ def _index(names, wanted, topic):
         return [list(names).index(n) for n in wanted]
     except ValueError:
         raise BagError(f'{topic} messages name the joints {list(names)}, but {list(wanted)} '
-                       'are required (SPEC 5.1): record with the vss_ros bridge or plant '
-                       'node, or rename the joints') from None
+                       'are required (README: nodes and topics): record with the vss_ros '
+                       'bridge or plant node, or rename the joints') from None
 
 
 def _recording_rig(path: Path, rig: Rig | None, bag_rig: Rig | None, check_rig: bool) -> Rig:
@@ -262,7 +263,8 @@ def read_recording(path: str | Path, rig: Rig | None = None, *,
             if need not in topics:
                 raise BagError(f'bag {path} has no {need} topic (it has: '
                                f'{", ".join(sorted(topics)) or "none"}); a rig recording needs '
-                               f'{TOPIC_JOINTS} and {TOPIC_COMMAND} (SPEC 5.1): record both')
+                               f'{TOPIC_JOINTS} and {TOPIC_COMMAND} (README: nodes and topics): '
+                               'record both')
         custom = {}
         for r in getattr(reader, 'readers', []):
             meta = getattr(getattr(r, 'storage', None), 'metadata', None)

@@ -1,5 +1,5 @@
-"""The effect catalogue (SPEC 4.1 names and parameter keys): what the plant can simulate and
-the discrepancy analysis can name.
+"""The effect catalogue (docs/model.md §1.7 names and parameter keys): what the plant can
+simulate and the discrepancy analysis can name.
 
 An ``Effects`` value switches any number of effects on; ``parse_effect('backlash:width=0.01')``
 reads the command-line form. Three blocks exist beyond the catalogue: ``frame_damping``

@@ -1,4 +1,4 @@
-"""Rig physics (SPEC 1.1 to 1.3): the actuator spring, the belt in series, the wall.
+"""Rig physics (docs/model.md §1.1-1.4): the actuator spring, the belt in series, the wall.
 
 Every function is compiled with numba (``cache=True``) so that the plant simulation and the
 estimator kernels can call them; they also work on plain floats from Python.
@@ -14,7 +14,7 @@ Which torque form is used where
   exact torque through its state Kvsa (``spring_torque_exact``: ``Kvsa tan(2 phi_s) / 2``
   with ``phi_s`` the spring's own deflection, solved in series with the belt), and Kvsa is
   measured and propagated at ``phi_s`` (``K0 cos(2 phi_s)``); the update law keeps the
-  report's linearised ``Kvsa_eff * (q2 - r)`` (SPEC 2.3). At phi = 0.1 rad the two torque
+  report's linearised ``Kvsa_eff * (q2 - r)`` (docs/model.md §2.3). At phi = 0.1 rad the two torque
   forms differ by 0.7 %. With the linearised torque and Kvsa read at the total ``q2 - r``
   (the belt's stretch taken for the spring's: 0.35 % low at 0.058 rad), a
   damping-dominated wall (Dw 500 N s/m) came out 0.4 % low, 13 sd (README, "The exact
@@ -68,7 +68,7 @@ def spring_torque(k0: float, phi: float) -> float:
 
 @njit(cache=True)
 def kvsa_partials(q1: float, q2: float, r: float, k: float, lp: float):
-    """(dKvsa/dq1, dKvsa/dq2, dKvsa/dr) for phi = q2 - r (SPEC 1.1, correct forms)."""
+    """(dKvsa/dq1, dKvsa/dq2, dKvsa/dr) for phi = q2 - r (docs/model.md §1.1, correct forms)."""
     phi = q2 - r
     k0 = zero_deflection_stiffness(q1, k, lp)
     c = math.cos(2.0 * phi)

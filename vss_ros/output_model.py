@@ -1,5 +1,5 @@
-"""The plant's output blocks (SPEC 1): belt, play, spring, wall, friction and sensor delay
-driven by the motor positions, shared by the plant simulation and the discrepancy analysis.
+"""The plant's output blocks (docs/model.md §1): belt, play, spring, wall, friction and sensor
+delay driven by the motor positions, shared by the plant simulation and the discrepancy analysis.
 
 ``output_response`` is the model side of the output error ``vss analyze`` minimises;
 ``output_step`` is the output's integration step that the simulator's ``mech_step`` also

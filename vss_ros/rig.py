@@ -1,6 +1,6 @@
 """The rig file: one ROS 2 parameter file (keys ``rig.*``) read by every node and tool.
 
-SPEC 1.5 is the contract. Units are SI throughout; angles in rad.
+docs/model.md §1.6 is the contract. Units are SI throughout; angles in rad.
 """
 from __future__ import annotations
 

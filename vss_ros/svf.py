@@ -1,4 +1,4 @@
-"""State variable filter (SPEC 2.1): filtered signals and their first three derivatives.
+"""State variable filter (docs/model.md §2.1): filtered signals and their first three derivatives.
 
 ``H(s) = Wn^4 / (s^2 + 2 a Wn s + Wn^2)^2``, realised in controllable canonical form whose
 states are the filtered signal and its derivatives 1 to 3, and discretised exactly with a

@@ -1,4 +1,5 @@
-"""Update law after Grioli and Bicchi (SPEC 2.3): the wall torque rate from actuator signals.
+"""Update law after Grioli and Bicchi (docs/model.md §2.3): the wall torque rate from actuator
+signals.
 
 ``T_w = Kvsa (q2 - r) - Dvsa r_dot - J r_ddot`` is the wall torque seen from the actuator;
 its rate, built from SVF outputs only (all channels pass the same filter, so they carry the

@@ -1,4 +1,4 @@
-"""Closed-loop plant simulation of the rig (SPEC 1): drives, belt, spring, output, wall.
+"""Closed-loop plant simulation of the rig (docs/model.md §1): drives, belt, spring, output, wall.
 
 Mechanics are integrated with a fine step (``substeps`` per sample, symplectic Euler with
 an implicit stick-slip friction update); sensors are sampled and quantised at the rig

@@ -74,7 +74,8 @@ class PlantSimNode(Node):
         for pname, fname in EFFECT_PARAMS.items():
             d = getattr(defaults, fname)
             self.declare_parameter(pname, -1.0 if math.isinf(d) else float(d),
-                                   double(f'plant effect {pname[8:]} (SPEC 4.1; -1: off for '
+                                   double(f'plant effect {pname[8:]} (docs/model.md §1.7; -1: off '
+                                          'for '
                                           f'{SPRING_LIMIT})', 'SI', -1.0, 1e6))
         self.add_on_set_parameters_callback(self._validate)
         self.add_post_set_parameters_callback(self._apply)

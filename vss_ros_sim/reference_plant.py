@@ -1,14 +1,15 @@
-"""A second rig simulation, written from SPEC 1 alone, to check the estimator against a
+"""A second rig simulation, written from docs/model.md §1 alone, to check the estimator against a
 generator it was not built with.
 
 It shares no code with ``vss_ros_sim.plant`` or ``vss_ros``: the rig is read from the rig
-file's YAML directly, the dynamics are SPEC 1.1-1.3 integrated by scipy's DOP853 to a tight
-tolerance (no fixed step, no numba), the encoders are SPEC 1.4's, and the bag is written
-with ``rosbags`` directly on the contract topics of SPEC 5.1 (no rig or scenario metadata,
-as a recording made by someone else would be). What it takes as given where SPEC is silent
-is the plainest reading: the drives follow the velocity setpoint exactly, ``command_delay``
-after it was sent (no lag, unlike ``plant``'s ``drive_time_constant``); the belt is a
-massless node (``Kb (q2 - q2s) = tau_s``); the wall is Kelvin-Voigt, pull only.
+file's YAML directly, the dynamics are docs/model.md §1.1-1.4 integrated by scipy's DOP853 to
+a tight tolerance (no fixed step, no numba), the encoders are docs/model.md §1.5's, and the bag
+is written with ``rosbags`` directly on the contract topics (README: nodes and topics; no rig or
+scenario metadata, as a recording made by someone else would be). What it takes as given where
+docs/model.md is silent is the plainest reading: the drives follow the velocity setpoint
+exactly, ``command_delay`` after it was sent (no lag, unlike ``plant``'s
+``drive_time_constant``); the belt is a massless node (``Kb (q2 - q2s) = tau_s``); the wall
+is Kelvin-Voigt, pull only.
 
 States ``[r, r_dot, q1, q2]``; the wall may change at given times (``walls``).
 """
@@ -60,14 +61,14 @@ def wall_at(walls: list[ReferenceWall], t: float) -> ReferenceWall:
 
 
 def read_rig_yaml(path: str | Path) -> dict[str, float]:
-    """The ``rig.`` keys of a rig file (SPEC 1.5) as a plain dict."""
+    """The ``rig.`` keys of a rig file (docs/model.md §1.6) as a plain dict."""
     doc = yaml.safe_load(Path(path).read_text())
     return dict(doc['/**']['ros__parameters']['rig'])
 
 
 def pivot_for(rig: dict, kvsa: float) -> float:
     """The pivot position q1 [m] whose zero-deflection stiffness is ``kvsa`` [Nm/rad]
-    (SPEC 1.1: K0 = 2 k l^2 ((l - q1) / q1)^2)."""
+    (docs/model.md §1.1: K0 = 2 k l^2 ((l - q1) / q1)^2)."""
     k, lp = rig['spring_stiffness'], rig['pivot_travel']
     return lp / (1.0 + math.sqrt(kvsa / (2.0 * k * lp * lp)))
 
@@ -162,8 +163,8 @@ def _joint_state(t: float, names, position=(), velocity=()):
 
 
 def write_reference_bag(path: str | Path, rec: ReferenceRecording, t0: float = 1.7e9) -> None:
-    """The recording as a rosbag2 (MCAP) on SPEC 5.1's topics, stamped from ``t0`` [s]
-    (a wall-clock time, as a rig's bridge stamps)."""
+    """The recording as a rosbag2 (MCAP) on the contract topics (README: nodes and topics),
+    stamped from ``t0`` [s] (a wall-clock time, as a rig's bridge stamps)."""
     with Writer(Path(path), version=9, storage_plugin=StoragePlugin.MCAP) as w:
         joints = w.add_connection('/vsa/joint_states', JOINT_STATE, typestore=TYPESTORE)
         command = w.add_connection('/vsa/command', JOINT_STATE, typestore=TYPESTORE)

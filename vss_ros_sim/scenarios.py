@@ -1,4 +1,4 @@
-"""The report's scenarios (SPEC 3) as runnable definitions, with the report's figures.
+"""The report's scenarios as runnable definitions, with the report's figures.
 
 ``run(scenario, seed)`` simulates the rig, runs the estimator and returns the numbers that
 ``benchmarks/accuracy.py`` tabulates and the tests bound.

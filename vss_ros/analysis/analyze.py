@@ -1,5 +1,5 @@
-"""What the simulation gets wrong (SPEC 4): output error of the nominal model, the cause
-from the catalogue, the extended model, and the gain.
+"""What the simulation gets wrong (docs/model.md §1.7): output error of the nominal model, the
+cause from the catalogue, the extended model, and the gain.
 
 Method
 ------
@@ -342,7 +342,7 @@ def effective_samples(res: np.ndarray) -> float:
 
 @dataclass
 class Analysis:
-    """Result of ``analyze`` (the JSON of SPEC 4.2 is ``to_json``)."""
+    """Result of ``analyze`` (the JSON the README's vss analyze section shows is ``to_json``)."""
 
     cause: str
     parameters: dict

@@ -244,7 +244,7 @@ def _parser_analyze(sub) -> None:
                    help="which bags share a wall: 'shared' (one wall, the default), "
                    "'per-bag', or one label per bag (soft,stiff,stiff); the rig's causes are "
                    'shared by all')
-    p.add_argument('--json', required=True, help='write the result (SPEC 4.2) here')
+    p.add_argument('--json', required=True, help='write the result (README: vss analyze) here')
     p.add_argument('--report', default=None, help='write an HTML report with plots here')
     p.add_argument('--ignore-rig-mismatch', action='store_true')
     p.set_defaults(func=cmd_analyze)
@@ -268,7 +268,7 @@ def _parser_graph(sub) -> None:
     p.add_argument('--port', default=None, help='same as --device PORT')
     p.add_argument('--baud', type=int, default=115200, help='bridge baud rate')
     p.add_argument('--effect', action='append', metavar='NAME:KEY=VALUE',
-                   help='a plant effect in the device emulator (SPEC 4.1), repeatable')
+                   help='a plant effect in the device emulator (docs/model.md §1.7), repeatable')
     p.set_defaults(func=cmd_graph)
 
 
@@ -281,7 +281,7 @@ def _parser_device(sub) -> None:
     p.add_argument('--wall-stiffness', type=float, default=1000.0, help='Kw [N/m]')
     p.add_argument('--wall-damping', type=float, default=2.0, help='Dw [N s/m]')
     p.add_argument('--effect', action='append', metavar='NAME:KEY=VALUE',
-                   help='switch a plant effect on (SPEC 4.1), repeatable')
+                   help='switch a plant effect on (docs/model.md §1.7), repeatable')
     p.add_argument('--off-centre', type=float, default=0.0,
                    help='probability that a homing latches the wrong motor index')
     p.add_argument('--off-centre-homings', type=int, default=0,

@@ -25,7 +25,7 @@ import numpy as np
 
 
 def localhost_env(env: dict | None = None) -> dict:
-    """DDS stays on this machine (SPEC 6): loopback discovery, a domain of this run's own."""
+    """DDS stays on this machine: loopback discovery, a domain of this run's own."""
     env = os.environ if env is None else env
     env['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
     env.setdefault('ROS_DOMAIN_ID', str(random.SystemRandom().randint(1, 100)))

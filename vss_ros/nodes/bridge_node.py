@@ -1,7 +1,7 @@
 """bridge: the rig's Arduino over a serial port <-> joint_states, command, /diagnostics.
 
-Interchangeable with ``plant_sim``: it publishes ``joint_states`` (SPEC 5.1: q1 [m], q2
-[rad], r [rad] from the encoder counts through the rig file) and subscribes ``command``
+Interchangeable with ``plant_sim``: it publishes ``joint_states`` (README: nodes and topics:
+q1 [m], q2 [rad], r [rad] from the encoder counts through the rig file) and subscribes ``command``
 (velocity setpoints [m/s, rad/s]). A reader thread owns the port, the decoder and the
 ``link.LinkSession`` (handshake, homing state machine, scaling, watchdog keep-alive, clock
 mapping); it publishes each sample as it arrives. joint_states are published only in READY

@@ -40,7 +40,7 @@ def declare_rig(node: Node) -> Rig:
     values = {}
     for f in fields(Rig):
         default = getattr(base, f.name)
-        desc = ParameterDescriptor(description=f'rig parameter {f.name} (SPEC 1.5)',
+        desc = ParameterDescriptor(description=f'rig parameter {f.name} (docs/model.md §1.6)',
                                    read_only=True)
         if f.name == 'output_encoder_bits':
             value = node.declare_parameter(f'rig.{f.name}', int(default), desc).value

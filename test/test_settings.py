@@ -95,3 +95,12 @@ def test_other_nodes_sections_are_skipped(tmp_path):
     cfg, _ = load_estimator_settings(f)
     assert cfg.kw_noise == 2.0
     assert np.isfinite(cfg.kw0_std)
+
+
+def test_the_readme_table_is_the_declarations():
+    text = (ROOT / 'README.md').read_text()
+    begin, end = '<!-- parameters:begin -->\n', '<!-- parameters:end -->'
+    table = text[text.index(begin) + len(begin):text.index(end)]
+    from vss_ros.settings import parameter_table
+    assert table == parameter_table(), "the README's parameter table is stale: paste " \
+        'python -c "from vss_ros.settings import parameter_table; print(parameter_table())"'

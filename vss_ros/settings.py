@@ -134,6 +134,16 @@ def parameter_file(node: str = '/vsa/estimator', svf_node: str = '/vsa/svf') -> 
     return '\n'.join(out) + '\n'
 
 
+def parameter_table() -> str:
+    """The parameters as a Markdown table (the README's, checked against this by a test)."""
+    rows = ['| parameter | default | unit | range | what it does |', '|---|---|---|---|---|']
+    for p in PARAMETERS:
+        rng = 'true / false' if p.is_bool else f'{p.low:g} .. {p.high:g}'
+        default = str(p.default).lower() if p.is_bool else f'{p.default:g}'
+        rows.append(f'| `{p.name}` | {default} | {p.unit} | {rng} | {p.description} |')
+    return '\n'.join(rows) + '\n'
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description='print or write the documented parameter file')
     ap.add_argument('--write', type=Path, help='write it here instead of printing it')

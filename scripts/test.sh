@@ -4,6 +4,7 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 bash scripts/setup.sh
 bash scripts/firmware_deps.sh
+bash scripts/browser_deps.sh
 source scripts/env.sh
 .venv/bin/ruff check .
 .venv/bin/python -m pytest "$@"

@@ -362,6 +362,7 @@ class Analysis:
     step: float = math.nan
     exps: list = field(default_factory=list)
     notes: list = field(default_factory=list)
+    intervals: dict = field(default_factory=dict)   # {cause: (low, high)}, 95 %
 
     def residual_rms(self, fit: Fit) -> float:
         return math.sqrt(fit.mse_all) * self.step
@@ -387,6 +388,8 @@ class Analysis:
                             'heldout_mse_ratio': c['fit'].mse_test / self.floor,
                             'lr_statistic': c['lr']} for c in self.candidates],
             'others': self.others,
+            'parameter_intervals': {c: {CATALOGUE[c][1]: list(lh)}
+                                    for c, lh in self.intervals.items()},
             'noise_floor_rms': math.sqrt(self.floor) * self.step,
             'nominal_heldout_mse_ratio': self.nominal.mse_test / self.floor,
             'effective_samples': self.n_eff,
@@ -492,9 +495,12 @@ def analyze(datas: list[BagData], rig: Rig, wall_stiffness=None, wall_damping=No
             conf = float(conf * min(1.0, (1.0 - left) / (1.0 - LEFT_FRACTION)))
             ext = best_fit
     model.finish(nominal)
+    found = {}
     if ext is not nominal:
         ext = _refit_all(model, specs, ext)
         model.finish(ext)
+        if cause not in ('none', 'unexplained'):
+            found = intervals(model, specs, ext)
     others = [] if cause in ('none', 'unexplained') else [
         {'cause': c, 'parameters': {CATALOGUE[c][1]: float(v)}} for c, v in ext.second.items()]
     return Analysis(cause=cause, parameters=ext.parameters if cause not in
@@ -505,7 +511,61 @@ def analyze(datas: list[BagData], rig: Rig, wall_stiffness=None, wall_damping=No
                                     else [float(model.kw_known[g]) for g in model.gid]),
                     walls=[(float(w[0]), float(w[1]))
                            for w in model.walls(ext.kw, ext.dw)[model.gid]],
-                    step=rig.r_resolution, exps=exps, notes=notes)
+                    step=rig.r_resolution, exps=exps, notes=notes, intervals=found)
+
+
+Z95 = 1.96   # two-sided 95 % of a normal distribution
+
+
+def intervals(model: OutputErrorModel, specs, fit: Fit) -> dict[str, tuple[float, float]]:
+    """95 % intervals ``{cause: (low, high)}`` of the causes' values of a fit on all samples.
+
+    Linearised: the Jacobian of the output residual (central differences) in the causes'
+    values and the walls' fitted parameters (their uncertainty widens the causes'), the
+    residual variance, and the effective sample size of the residual (its samples are not
+    independent: a quantisation error persists for many samples). Clipped to the range a
+    cause's value may take; a value the residual does not depend on gets its whole range.
+    """
+    names = list(fit.mix)
+    theta = [fit.mix[n] for n in names]
+    lo = [specs[n].low for n in names]
+    hi = [specs[n].high for n in names]
+    # difference steps: 1e-3 of the value, or of these for a value near 0
+    small = [1e-2 * (specs[n].high - specs[n].low) for n in names]
+    if model.kw_known is None:
+        theta += list(fit.kw)
+        lo += [0.0] * model.ng
+        hi += [1e7] * model.ng
+        small += [1.0] * model.ng      # [N/m]
+    if model.dw_known is None:
+        theta += list(fit.dw)
+        lo += [0.0] * model.ng
+        hi += [1e4] * model.ng
+        small += [1e-2] * model.ng     # [N s/m]
+
+    def residual(th):
+        i = len(names)
+        kw, dw = fit.kw, fit.dw
+        if model.kw_known is None:
+            kw, i = np.array(th[i:i + model.ng]), i + model.ng
+        if model.dw_known is None:
+            dw = np.array(th[i:i + model.ng])
+        return model.residuals_mix(dict(zip(names, th)), kw, dw, 'all')
+
+    r0 = residual(theta)
+    jac = np.empty((r0.size, len(theta)))
+    for k, v in enumerate(theta):
+        h = 1e-3 * max(abs(v), small[k])
+        up, down = list(theta), list(theta)
+        up[k], down[k] = min(v + h, hi[k]), max(v - h, lo[k])
+        jac[:, k] = (residual(up) - residual(down)) / (up[k] - down[k])
+    info = jac.T @ jac
+    cov = np.linalg.pinv(info) * float(np.mean(r0 ** 2)) * (r0.size / effective_samples(r0))
+    out = {}
+    for k, n in enumerate(names):
+        half = Z95 * math.sqrt(max(float(cov[k, k]), 0.0)) if info[k, k] > 0.0 else math.inf
+        out[n] = (max(theta[k] - half, lo[k]), min(theta[k] + half, hi[k]))
+    return out
 
 
 _POOL_STATE: dict = {}

@@ -7,6 +7,7 @@ VENV=${VENV:-.venv}
 export VENV
 bash scripts/setup.sh
 bash scripts/firmware_deps.sh
+bash scripts/browser_deps.sh
 source scripts/env.sh
 "$VENV/bin/ruff" check .
 "$VENV/bin/python" -m pytest "$@"

@@ -388,7 +388,7 @@ class Analysis:
                             'heldout_mse_ratio': c['fit'].mse_test / self.floor,
                             'lr_statistic': c['lr']} for c in self.candidates],
             'others': self.others,
-            'parameter_intervals': {c: {CATALOGUE[c][1]: list(lh)}
+            'parameter_intervals': {c: {CATALOGUE[c].key: list(lh)}
                                     for c, lh in self.intervals.items()},
             'noise_floor_rms': math.sqrt(self.floor) * self.step,
             'nominal_heldout_mse_ratio': self.nominal.mse_test / self.floor,

@@ -19,7 +19,7 @@ import matplotlib
 import numpy as np
 
 from vss_ros.analysis.analyze import _specs, MIN_GAIN, MIN_LR
-from vss_ros_sim.effects import CATALOGUE, Effects
+from vss_ros.effects import CATALOGUE, Effects, field_name
 
 matplotlib.use('Agg')
 import matplotlib.pyplot as plt  # noqa: E402
@@ -32,13 +32,13 @@ OFF_TOLERANCE = 1e-6  # of a parameter's search range: this close to "off" is no
 
 def unit(cause: str) -> str:
     """The catalogue's unit of a cause's parameter ('' for a plain number)."""
-    u = CATALOGUE[cause][2]
+    u = CATALOGUE[cause].unit
     return '' if u == '-' else u
 
 
 def off_value(cause: str) -> float:
     """The value of a cause's parameter that switches the cause off (0, 1 or infinity)."""
-    return float(getattr(Effects(), CATALOGUE[cause][0]))
+    return float(getattr(Effects(), field_name(cause)))
 
 
 def decimals(x: float, digits: int = 3) -> int:
@@ -91,7 +91,7 @@ def parameter_parts(cause: str, value: float | None, interval=None,
     """(key, value with unit, interval or status) of a cause's fitted parameter, e.g.
     ('width', '0.0099 rad', '[0.0095, 0.0104]'): rounded to what the interval supports (else
     3 significant figures); a value at the cause's "off" reads as that value, 'not found'."""
-    key = CATALOGUE[cause][1]
+    key = CATALOGUE[cause].key
     u = unit(cause)
     if value is None:
         return key, '-', 'not fitted'

@@ -130,7 +130,7 @@ def tabulate(args: argparse.Namespace, echo=print) -> list[tuple]:
     graph's."""
     from graph_latency import table
 
-    from vss_ros.graph import localhost_env
+    from vss_ros.apps.graph import localhost_env
     os.environ.update(localhost_env(dict(os.environ)))
     parts = [(LINK_COLUMNS, [link_only(rate, min(args.duration, 20.0)) for rate in args.rates],
               [])]

@@ -1,7 +1,8 @@
 """Every benchmark's tables in one Markdown file, ``docs/results.md``, from one command.
 
 Run (from the repository's root, with the venv's Python):
-``python benchmarks/results.py --write docs/results.md [--quick] [--only NAME ...]``.
+``python -m benchmarks.results --write docs/results.md [--quick] [--only NAME ...]``
+(``python benchmarks/results.py ...`` is the same).
 
 Each benchmark runs in a process of its own with the options its section's head shows:
 ``tabulate(args, echo)`` in ``benchmarks/NAME.py`` gives its tables (columns, rows of cells
@@ -174,8 +175,8 @@ BY_NAME = {b.name: b for b in BENCHMARKS}
 INTRO = """# Benchmark results
 
 Every table the scripts of `benchmarks/` print, as Markdown, written by
-`python benchmarks/results.py --write docs/results.md` (see its docstring: `--quick` for a
-reduced set, `--only NAME` for one benchmark). Each section's head says the command line
+`python -m benchmarks.results --write docs/results.md` (see benchmarks/results.py: `--quick`
+for a reduced set, `--only NAME` for one benchmark). Each section's head says the command line
 that produced it, when, at which commit and on which machine; the numbers are what that run
 measured, timings included (this machine is shared: its load average at the start is in the
 head). README.md discusses them.

@@ -1,10 +1,12 @@
-"""Test setup: DDS stays on this machine (SPEC 6) with a domain of its own per run; the
+"""Test setup: DDS stays on this machine with a domain of its own per run; the
 ``vss`` command as a user runs it."""
 import os
 from pathlib import Path
 import random
 import subprocess
 import sys
+
+import pytest
 
 # Set before rclpy is imported anywhere: discovery on loopback only, private domain.
 os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
@@ -17,8 +19,24 @@ ROOT = Path(__file__).resolve().parent.parent
 def vss(*args, check=True):
     """Run ``vss ARGS`` in a subprocess from this checkout; ``check``: exit status 0."""
     env = dict(os.environ, PYTHONPATH=str(ROOT))
-    proc = subprocess.run([sys.executable, '-m', 'vss_ros.cli', *map(str, args)],
+    proc = subprocess.run([sys.executable, '-m', 'vss_ros.apps.cli', *map(str, args)],
                           capture_output=True, text=True, env=env, timeout=300)
     if check:
         assert proc.returncode == 0, proc.stdout + proc.stderr
     return proc
+
+
+# The kinds of test (pytest.ini's markers; README, Running the tests). A module says its kind
+# with ``pytestmark``; those listed here, which do not import pytest, are marked by name.
+KINDS = ('ros', 'device', 'accuracy')
+MODULE_KINDS = {'test_reference_plant.py': ('accuracy',)}
+
+
+@pytest.hookimpl(tryfirst=True)   # before ``-m`` selects
+def pytest_collection_modifyitems(items):
+    """Mark the modules of ``MODULE_KINDS``; every test of none of ``KINDS`` is ``unit``."""
+    for item in items:
+        for kind in MODULE_KINDS.get(item.path.name, ()):
+            item.add_marker(kind)
+        if not any(item.get_closest_marker(kind) for kind in KINDS):
+            item.add_marker('unit')

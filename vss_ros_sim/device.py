@@ -34,6 +34,7 @@ import tty
 import numpy as np
 
 from vss_ros.controller import q1_reference
+from vss_ros.effects import Effects
 from vss_ros.link_limits import bad_config_field, SCALE_POWER_ON, WATCHDOG_MS_DEFAULT
 from vss_ros.protocol import (
     Command,
@@ -56,7 +57,6 @@ from vss_ros.protocol import (
     VersionMismatch,
 )
 from vss_ros.rig import Rig
-from vss_ros_sim.effects import Effects
 from vss_ros_sim.plant import Plant, S_Q1, S_Q2, S_R, S_RD, S_V1, S_V2, Wall
 
 FIRMWARE = (1, 0, 0)
@@ -376,7 +376,7 @@ def spawn(rig_file: str | Path, link: str | Path, *args: str) -> subprocess.Pope
 
     Raises RuntimeError with what it printed if the port did not appear.
     """
-    proc = subprocess.Popen([sys.executable, '-m', 'vss_ros.cli', 'device', '--rig',
+    proc = subprocess.Popen([sys.executable, '-m', 'vss_ros.apps.cli', 'device', '--rig',
                              str(rig_file), '--link', str(link), *args],
                             stdout=subprocess.PIPE, text=True)
     line = proc.stdout.readline()

@@ -1,10 +1,10 @@
-"""What the simulation gets wrong (SPEC 4): output error of the nominal model, the cause
-from the catalogue, the extended model, and the gain.
+"""What the simulation gets wrong (docs/model.md §1.7): output error of the nominal model, the
+cause from the catalogue, the extended model, and the gain.
 
 Method
 ------
 1. *Output error.* The measured q1, q2 of each recording drive the plant's output blocks
-   (``vss_ros_sim.plant.output_response``: belt, play, spring, wall, friction, delay); the
+   (``vss_ros.output_model.output_response``: belt, play, spring, wall, friction, delay); the
    simulated reading is compared with the measured r, in encoder steps. Missing samples and
    the first second (start-up transient) are left out.
 2. *Noise floor.* A correct model leaves only the encoder's quantisation, variance
@@ -30,9 +30,9 @@ import numpy as np
 from scipy.optimize import least_squares
 
 from vss_ros.bag import BagData
+from vss_ros.effects import CATALOGUE, Effects
+from vss_ros.output_model import output_response, plant_constants
 from vss_ros.rig import Rig
-from vss_ros_sim.effects import CATALOGUE, Effects
-from vss_ros_sim.plant import output_response, plant_constants
 
 CANDIDATES = tuple(CATALOGUE)
 BLOCK = 2.0          # [s] interleaved fit / held-out blocks
@@ -132,7 +132,7 @@ class Fit:
     def parameters(self) -> dict:
         if self.cause == 'none' or self.value is None:
             return {}
-        return {CATALOGUE[self.cause][1]: float(self.value)}
+        return {CATALOGUE[self.cause].key: float(self.value)}
 
 
 class OutputErrorModel:
@@ -342,7 +342,7 @@ def effective_samples(res: np.ndarray) -> float:
 
 @dataclass
 class Analysis:
-    """Result of ``analyze`` (the JSON of SPEC 4.2 is ``to_json``)."""
+    """Result of ``analyze`` (the JSON the README's vss analyze section shows is ``to_json``)."""
 
     cause: str
     parameters: dict
@@ -362,6 +362,7 @@ class Analysis:
     step: float = math.nan
     exps: list = field(default_factory=list)
     notes: list = field(default_factory=list)
+    intervals: dict = field(default_factory=dict)   # {cause: (low, high)}, 95 %
 
     def residual_rms(self, fit: Fit) -> float:
         return math.sqrt(fit.mse_all) * self.step
@@ -387,6 +388,8 @@ class Analysis:
                             'heldout_mse_ratio': c['fit'].mse_test / self.floor,
                             'lr_statistic': c['lr']} for c in self.candidates],
             'others': self.others,
+            'parameter_intervals': {c: {CATALOGUE[c].key: list(lh)}
+                                    for c, lh in self.intervals.items()},
             'noise_floor_rms': math.sqrt(self.floor) * self.step,
             'nominal_heldout_mse_ratio': self.nominal.mse_test / self.floor,
             'effective_samples': self.n_eff,
@@ -405,6 +408,33 @@ class Analysis:
         }
 
 
+def _wall_start(model, n: int, kw_start) -> tuple[np.ndarray, np.ndarray]:
+    """The wall fit's start, Kw [N/m] and Dw [N s/m] per wall group: the known values, else
+    ``kw_start`` (one or one per recording; the median over a group) and 2 N s/m."""
+    if model.kw_known is not None:
+        kw0 = model.kw_known
+    else:
+        ks = np.broadcast_to(np.asarray(kw_start if kw_start is not None else 1000.0,
+                                        dtype=np.float64), (n,))
+        kw0 = np.array([float(np.median(ks[model.gid == g])) for g in range(model.ng)])
+    dw0 = model.dw_known if model.dw_known is not None else np.full(model.ng, 2.0)
+    return kw0, dw0
+
+
+def _weights(nominal, cands: list[dict], n_eff: float) -> np.ndarray:
+    """The candidates' weights (nominal first): held-out likelihood with the effective
+    sample size, a BIC parameter penalty; each candidate's ``score`` is set to its own."""
+    logw = [-0.5 * n_eff * math.log(nominal.mse_test)]
+    logw += [-0.5 * n_eff * math.log(c['fit'].mse_test) - 0.5 * math.log(max(n_eff, 2.0))
+             for c in cands]
+    logw = np.array(logw)
+    w = np.exp(logw - logw.max())
+    w /= w.sum()
+    for c, wc in zip(cands, w[1:]):
+        c['score'] = float(wc)
+    return w
+
+
 def analyze(datas: list[BagData], rig: Rig, wall_stiffness=None, wall_damping=None,
             kw_start=None, second_cause: bool = True, workers: int | None = None,
             groups: list[str] | None = None) -> Analysis:
@@ -417,13 +447,7 @@ def analyze(datas: list[BagData], rig: Rig, wall_stiffness=None, wall_damping=No
     """
     exps = [prepare(d, rig) for d in datas]
     model = OutputErrorModel(rig, exps, wall_stiffness, wall_damping, groups)
-    if model.kw_known is not None:
-        kw0 = model.kw_known
-    else:
-        ks = np.broadcast_to(np.asarray(kw_start if kw_start is not None else 1000.0,
-                                        dtype=np.float64), (len(exps),))
-        kw0 = np.array([float(np.median(ks[model.gid == g])) for g in range(model.ng)])
-    dw0 = model.dw_known if model.dw_known is not None else np.full(model.ng, 2.0)
+    kw0, dw0 = _wall_start(model, len(exps), kw_start)
     floor = 1.0 / 12.0
     specs = _specs(rig, exps)
     nominal = model.fit('none', specs, kw0, dw0)
@@ -442,15 +466,7 @@ def analyze(datas: list[BagData], rig: Rig, wall_stiffness=None, wall_damping=No
         lr = n_eff * math.log(nominal.mse_test / fit.mse_test) if fit.mse_test > 0 else 0.0
         cands.append({'fit': fit, 'lr': float(lr),
                       'gain': 1.0 - fit.mse_test / nominal.mse_test})
-    # weights: held-out likelihood with the effective sample size, BIC parameter penalty
-    logw = [-0.5 * n_eff * math.log(nominal.mse_test)]
-    logw += [-0.5 * n_eff * math.log(c['fit'].mse_test) - 0.5 * math.log(max(n_eff, 2.0))
-             for c in cands]
-    logw = np.array(logw)
-    w = np.exp(logw - logw.max())
-    w /= w.sum()
-    for c, wc in zip(cands, w[1:]):
-        c['score'] = float(wc)
+    w = _weights(nominal, cands, n_eff)
     best = cands[0]
     best_fit = best['fit']
     significant = best['lr'] > MIN_LR and best['gain'] > MIN_GAIN
@@ -492,11 +508,14 @@ def analyze(datas: list[BagData], rig: Rig, wall_stiffness=None, wall_damping=No
             conf = float(conf * min(1.0, (1.0 - left) / (1.0 - LEFT_FRACTION)))
             ext = best_fit
     model.finish(nominal)
+    found = {}
     if ext is not nominal:
         ext = _refit_all(model, specs, ext)
         model.finish(ext)
+        if cause not in ('none', 'unexplained'):
+            found = intervals(model, specs, ext)
     others = [] if cause in ('none', 'unexplained') else [
-        {'cause': c, 'parameters': {CATALOGUE[c][1]: float(v)}} for c, v in ext.second.items()]
+        {'cause': c, 'parameters': {CATALOGUE[c].key: float(v)}} for c, v in ext.second.items()]
     return Analysis(cause=cause, parameters=ext.parameters if cause not in
                     ('none', 'unexplained') else {}, confidence=conf, nominal=nominal,
                     extended=ext, candidates=cands, floor=floor, n_eff=n_eff, others=others,
@@ -505,7 +524,61 @@ def analyze(datas: list[BagData], rig: Rig, wall_stiffness=None, wall_damping=No
                                     else [float(model.kw_known[g]) for g in model.gid]),
                     walls=[(float(w[0]), float(w[1]))
                            for w in model.walls(ext.kw, ext.dw)[model.gid]],
-                    step=rig.r_resolution, exps=exps, notes=notes)
+                    step=rig.r_resolution, exps=exps, notes=notes, intervals=found)
+
+
+Z95 = 1.96   # two-sided 95 % of a normal distribution
+
+
+def intervals(model: OutputErrorModel, specs, fit: Fit) -> dict[str, tuple[float, float]]:
+    """95 % intervals ``{cause: (low, high)}`` of the causes' values of a fit on all samples.
+
+    Linearised: the Jacobian of the output residual (central differences) in the causes'
+    values and the walls' fitted parameters (their uncertainty widens the causes'), the
+    residual variance, and the effective sample size of the residual (its samples are not
+    independent: a quantisation error persists for many samples). Clipped to the range a
+    cause's value may take; a value the residual does not depend on gets its whole range.
+    """
+    names = list(fit.mix)
+    theta = [fit.mix[n] for n in names]
+    lo = [specs[n].low for n in names]
+    hi = [specs[n].high for n in names]
+    # difference steps: 1e-3 of the value, or of these for a value near 0
+    small = [1e-2 * (specs[n].high - specs[n].low) for n in names]
+    if model.kw_known is None:
+        theta += list(fit.kw)
+        lo += [0.0] * model.ng
+        hi += [1e7] * model.ng
+        small += [1.0] * model.ng      # [N/m]
+    if model.dw_known is None:
+        theta += list(fit.dw)
+        lo += [0.0] * model.ng
+        hi += [1e4] * model.ng
+        small += [1e-2] * model.ng     # [N s/m]
+
+    def residual(th):
+        i = len(names)
+        kw, dw = fit.kw, fit.dw
+        if model.kw_known is None:
+            kw, i = np.array(th[i:i + model.ng]), i + model.ng
+        if model.dw_known is None:
+            dw = np.array(th[i:i + model.ng])
+        return model.residuals_mix(dict(zip(names, th)), kw, dw, 'all')
+
+    r0 = residual(theta)
+    jac = np.empty((r0.size, len(theta)))
+    for k, v in enumerate(theta):
+        h = 1e-3 * max(abs(v), small[k])
+        up, down = list(theta), list(theta)
+        up[k], down[k] = min(v + h, hi[k]), max(v - h, lo[k])
+        jac[:, k] = (residual(up) - residual(down)) / (up[k] - down[k])
+    info = jac.T @ jac
+    cov = np.linalg.pinv(info) * float(np.mean(r0 ** 2)) * (r0.size / effective_samples(r0))
+    out = {}
+    for k, n in enumerate(names):
+        half = Z95 * math.sqrt(max(float(cov[k, k]), 0.0)) if info[k, k] > 0.0 else math.inf
+        out[n] = (max(theta[k] - half, lo[k]), min(theta[k] + half, hi[k]))
+    return out
 
 
 _POOL_STATE: dict = {}

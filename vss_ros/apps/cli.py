@@ -58,8 +58,8 @@ def _estimator_config(args):
 
 def cmd_simulate(args) -> int:
     from vss_ros.bag import write_recording
+    from vss_ros.effects import Effects, parse_effect
     from vss_ros.profiles import Profile
-    from vss_ros_sim.effects import Effects, parse_effect
     from vss_ros_sim.plant import simulate, Wall
     rig = load_rig(args.rig)
     effects = Effects()
@@ -145,12 +145,12 @@ def cmd_replay(args) -> int:
 
 
 def cmd_analyze(args) -> int:
-    from vss_ros.analysis.cli import run_analyze
+    from vss_ros.analysis.workflow import run_analyze
     return run_analyze(args)
 
 
 def cmd_graph(args) -> int:
-    from vss_ros.graph import run_graph
+    from vss_ros.apps.graph import run_graph
     if args.port is not None:
         args.device = args.port
     return run_graph(args)
@@ -160,8 +160,8 @@ def cmd_device(args) -> int:
     import signal
     import threading
 
+    from vss_ros.effects import Effects, parse_effect
     from vss_ros_sim.device import DeviceCore, DeviceOptions, ForeignDevice, PtyDevice
-    from vss_ros_sim.effects import Effects, parse_effect
     from vss_ros_sim.plant import Wall
     rig = load_rig(args.rig)
     if args.foreign:
@@ -191,15 +191,11 @@ def cmd_device(args) -> int:
 
 
 def cmd_param(args) -> int:
-    from vss_ros.param_tool import run_param
+    from vss_ros.apps.param_tool import run_param
     return run_param(args)
 
 
-def build_parser() -> argparse.ArgumentParser:
-    ap = argparse.ArgumentParser(prog='vss', description='vss_ros: a variable stiffness '
-                                 'actuator as a stiffness sensor (offline tools).')
-    sub = ap.add_subparsers(dest='command', required=True)
-
+def _parser_simulate(sub) -> None:
     p = sub.add_parser('simulate', help='simulate the rig and write a rosbag2 recording')
     _add_rig(p)
     p.add_argument('--out', required=True, help='output bag directory (must not exist)')
@@ -222,6 +218,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help='write only what a rig recording holds (no ground truth, no scenario)')
     p.set_defaults(func=cmd_simulate)
 
+
+def _parser_replay(sub) -> None:
     p = sub.add_parser('replay', help='run SVF + EKF + update law over a recording')
     p.add_argument('bag')
     _add_rig(p)
@@ -232,6 +230,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument('--ignore-rig-mismatch', action='store_true')
     p.set_defaults(func=cmd_replay)
 
+
+def _parser_analyze(sub) -> None:
     p = sub.add_parser('analyze', help='what the simulation gets wrong: name the cause, '
                        'extend the model, measure the gain')
     p.add_argument('bags', nargs='+', metavar='BAG')
@@ -244,11 +244,13 @@ def build_parser() -> argparse.ArgumentParser:
                    help="which bags share a wall: 'shared' (one wall, the default), "
                    "'per-bag', or one label per bag (soft,stiff,stiff); the rig's causes are "
                    'shared by all')
-    p.add_argument('--json', required=True, help='write the result (SPEC 4.2) here')
+    p.add_argument('--json', required=True, help='write the result (README: vss analyze) here')
     p.add_argument('--report', default=None, help='write an HTML report with plots here')
     p.add_argument('--ignore-rig-mismatch', action='store_true')
     p.set_defaults(func=cmd_analyze)
 
+
+def _parser_graph(sub) -> None:
     p = sub.add_parser('graph', help='run the live ROS 2 graph on the simulated plant')
     _add_rig(p)
     p.add_argument('--duration', type=float, default=20.0, help='[s] of simulated time')
@@ -266,9 +268,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument('--port', default=None, help='same as --device PORT')
     p.add_argument('--baud', type=int, default=115200, help='bridge baud rate')
     p.add_argument('--effect', action='append', metavar='NAME:KEY=VALUE',
-                   help='a plant effect in the device emulator (SPEC 4.1), repeatable')
+                   help='a plant effect in the device emulator (docs/model.md §1.7), repeatable')
     p.set_defaults(func=cmd_graph)
 
+
+def _parser_device(sub) -> None:
     p = sub.add_parser('device', help="emulate the rig's Arduino on a pseudo-terminal "
                        '(the link protocol with the plant simulation behind it)')
     _add_rig(p)
@@ -277,7 +281,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument('--wall-stiffness', type=float, default=1000.0, help='Kw [N/m]')
     p.add_argument('--wall-damping', type=float, default=2.0, help='Dw [N s/m]')
     p.add_argument('--effect', action='append', metavar='NAME:KEY=VALUE',
-                   help='switch a plant effect on (SPEC 4.1), repeatable')
+                   help='switch a plant effect on (docs/model.md §1.7), repeatable')
     p.add_argument('--off-centre', type=float, default=0.0,
                    help='probability that a homing latches the wrong motor index')
     p.add_argument('--off-centre-homings', type=int, default=0,
@@ -289,6 +293,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help='be a device that is not ours (streams text), to test the bridge')
     p.set_defaults(func=cmd_device)
 
+
+def _parser_param(sub) -> None:
     p = sub.add_parser('param', help='get, set or list parameters of a running node')
     p.add_argument('action', choices=('get', 'set', 'list'))
     p.add_argument('node', help='node name, e.g. /vsa/estimator')
@@ -296,14 +302,23 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument('value', nargs='?')
     p.add_argument('--timeout', type=float, default=5.0)
     p.set_defaults(func=cmd_param)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    ap = argparse.ArgumentParser(prog='vss', description='vss_ros: a variable stiffness '
+                                 'actuator as a stiffness sensor (offline tools).')
+    sub = ap.add_subparsers(dest='command', required=True)
+    for add in (_parser_simulate, _parser_replay, _parser_analyze, _parser_graph,
+                _parser_device, _parser_param):
+        add(sub)
     return ap
 
 
 def main(argv: list[str] | None = None) -> int:
     from vss_ros.bag import BagError
+    from vss_ros.effects import EffectError
     from vss_ros.estimator import ConfigError
     from vss_ros.rig import RigError
-    from vss_ros_sim.effects import EffectError
     args = build_parser().parse_args(argv)
     try:
         return int(args.func(args) or 0)

@@ -98,10 +98,10 @@ class EstimatorConfig:
     kw0: float = tunable(0.0, 'N/m', 0.0, 1e6, 'initial Kw (no prior knowledge: 0)',
                          slot=Cfg.KW0)
     dw0: float = tunable(0.0, 'N s/m', 0.0, 1e5, 'initial Dw', slot=Cfg.DW0)
-    kw0_std: float = tunable(3000.0, 'N/m', 1e-3, 1e7, 'initial Kw standard deviation',
-                             slot=Cfg.KW0_STD)
-    dw0_std: float = tunable(50.0, 'N s/m', 1e-3, 1e6, 'initial Dw standard deviation',
-                             slot=Cfg.DW0_STD)
+    kw0_std: float = tunable(3000.0, 'N/m', 1e-9, 1e7,
+                             'initial Kw standard deviation (tiny: Kw given)', slot=Cfg.KW0_STD)
+    dw0_std: float = tunable(50.0, 'N s/m', 1e-9, 1e6,
+                             'initial Dw standard deviation (tiny: Dw given)', slot=Cfg.DW0_STD)
     wall_rest_std: float = tunable(
         0.0, 'm', 0.0, 0.1,
         "width of the rig file's wall_rest as a prior: > 0 estimates where the wall is "

@@ -182,18 +182,14 @@ def run_graph(args) -> int:
         if args.processes:
             procs = _start_processes(params, source)
         else:
-            # the pipeline first: its nodes load their compiled kernels as they are made
-            # (the estimator's took 0.42 s), holding the interpreter; made after the bridge,
-            # that stalled the bridge's thread while it homed the device, whose 80 ms
-            # watchdog then tripped (1-2 trips and a re-homing at every start of the graph
-            # over the emulator, once the host's page cache no longer held the kernels)
+            # the pipeline first: its nodes load their compiled kernels as they are made,
+            # holding the interpreter; made after the bridge, that stalls the bridge's
+            # thread while it homes the device, whose watchdog then trips
             nodes += [ControllerNode(context=ctx, parameter_overrides=params['controller']),
                       SvfNode(context=ctx, parameter_overrides=params['svf']),
                       EstimatorNode(context=ctx, parameter_overrides=params['estimator'])]
-        # as spin_node does: the start-up heap (174k objects: numba, llvm, rclpy) out of the
-        # collector's way; a full collection of it takes 36 ms on an idle host and stalls
-        # the composed graph, bridge thread included (suspected in a 250 ms gap, 50 samples
-        # missing, in a recording over the emulator during a full test run)
+        # as spin_node does: the start-up heap (numba, llvm, rclpy) out of the collector's
+        # way; a full collection of it stalls the composed graph, bridge thread included
         gc.collect()
         gc.freeze()
         if not args.processes:        # then the source: the bridge talks to the device at once

@@ -114,8 +114,7 @@ class EstimatorNode(Node):
         self.declare_parameter('svf_wait_samples', 2,
                                integer('samples to wait for an svf message', 0, 100))
         # 10: after a host stall the samples come in a burst and the controller's commands,
-        # one delivery behind, fell more than 2 samples back (4 samples estimated without
-        # theirs in one demo run from a fresh clone; the replay differed by 0.0025 N/m)
+        # one delivery behind, fall more than a few samples back
         self.declare_parameter('command_wait_samples', 10,
                                integer('samples to wait for the command that acts over a '
                                        'sample interval', 0, 100))

@@ -17,6 +17,10 @@ from vss_ros.pipeline import estimate
 from vss_ros.rig import load_rig
 
 
+def _params(parameters: dict) -> str:
+    """``{'width': 0.00995}`` as ``width = 0.00995`` (SI units)."""
+    return ', '.join(f'{k} = {v:.4g}' for k, v in parameters.items())
+
 def extended_config(a: Analysis, base: EstimatorConfig | None = None) -> EstimatorConfig:
     """The estimator configuration that carries the named cause (and any second cause):
     the estimator's setting of a cause has the cause's field name (``effects.field_name``)."""
@@ -82,7 +86,7 @@ def summary_lines(a: Analysis, j: dict) -> list[str]:
     else:
         lines.append(f'cause: {a.cause} ({params}), confidence {a.confidence:.2f}')
         for o in a.others:
-            lines.append(f'  and also: {o["cause"]} {o["parameters"]}')
+            lines.append(f'  and also: {o["cause"]} ({_params(o["parameters"])})')
     g = j['gain']
     lines.append(f'gain of the extended model: output residual {nom:.3g} -> {ext:.3g} rad '
                  f'({100 * g["residual_rms_reduction"]:.0f} % lower)')
@@ -120,7 +124,8 @@ def analyze_bags(paths, rig, wall_stiffness=None, wall_damping=None,
         if b.cause != 'unexplained':
             walls = ', '.join(f'{w[0]:.0f}' for w in b.walls)
             a.notes.append(f'with a wall per bag (Kw {walls} N/m) the cause would be '
-                           f'{b.cause} {b.parameters}: if the bags are of different walls, '
+                           f'{b.cause} ({_params(b.parameters)}): if the bags are of '
+                           'different walls, '
                            'say which with --wall-groups (or --wall-stiffness per bag)')
     a.kw_nominal = kw_nominal
     a.kw_simulated = simulated_kw(a, datas, rig, EstimatorConfig())

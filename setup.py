@@ -1,13 +1,13 @@
 from glob import glob
 
-from setuptools import setup
+from setuptools import find_packages, setup
 
 package_name = 'vss_ros'
 
 setup(
     name=package_name,
     version='0.1.0',
-    packages=['vss_ros', 'vss_ros.apps', 'vss_ros.nodes', 'vss_ros.analysis', 'vss_ros_sim'],
+    packages=find_packages(include=['vss_ros', 'vss_ros.*', 'vss_ros_sim', 'vss_ros_sim.*']),
     data_files=[
         ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
         ('share/' + package_name, ['package.xml']),

@@ -48,7 +48,8 @@ def _env(prefix: Path) -> dict:
 
 def test_the_installed_copy_is_what_runs(installed, tmp_path):
     res = subprocess.run([sys.executable, '-c', 'import vss_ros.rig as r; '
-                          'print(r.__file__); print(r.DEFAULT_RIG)'], env=_env(installed),
+                          'import vss_ros.estimator as e; import vss_ros.apps.cli; '
+                          'print(e.__file__); print(r.DEFAULT_RIG)'], env=_env(installed),
                          cwd=tmp_path, capture_output=True, text=True, timeout=60)
     module, rig = res.stdout.split()
     assert module.startswith(str(installed)) and rig.startswith(str(installed)), res.stdout

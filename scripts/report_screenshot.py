@@ -7,7 +7,7 @@ when an image does not decode or the browser console logged an error, and saves 
 page as a PNG (256 colours, to keep it small). ``test/test_report_browser.py`` uses the
 same functions on a report it makes from the bundled recordings (``VSS_REPORT_SCREENSHOT=
 docs/report.png`` has it save the screenshot). Needs Debian's ``chromium`` and
-``chromium-driver`` and Selenium: ``scripts/browser_deps.sh`` installs them.
+``chromium-driver`` (``scripts/browser_deps.sh``) and Selenium (the venv).
 """
 from __future__ import annotations
 

@@ -19,7 +19,7 @@ fi
 "$VENV/bin/python" -m pip install --quiet ${pin[@]+"${pin[@]}"} \
   'ros-jazzy-rclpy[fastrtps]' ros-jazzy-std-msgs ros-jazzy-sensor-msgs ros-jazzy-std-srvs \
   ros-jazzy-diagnostic-msgs ros-jazzy-rcl-interfaces ros-jazzy-rosgraph-msgs \
-  pytest hypothesis ruff \
+  pytest hypothesis ruff selenium \
   colcon-core colcon-ros colcon-python-setup-py ros-jazzy-ament-package \
   ros-jazzy-ament-index-python
 "$VENV/bin/python" -m pip install --quiet ${pin[@]+"${pin[@]}"} -e .

@@ -15,7 +15,6 @@ import os
 from pathlib import Path
 import re
 import subprocess
-import sys
 
 from conftest import vss
 import pytest
@@ -29,7 +28,7 @@ pytestmark = pytest.mark.slow
 @pytest.fixture(scope='module')
 def chrome():
     """scripts/report_screenshot.py as a module, once Chromium and Selenium are there."""
-    res = subprocess.run(['bash', 'scripts/browser_deps.sh', sys.executable], cwd=ROOT,
+    res = subprocess.run(['bash', 'scripts/browser_deps.sh'], cwd=ROOT,
                          capture_output=True, text=True, timeout=1800)
     if res.returncode != 0:
         why = (res.stderr.strip() or res.stdout.strip() or 'no output').splitlines()[-1]

@@ -345,3 +345,17 @@ def test_wall_changed_with_vss_param_set_is_tracked_live():
                               f'({g.estimator.stats}); diagnostics said {changes}')
     finally:
         g.close()
+
+
+def test_a_parameter_file_may_hold_every_parameter_the_estimator_node_declares():
+    """``settings.load_values`` refuses unknown keys in the estimator's section but the
+    node's own (``NODE_ONLY``): those must be exactly what the node declares beside the
+    estimator settings and the rig."""
+    from vss_ros.settings import BY_NAME, NODE_ONLY
+    g = Graph()
+    try:
+        names = set(g.estimator._parameters)
+    finally:
+        g.close()
+    own = {n for n in names if n not in BY_NAME and not n.startswith('rig.')}
+    assert own <= set(NODE_ONLY), own - set(NODE_ONLY)

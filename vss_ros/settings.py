@@ -91,9 +91,10 @@ def load_values(path: str | Path) -> dict:
     return values
 
 
-# the estimator node's own parameters (not estimator settings), allowed in its section
+# the estimator node's own parameters (not estimator settings) and those rclpy declares on
+# every node, allowed in its section (test_nodes checks them against the node)
 NODE_ONLY = ('rig_file', 'svf_source', 'svf_node', 'stale_timeout', 'svf_wait_samples',
-             'command_wait_samples', 'enabled', 'use_sim_time', 'truth_topic')
+             'command_wait_samples', 'use_sim_time', 'start_type_description_service')
 
 
 def add_arguments(group: argparse._ArgumentGroup, exclude: tuple[str, ...] = ()) -> None:

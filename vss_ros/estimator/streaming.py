@@ -81,13 +81,17 @@ class Estimator:
     def initialised(self) -> bool:
         return self.x is not None
 
-    def step(self, z: np.ndarray, u: np.ndarray, ul: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """One sample. ``z = [r, q1, q2, r_dot_svf]`` (NaN: missing) -> (x, P) at t(k)."""
-        z = np.asarray(z, dtype=np.float64)
+    def _start(self, z: np.ndarray) -> None:
+        """The state from the first sample ``z`` unless one is running."""
         if self.x is None:
             if np.isnan(z[:3]).any():
                 raise ValueError('the first sample must contain r, q1 and q2')
             self.x, self.P = initial_state(z, self.rig, self.config)
+
+    def step(self, z: np.ndarray, u: np.ndarray, ul: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """One sample. ``z = [r, q1, q2, r_dot_svf]`` (NaN: missing) -> (x, P) at t(k)."""
+        z = np.asarray(z, dtype=np.float64)
+        self._start(z)
         x, P = np.empty(N_STATES), np.empty((N_STATES, N_STATES))
         ekf_step(self.x, self.P, z, np.asarray(u, dtype=np.float64),
                  np.asarray(ul, dtype=np.float64), self.cfg, self.phys, self.qc, self.mem,
@@ -101,10 +105,7 @@ class Estimator:
         effect from t(k) to t(k+1), ``ul`` (n, N_UL) update-law inputs. Starts from the
         first row when nothing was stepped yet; the state carries on afterwards."""
         z = np.ascontiguousarray(z, dtype=np.float64)
-        if self.x is None:
-            if np.isnan(z[0, :3]).any():
-                raise ValueError('the first sample must contain r, q1 and q2')
-            self.x, self.P = initial_state(z[0], self.rig, self.config)
+        self._start(z[0])
         out = run_batch(self.x, self.P, z, np.ascontiguousarray(u, dtype=np.float64),
                         np.ascontiguousarray(ul, dtype=np.float64), self.cfg, self.phys,
                         self.qc, self.mem, self.buf, self.rec, self.y, self.s)

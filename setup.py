@@ -11,11 +11,11 @@ setup(
     data_files=[
         ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
         ('share/' + package_name, ['package.xml']),
-        ('share/' + package_name + '/config', glob('config/*.yaml')),
+        ('share/' + package_name + '/config', glob('config/*.yaml') + glob('config/*.json')),
         ('share/' + package_name + '/launch', glob('launch/*.py')),
     ],
     install_requires=['setuptools', 'numpy', 'scipy', 'numba', 'pyyaml', 'rosbags',
-                      'pyserial', 'cobs', 'matplotlib', 'tqdm'],
+                      'pyserial', 'cobs', 'matplotlib', 'tqdm', 'foxglove-sdk'],
     zip_safe=True,
     maintainer='vss_ros developers',
     maintainer_email='vss_ros@example.org',
@@ -32,6 +32,7 @@ setup(
             'plant_sim = vss_ros_sim.plant_sim_node:main',
             'bridge = vss_ros.nodes.bridge_node:main',
             'composed = vss_ros.apps.composed:main',
+            'view = vss_ros.nodes.view_node:main',
         ],
     },
 )

@@ -25,6 +25,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from graph_latency import write_rig  # noqa: E402
 from link import connect  # noqa: E402
 
+from vss_ros.link_limits import sample_rate_carried  # noqa: E402
 from vss_ros.rig import load_rig  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -82,6 +83,11 @@ def tabulate(args: argparse.Namespace, echo=print) -> list[tuple]:
     for baud, elf in ((115200, 'firmware/build-mega2560/firmware.elf'),
                       (1000000, 'firmware/build-mega2560-1000000/firmware.elf')):
         for rate in (200.0, 1000.0):
+            if not sample_rate_carried(int(rate), baud):
+                notes.append(f'{baud} baud {rate:.0f} Hz: refused by the device (BAD_CONFIG '
+                             'sample_rate): the baud rate cannot carry the samples')
+                echo(notes[-1])
+                continue
             line, fps, lost = run(ROOT / elf, rate, args.duration)
             m = re.search(r'per sample (\d+) cycles \(max (\d+)\) processing \+ (\d+) \(max '
                           r'(\d+)\) in the sampling interrupt = ([\d.]+) us.*: ([\d.]+) % busy',

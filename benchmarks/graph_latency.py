@@ -7,7 +7,9 @@ process (``ros2 run vss_ros composed``). DDS on loopback; a monitor in this proc
 timestamps the arrival of every joint_states and estimate message, so the latency is the
 whole path plant -> estimator -> estimate as a subscriber sees it. CPU per process is read
 from /proc (user + system time over the run). ``--source emulator`` replaces plant_sim by
-the bridge node and the device emulator (``vss device``) over a pty. The table at the end
+the bridge node and the device emulator (``vss device``) over a pty; ``--view on|both`` adds
+the Foxglove ``view`` node (its own process) and a protocol client subscribed to everything it
+serves (``both``: each run without and with it). The table at the end
 puts the numbers beside those of the graph before its hot path was lightened (then: the SVF
 topic waited for, rclpy message objects on every hop).
 """
@@ -58,7 +60,7 @@ BEFORE = {200: ('100 %', '0', '22 / 13 / 11 / 26 %', '1.72 / 3.53'),
 
 
 def run(rate: float, duration: float, source: str = 'plant', mode: str = 'processes',
-        echo=print) -> dict:
+        echo=print, view: bool = False) -> dict:
     import rclpy
     from rclpy.executors import SingleThreadedExecutor
     from sensor_msgs.msg import JointState
@@ -96,6 +98,19 @@ def run(rate: float, duration: float, source: str = 'plant', mode: str = 'proces
             args += ['--params-file', str(params)]
         procs[name] = subprocess.Popen(args, env=env, stdout=subprocess.DEVNULL,
                                        stderr=open(tmp / f'{name}.log', 'w'))
+    client = None
+    if view:
+        # the view node in its own process, a Foxglove client subscribed to all it serves
+        from vss_ros.apps.view_client import ViewClient
+        port = 18765 + int(rate) % 1000
+        procs['view'] = subprocess.Popen(
+            [sys.executable, '-m', 'vss_ros.nodes.view_node', '--ros-args', '-r', '__ns:=/vsa',
+             '-p', f'port:={port}'], env=env, stdout=subprocess.DEVNULL,
+            stderr=open(tmp / 'view.log', 'w'))
+        end = time.monotonic() + 60.0
+        while f':{port}' not in (tmp / 'view.log').read_text() and time.monotonic() < end:
+            time.sleep(0.1)
+        client = ViewClient(f'ws://127.0.0.1:{port}')
     os.environ.update(env)
     ctx = rclpy.Context()
     rclpy.init(context=ctx)
@@ -141,7 +156,11 @@ def run(rate: float, duration: float, source: str = 'plant', mode: str = 'proces
         if device is not None:
             cpu1['device emulator'] = cpu_seconds(device.pid)
             cpu0['device emulator'] = cpu0_dev
+        served = ({t: len(m) for t, m in client.messages.items()} if client is not None
+                  else {})
     finally:
+        if client is not None:
+            client.close()
         if device is not None:
             procs['device'] = device
         for p in procs.values():
@@ -171,6 +190,8 @@ def run(rate: float, duration: float, source: str = 'plant', mode: str = 'proces
     missing_est = sum(k not in arrivals_est for k in ks[:-10] if k >= k_first)
     before = sum(k < k_first for k in ks)
     sim_rate = produced / wall
+    if view:
+        mode += ' + view'
     echo(f'{rate:6.0f} Hz for {wall:.0f} s ({source}, {mode}): {produced} samples produced '
          f'({sim_rate:.0f}/s, {100 * sim_rate / rate:.0f} % of real time), '
          f'{expected - produced} stamps skipped, {missing_est} samples without an estimate '
@@ -180,7 +201,10 @@ def run(rate: float, duration: float, source: str = 'plant', mode: str = 'proces
              f'{bridge_diag.get("lost")} lost on the link, {bridge_diag.get("device_skipped")} '
              f'periods the device skipped, {bridge_diag.get("published")} '
              f'published, {bridge_diag.get("bad_frames")} bad frames')
-    order = ('plant_sim', 'bridge', 'composed', 'controller', 'svf', 'estimator',
+    if view:
+        echo(f'        view: {served.get("/vsa/estimate", 0)} estimates and '
+             f'{served.get("/vsa/joint_states", 0)} joint_states served to the client')
+    order = ('plant_sim', 'bridge', 'composed', 'controller', 'svf', 'estimator', 'view',
              'device emulator')
     cpu = {n: 100 * (cpu1[n] - cpu0[n]) / wall for n in sorted(cpu1, key=order.index)}
     echo('        CPU per process: ' + ', '.join(f'{n} {c:.0f} %' for n, c in cpu.items()))
@@ -225,6 +249,9 @@ def arguments() -> argparse.ArgumentParser:
                     default=['processes', 'composed'])
     ap.add_argument('--source', choices=('plant', 'emulator'), default='plant',
                     help='plant_sim, or the bridge + device emulator over a pty')
+    ap.add_argument('--view', choices=('off', 'on', 'both'), default='off',
+                    help='the Foxglove view node (its own process) with a client subscribed '
+                         'to all it serves: off, on, or each run both ways')
     return ap
 
 
@@ -236,8 +263,10 @@ def tabulate(args: argparse.Namespace, echo=print) -> list[tuple]:
     def keep(line: str) -> None:
         notes.append(line.strip())
         echo(line)
-    rows = [run(rate, args.duration, args.source, mode, keep)
-            for rate in args.rates for mode in args.modes]
+    views = {'off': (False,), 'on': (True,), 'both': (False, True)}[getattr(args, 'view',
+                                                                             'off')]
+    rows = [run(rate, args.duration, args.source, mode, keep, view)
+            for rate in args.rates for mode in args.modes for view in views]
     columns, cells = table(rows, args.source, echo)
     return [(columns, cells, notes)]
 

@@ -22,6 +22,15 @@ is slow.
 report's sine, and the multi-sine with two more motions: its five frequencies moved), the
 reading there exact at 24 bit as well.
 
+``truth_bound`` gives the same bound for any recording with truth (the project's plant,
+``reference_plant``, a bag with ``ground_truth``) without simulating it again: the reading's
+sensitivity to the wall's Kw, Dw and place, integrated along the true motion (the drives'
+q1, q2 as given, the output linearised about its true path, its wall in contact), from the
+time the wall began to a given time; ``tracking.py`` and ``unseen.py`` print it beside each
+row. It is sd_B: what a reading of white error q^2/12 could tell, a guide to what a filter
+may reach; not a limit for a deterministic quantiser (the readings of a 10-bit encoder admit
+a set of walls several times narrower on some motions).
+
 Run: ``python benchmarks/information.py [--bits 10 | --reference]`` (the second about 12
 minutes on two cores).
 """
@@ -38,8 +47,12 @@ import numpy as np
 import reference
 from tracking import Case, cases, recording
 
+from vss_ros.model import series_stiffness, zero_deflection_stiffness
+from vss_ros.output_model import TRUTH_NAMES
 from vss_ros.pipeline import estimate
+from vss_ros.rig import Rig
 from vss_ros_sim.plant import Wall
+from vss_ros_sim.reference_plant import wall_at
 
 MOTIONS = range(9)          # the motions: tracking.py's own and its --seeds 8
 STEPS = (2.0, 0.5, 1e-5)    # finite-difference half steps: Kw [N/m], Dw [N s/m], place [m]
@@ -88,6 +101,94 @@ def fisher(c: Case, seed_offset: int, t_end: float, n_par: int) -> np.ndarray:
         return rec.t, rec.y[:, 0]
     return information(reading, np.array([c.kw, c.dw, 0.0][:n_par]), c.t_change, t_end,
                        c.rig.r_resolution)
+
+
+def truth_bound(rig: Rig, t: np.ndarray, r: np.ndarray, rd: np.ndarray, q1: np.ndarray,
+                q2: np.ndarray, walls: np.ndarray, t_from: float, t_end: float) -> dict:
+    """sd_B: the Cramer-Rao sd of the wall's Kw [N/m] and Dw [N s/m] at ``t_end`` [s] from
+    the output reading since ``t_from`` (the wall's start), its error white of ``q^2/12``:
+    ``{'kw', 'dw'}`` with the place known, ``{'kw_unknown', 'dw_unknown'}`` with it unknown
+    too. ``t`` (n,) [s], the true ``r`` [rad], ``rd`` [rad/s], ``q1`` [m], ``q2`` [rad] and
+    ``walls`` (n, 3) the true wall (Kw, Dw, place) at each sample.
+
+    The sensitivity ``s = dr/dtheta`` of the output to (Kw, Dw, place), linearised about the
+    true path: ``J s'' = -(K_eff + c L^2 Kw) s - (D + c L^2 Dw) s' - c L (delta, L r_dot,
+    -Kw)`` with ``c`` 1 where the
+    wall pushes, ``delta = r L - place``, ``K_eff`` the spring in series with the belt;
+    integrated exactly over each sample with the coefficients held."""
+    L, J, D = rig.lever_length, rig.output_inertia, rig.output_damping
+    k0 = np.array([zero_deflection_stiffness(a, rig.spring_stiffness, rig.pivot_travel)
+                   for a in q1])
+    phi = q2 - r
+    keff = np.array([series_stiffness(k * math.cos(2.0 * p), rig.belt_stiffness)
+                     for k, p in zip(k0, phi)])
+    kw, dw, rest = walls[:, 0], walls[:, 1], walls[:, 2]
+    delta = r * L - rest
+    force = kw * delta + dw * L * rd
+    c = ((delta > 0.0) & (force > 0.0)).astype(float)
+    idx = np.flatnonzero((t >= t_from - 1e-9) & (t < t_end))
+    big = np.zeros((idx.size, 5, 5))        # [A B; 0 0] ts per sample
+    big[:, 0, 1] = 1.0
+    big[:, 1, 0] = -(keff[idx] + c[idx] * L * L * kw[idx]) / J
+    big[:, 1, 1] = -(D + c[idx] * L * L * dw[idx]) / J
+    big[:, 1, 2:] = -(c[idx] * L / J)[:, None] * np.column_stack(
+        [delta[idx], L * rd[idx], -kw[idx]])
+    e = _expm(big * rig.ts)
+    s = np.zeros((2, 3))                    # [s, s'] per parameter
+    S = np.empty((idx.size, 3))
+    for i in range(idx.size):
+        S[i] = s[0]
+        s = e[i, :2, :2] @ s + e[i, :2, 2:]
+    F = S.T @ S / (rig.r_resolution ** 2 / 12.0)
+    known = np.linalg.inv(F[:2, :2])
+    full = np.linalg.inv(F)
+    return {'kw': math.sqrt(known[0, 0]), 'dw': math.sqrt(known[1, 1]),
+            'kw_unknown': math.sqrt(full[0, 0]), 'dw_unknown': math.sqrt(full[1, 1])}
+
+
+def _expm(a: np.ndarray, squarings: int = 12, order: int = 10) -> np.ndarray:
+    """Matrix exponentials of a stack ``a`` (n, m, m): scaling and squaring of a Taylor
+    series (the stack's norms here up to a few hundred)."""
+    x = a / 2.0 ** squarings
+    e = np.broadcast_to(np.eye(a.shape[1]), a.shape).copy()
+    term = e.copy()
+    for j in range(1, order + 1):
+        term = term @ x / j
+        e = e + term
+    for _ in range(squarings):
+        e = e @ e
+    return e
+
+
+def plant_bound(rig: Rig, rec, t_from: float, t_end: float) -> dict:
+    """``truth_bound`` of a ``vss_ros_sim.plant`` recording (its truth and wall schedule)."""
+    tr = rec.truth
+    col = {n: tr[:, i] for i, n in enumerate(TRUTH_NAMES)}
+    steps = rec.meta.get('wall', {})
+    steps = steps if isinstance(steps, list) else [{'t': 0.0, **steps}]
+    walls = np.zeros((rec.t.size, 3))
+    for st in steps:
+        rest = st.get('rest')
+        walls[rec.t - rec.t[0] >= st.get('t', 0.0) - 1e-12] = [
+            st['stiffness'], st['damping'], rig.wall_rest if rest is None else rest]
+    return truth_bound(rig, rec.t - rec.t[0], col['r'], col['r_dot'], col['q1'], col['q2'],
+                       walls, t_from, t_end)
+
+
+def reference_bound(rig: Rig, rec, t_from: float, t_end: float) -> dict:
+    """``truth_bound`` of a ``reference_plant`` recording (its state and walls)."""
+    walls = np.array([[w.stiffness, w.damping, w.rest]
+                      for w in (wall_at(rec.walls, tk) for tk in rec.t)])
+    st = rec.state
+    return truth_bound(rig, rec.t, st[:, 0], st[:, 1], st[:, 2], st[:, 3], walls, t_from, t_end)
+
+
+def bag_bound(rig: Rig, data, t_from: float, t_end: float) -> dict:
+    """``truth_bound`` of a bag with ``ground_truth`` (``bag.read_recording``)."""
+    tr = data.truth
+    walls = np.column_stack([tr['kw'], tr['dw'], tr['wall_rest']])
+    return truth_bound(rig, data.t - data.t[0], tr['r'], tr['r_dot'], tr['q1'], tr['q2'],
+                       walls, t_from, t_end)
 
 
 def kw_sd(F: np.ndarray) -> float:

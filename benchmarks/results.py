@@ -86,6 +86,8 @@ BENCHMARKS = (
         ('--seeds', '8', '--oracle', '--false-changes', '--missed-changes'), ('--seeds', '1'),
         (('scenario', 'to 2 %', 'Kw err', 'Dw end', 'cover', 'Dw cov', 'to 2 %: median, worst',
           '|Kw err| worst', 'cover worst', 'Dw cov worst', 'restarts [s]'),
+         ('scenario', 'to 2 %', 'Kw err', 'Dw end', 'cover', 'Dw cov', 'to 2 %: median, worst',
+          '|Kw err| worst', 'cover worst', 'Dw cov worst', 'sd_B', 'err/sd_B', 'restarts [s]'),
          ('scenario', 'new wall throughout: own motion', 'median, worst',
           'on the recording itself: own motion', 'median, worst'))),
     Benchmark(
@@ -104,7 +106,9 @@ BENCHMARKS = (
         'interval holds the truth; the sum over the draws',
         ('--draws', '120'), ('--draws', '10'),
         (('draw', 'rig', 'Kw', 'Dw', 'Kvsa', 'offset', 'motion', 'par', 'found', 'Kw err',
-          '+- sd', 'cover'),)),
+          '+- sd', 'cover'),
+         ('draw', 'rig', 'Kw', 'Dw', 'Kvsa', 'offset', 'motion', 'par', 'found', 'Kw err',
+          '+- sd', 'cover', 'sd_B', 'err/sd_B'))),
     Benchmark(
         'information', 'the Cramer-Rao bound',
         'the information bound on Kw of the output reading (quantisation as white noise) '
@@ -112,6 +116,15 @@ BENCHMARKS = (
         (), None,
         (('scenario', 'target', 'bound sd: place known', 'unknown', 'P(target)', 'filter RMS',
           'within'),)),
+    Benchmark(
+        'changes', 'wall changes against the bound',
+        "Kw's error after a softer, a stiffer and a lost-then-new wall at 10, 12 and 14 bit "
+        '(the place known and learnt) beside the white-noise bound sd_B(t) of the data since '
+        'the change: at 2, 5, 10, 15 s, the worst error / sd_B and coverage from 2 s on, the '
+        'time to 2 %',
+        ('--seeds', '4'), ('--seeds', '1'),
+        (('change', 'err/sd_B @2s', 'err/sd_B @5s', 'err/sd_B @10s', 'err/sd_B @15s',
+          '|e|/sd_B max', 'cover', 'RMS/sd_B @10', 'to 2 %: median, worst', '2 % late'),)),
     Benchmark(
         'first_contact', "the unknown wall's first second",
         "the wall place's error after the contact is found, 0.3 s later, at 10 and 60 s, "
@@ -138,6 +151,14 @@ BENCHMARKS = (
         (('rig', 'case', 'named', 'conf', 'gain', 'ok'), ('', *CAUSES)),
         reduced='8 cases of 20 s per rig, one per cause, instead of 40 of 60 s: the '
                 "script's defaults take about two hours on this machine"),
+    Benchmark(
+        'miscalibrated', 'a wrong rig-file value as the cause',
+        '`vss analyze` on recordings of a rig whose only difference from its rig file is one '
+        'value (5-30 % off): the cause named, the value found, the causes it cannot tell '
+        'apart, the Kw error before and after the extended model, its wall time',
+        (), None,
+        (('case', 'named', 'value error', 'confidence', 'indistinguishable', 'with it',
+          'Kw error: nominal -> extended', 'took'),)),
     Benchmark(
         'speed', 'step time and replay speed',
         'the live step (Python calls and compiled kernel), the offline replay and the plant '

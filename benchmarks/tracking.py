@@ -4,6 +4,9 @@ stays within 2 % after the change, Kw and Dw errors at the end, and the share of
 from 0.5 s after the change on whose 95 % interval holds the true Kw; for the scenario's
 own random motion and, beside it, over ``--seeds`` further motions (median and worst).
 
+Beside each row the bound sd_B of its own recording at 60 s (``information.truth_bound``; the
+place unknown where the estimator learns it) and the error in it.
+
 Run: ``python benchmarks/tracking.py [--seeds 8] [--bits 10] [--only TEXT] [--false-changes]
 [--missed-changes] [--oracle]``. 60 s per recording.
 """
@@ -103,9 +106,12 @@ def run(c: Case, seed_offset: int = 0) -> dict:
     cover = coverage(kw[late], res.var[late, State.KW], c.kw)
     cover_dw = coverage(res.dw[late], res.var[late, State.DW], c.dw)
     restarts = [float(t) for t in res.restarts() if t >= t0 - 1.0]
+    from information import plant_bound
+    b = plant_bound(c.rig, rec, c.t_change, 60.0)
+    sd_b = b['kw_unknown' if c.config.wall_rest_std > 0.0 else 'kw'] / c.kw
     return {'t2': t2, 'kw': kw[-1], 'kw_err': (kw[-1] - c.kw) / c.kw, 'dw': res.dw[-1],
             'dw_err': (res.dw[-1] - c.dw) / c.dw, 'cover': cover, 'cover_dw': cover_dw,
-            'restarts': restarts}
+            'restarts': restarts, 'sd_b': sd_b}
 
 
 def oracle(c: Case, seed_offset: int = 0, same: bool = False) -> float:
@@ -186,7 +192,7 @@ def _line(cells: list[str]) -> str:
     """A row of the scenarios' table as printed: the own motion's cells, the further motions'
     (blank without), the restarts."""
     spread = ' '.join(cells[6:10]) if any(cells[6:10]) else ''
-    return ' '.join(cells[:6]) + f'  {spread}  ' + cells[10]
+    return ' '.join(cells[:6]) + f'  {spread}  ' + ' '.join(cells[10:])
 
 
 def tabulate(args: argparse.Namespace, echo=print) -> list[tuple]:
@@ -198,7 +204,7 @@ def tabulate(args: argparse.Namespace, echo=print) -> list[tuple]:
     columns = [f'{"scenario":44s}', f'{"to 2 %":>7s}', f'{"Kw err":>7s}', f'{"Dw end":>7s}',
                f'{"cover":>6s}', f'{"Dw cov":>6s}', f'{"to 2 %: median, worst":>22s}',
                f'{"|Kw err| worst":>14s}', f'{"cover worst":>11s}', f'{"Dw cov worst":>12s}',
-               'restarts [s]']
+               f'{"sd_B":>6s}', f'{"err/sd_B":>8s}', 'restarts [s]']
     echo(_line(columns))
     rows, notes, parts = [], [], []
     for c in todo:
@@ -214,7 +220,8 @@ def tabulate(args: argparse.Namespace, echo=print) -> list[tuple]:
                       f'{100 * min(m["cover_dw"] for m in more):11.1f}%']
         rows.append([f'{c.name:44s}', f'{r["t2"]:6.2f}s', f'{100 * r["kw_err"]:+6.2f}%',
                      f'{r["dw"]:7.1f}', f'{100 * r["cover"]:5.1f}%',
-                     f'{100 * r["cover_dw"]:5.1f}%', *spread, rs])
+                     f'{100 * r["cover_dw"]:5.1f}%', *spread, f'{100 * r["sd_b"]:5.2f}%',
+                     f'{r["kw_err"] / r["sd_b"]:+8.2f}', rs])
         echo(_line(rows[-1]))
     parts.append((columns, rows, notes))
     if args.oracle:

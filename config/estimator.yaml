@@ -33,19 +33,18 @@
     dw0: 0.0  # initial Dw [N s/m, 0 .. 100000]
     kw0_std: 3000.0  # initial Kw standard deviation (tiny: Kw given) [N/m, 1e-09 .. 1e+07]
     dw0_std: 50.0  # initial Dw standard deviation (tiny: Dw given) [N s/m, 1e-09 .. 1e+06]
-    wall_rest_std: 0.0  # width of the rig file's wall_rest as a prior: > 0 estimates where the wall is (found in the data at each contact); 0: the rig file's place is exact [m, 0 .. 0.1]
+    wall_rest_std: 0.0  # width of the rig file's wall_rest as a prior: > 0 estimates where the wall is (found in the data at each contact); 0: the rig file's place, tested on the data: learnt within its rig.wall_rest_std once they reject it [m, 0 .. 0.1]
     wall_rest_noise: 0.001  # random walk of the wall place just after a contact (decays over 1 s in contact) [m/sqrt(s), 0 .. 0.1]
     contact_threshold: 6.0  # contact (or a gone wall back) when the wall torque exceeds this many free-motion RMS on top of the frozen quantisation error of a lever at rest [-, 1 .. 1000]
     contact_torque_min: 0.05  # ... and this torque [Nm, 0 .. 100]
     relearn_after: 0.5  # out of contact this long: the contact detector watches for a wall nearer than the known one; in contact with no wall seen this long: the wall is gone [s, 0 .. 10000]
     unilateral_wall: true  # the wall force is clipped at zero (a string only pulls)
-    change_threshold: 4.0  # wall change: the torque residual beyond this many of its RMS ... [-, 1 .. 1000]
+    change_threshold: 4.0  # the wall torque residual within this many of its RMS is its noise (the absence test) ... [-, 1 .. 1000]
     change_floor: 0.003  # ... an RMS of at least this share of the wall torque [-, 0 .. 1]
-    change_time: 0.15  # ... on one side this long; 0: never [s, 0 .. 1000]
     change_warmup: 2.0  # in contact after a (re)start before the RMS is learnt [s, 0 .. 1000]
-    fading_nis: 3.0  # fading: output innovations mean NIS above this ... [-, 1 .. 1e+06]
-    fading_time: 0.05  # ... over this time constant widens Kw, Dw; 0: never [s, 0 .. 10]
+    change_rate: 0.01  # wall change: prior rate of a jump in Kw, Dw in contact (the change bank weighs the data against it); 0: never [1/s, 0 .. 1000]
     torque_noise_learn_time: 1.0  # torque_noise raised over this time where the output innovations say it is more (never lowered below it); 0: torque_noise as given [s, 0 .. 10000]
+    disruption_gap: 0.1  # a gap in the samples longer than this is a disruption (a watchdog trip, a re-home): the kinematic states and the SVF restart from the sample after it, the wall is kept [s, 0.01 .. 10000]
 /vsa/svf:
   ros__parameters:
     wn: 94.24777960769379  # SVF bandwidth Wn [rad/s, 1 .. 10000]

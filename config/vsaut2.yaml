@@ -12,6 +12,7 @@
       belt_stiffness: 894.9        # Kb [Nm/rad] at the output, report
       lever_length: 0.2            # L [m], assumed
       wall_rest: 0.01              # xw0 [m], assumed (contact from r = 0.05 rad)
+      wall_rest_std: 0.005         # [m] how well wall_rest is known (1 sigma; 0: exactly)
       sample_rate: 200.0           # [Hz], report
       output_encoder_bits: 10      # [-], report (14 recommended)
       q1_resolution: 1.0e-5        # [m], assumed

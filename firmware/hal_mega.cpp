@@ -24,17 +24,13 @@
 
 #include "hal.h"
 
-#ifndef VSS_BAUD
-#define VSS_BAUD 115200
-#endif
-
 namespace {
 volatile int32_t count1 = 0, count2 = 0;
 volatile uint8_t prev1 = 0, prev2 = 0;
 volatile uint8_t index_events = 0;
 volatile int32_t index_raw = 0;
 volatile bool pending = false;
-volatile uint32_t ticks = 0;
+volatile uint32_t tick_us = 0;          // device time of the last timer tick [us]
 volatile uint16_t period_us = 5000;
 vss::Inputs latched;
 uint32_t latched_time = 0;
@@ -90,14 +86,14 @@ ISR(INT1_vect) {
 
 ISR(TIMER1_COMPA_vect) {
   PORTB |= _BV(PB6);                     // timing pin: the sampling interrupt
-  ++ticks;
+  tick_us += period_us;
   latched.q1_raw = count1;
   latched.q2_raw = count2;
   latched.r_raw = read_ssi();
   latched.q1_switch = !(PINA & _BV(PA0));
   latched.index_events = index_events;
   latched.index_raw = index_raw;
-  latched_time = ticks * period_us;
+  latched_time = tick_us;
   pending = true;
   PORTB &= ~_BV(PB6);
 }
@@ -105,6 +101,14 @@ ISR(TIMER1_COMPA_vect) {
 void hal_set_sample_rate(uint16_t hz) {
   uint8_t sreg = SREG;
   cli();
+  // the device time runs on: the part of the old period already elapsed is kept (a tick
+  // that is due but not yet serviced counts in full, its sample is skipped)
+  if (TIFR1 & _BV(OCF1A)) {
+    tick_us += period_us;
+    TIFR1 = _BV(OCF1A);
+  } else {
+    tick_us += TCNT1 / 2;
+  }
   period_us = 1000000UL / hz;
   TCCR1A = 0;
   TCCR1B = _BV(WGM12) | _BV(CS11);       // CTC, clk/8
@@ -146,10 +150,18 @@ bool hal_take_sample(vss::Inputs &in, uint32_t &time_us) {
 }
 
 uint32_t hal_time_us() {
+  // the last tick plus the timer count since (0.5 us per count); a compare that is due but
+  // not yet serviced adds its period
+  uint8_t sreg = SREG;
   cli();
-  uint32_t t = ticks * period_us;
-  sei();
-  return t;
+  uint32_t t = tick_us;
+  uint16_t c = TCNT1;
+  if (TIFR1 & _BV(OCF1A)) {
+    t += period_us;
+    c = TCNT1;
+  }
+  SREG = sreg;
+  return t + c / 2;
 }
 
 int hal_host_read() { return Serial.read(); }

@@ -19,8 +19,8 @@ const float HOME_TIMEOUT_S = 8.0f;
 int32_t clamp(int32_t v, int32_t lim) { return v > lim ? lim : (v < -lim ? -lim : v); }
 }  // namespace
 
-Device::Device(const DeviceConstants &k, WriteFn write)
-    : k_(k), write_(write), seq_(0), bad_frames_(0), rate_(SAMPLE_RATE_DEFAULT),
+Device::Device(const DeviceConstants &k, WriteFn write, uint32_t baud)
+    : k_(k), write_(write), baud_(baud), seq_(0), bad_frames_(0), rate_(SAMPLE_RATE_DEFAULT),
       scale1_(SCALE_POWER_ON), scale2_(SCALE_POWER_ON), watchdog_ms_(WATCHDOG_MS_DEFAULT),
       streaming_(false), enabled_(false), latched_(false),
       saturated_(false), homing_(UNHOMED), last_valid_us_(0), now_us_(0), last_cmd_(0),
@@ -47,8 +47,8 @@ void Device::receive(uint8_t byte, uint32_t now_us) {
     case DECODED:
       on_frame(rx_.frame(), now_us);
       break;
-    case BAD_VERSION:
-      error(ERR_VERSION, 0, PROTOCOL_VERSION);
+    case BAD_VERSION:                  // the frame's own type nibble, our version
+      error(ERR_VERSION, rx_.frame().type, PROTOCOL_VERSION);
       break;
     case BAD_TYPE:
       error(ERR_UNKNOWN_TYPE, rx_.frame().type, 0);
@@ -61,7 +61,7 @@ void Device::receive(uint8_t byte, uint32_t now_us) {
 void Device::on_frame(const Frame &f, uint32_t now_us) {
   const uint8_t *p = f.payload;
   switch (f.type) {
-    case HELLO_REQUEST:
+    case HELLO_REQUEST:                  // a fresh session; homing and the latch survive it
       streaming_ = false;
       enabled_ = false;
       stop();
@@ -76,7 +76,7 @@ void Device::on_frame(const Frame &f, uint32_t now_us) {
       if (s1 < SCALE_MIN) bad = 0;
       else if (s2 < SCALE_MIN) bad = 1;
       else if (wd < WATCHDOG_MS_MIN || wd > WATCHDOG_MS_MAX) bad = 2;
-      else if (!sample_rate_accepted(r)) bad = 3;
+      else if (!sample_rate_accepted(r) || !sample_rate_carried(r, baud_)) bad = 3;
       if (bad != 0xFF) {
         error(ERR_BAD_CONFIG, CONFIG, bad);
         break;
@@ -91,13 +91,16 @@ void Device::on_frame(const Frame &f, uint32_t now_us) {
     }
     case ENABLE:
       enabled_ = p[0] != 0;
-      latched_ = false;
-      last_valid_us_ = now_us;
-      if (!enabled_) stop();
+      if (enabled_) {                    // only ENABLE(1) clears a latched watchdog
+        latched_ = false;
+        last_valid_us_ = now_us;
+      } else {
+        stop();
+      }
       break;
     case HOME:
       if (!enabled_) {
-        error(ERR_NOT_READY, HOME, 0);
+        error(ERR_NOT_READY, HOME, latched_ ? 1 : 0);
         break;
       }
       homing_ = HOMING;
@@ -197,7 +200,8 @@ void Device::homing_step(const Inputs &in, Outputs &out) {
 
 void Device::tick(const Inputs &in, uint32_t time_us, Outputs &out) {
   now_us_ = time_us;
-  if (enabled_ && uint32_t(time_us - last_valid_us_) >= uint32_t(watchdog_ms_) * 1000UL) {
+  // signed: a command may have arrived after this sample's instant was latched
+  if (enabled_ && int32_t(time_us - last_valid_us_) >= int32_t(watchdog_ms_) * 1000L) {
     enabled_ = false;
     latched_ = true;
     stop();

@@ -44,8 +44,10 @@ typedef void (*WriteFn)(const uint8_t *data, uint8_t len);
 
 class Device {
  public:
-  Device(const DeviceConstants &k, WriteFn write);
-  // One received byte; now_us is the device time of its arrival.
+  // baud: the host link's; a CONFIG whose sample stream it cannot carry is refused
+  Device(const DeviceConstants &k, WriteFn write, uint32_t baud = 115200UL);
+  // One received byte; now_us is the device time of its arrival (a valid COMMAND feeds
+  // the watchdog from there).
   void receive(uint8_t byte, uint32_t now_us);
   // One sample period at device time time_us: watchdog, homing, the SAMPLE frame.
   void tick(const Inputs &in, uint32_t time_us, Outputs &out);
@@ -66,6 +68,7 @@ class Device {
 
   DeviceConstants k_;
   WriteFn write_;
+  uint32_t baud_;
   Receiver rx_;
   uint8_t buf_[MAX_FRAME + 2];
   uint16_t seq_;

@@ -22,7 +22,7 @@ static const vss::DeviceConstants RIG = {
     2000L,               // motor-2 counts per revolution (index spacing)
 };
 
-static vss::Device device(RIG, write_host);
+static vss::Device device(RIG, write_host, VSS_BAUD);
 static uint16_t rate = vss::SAMPLE_RATE_DEFAULT;
 
 void setup() { hal_begin(rate); }
@@ -30,6 +30,10 @@ void setup() { hal_begin(rate); }
 void loop() {
   int b;
   while ((b = hal_host_read()) >= 0) device.receive(uint8_t(b), hal_time_us());
+  if (device.sample_rate() != rate) {     // a CONFIG's new rate: from now on
+    rate = device.sample_rate();
+    hal_set_sample_rate(rate);
+  }
   vss::Inputs in;
   uint32_t t;
   if (hal_take_sample(in, t)) {
@@ -37,10 +41,6 @@ void loop() {
     vss::Outputs out;
     device.tick(in, t, out);
     hal_drives(out.v1, out.v2, out.drives_enabled);
-    if (out.sample_rate != rate) {
-      rate = out.sample_rate;
-      hal_set_sample_rate(rate);
-    }
     hal_busy(false);
   }
   hal_idle();

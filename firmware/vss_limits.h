@@ -21,6 +21,11 @@ inline bool sample_rate_accepted(uint16_t hz) {
          hz == 400 || hz == 500 || hz == 1000;
 }
 
+// CONFIG sample_rate: the link of `baud` carries its samples
+inline bool sample_rate_carried(uint16_t hz, uint32_t baud) {
+  return uint32_t(hz) * 240UL <= baud;
+}
+
 }  // namespace vss
 
 #endif

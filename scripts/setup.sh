@@ -19,7 +19,8 @@ fi
 "$VENV/bin/python" -m pip install --quiet ${pin[@]+"${pin[@]}"} \
   'ros-jazzy-rclpy[fastrtps]' ros-jazzy-std-msgs ros-jazzy-sensor-msgs ros-jazzy-std-srvs \
   ros-jazzy-diagnostic-msgs ros-jazzy-rcl-interfaces ros-jazzy-rosgraph-msgs \
-  pytest hypothesis ruff selenium \
+  ros-jazzy-lifecycle-msgs ros-jazzy-rcl-lifecycle foxglove-sdk \
+  pytest hypothesis ruff selenium websockets 'dask[distributed]' \
   colcon-core colcon-ros colcon-python-setup-py ros-jazzy-ament-package \
   ros-jazzy-ament-index-python
 "$VENV/bin/python" -m pip install --quiet ${pin[@]+"${pin[@]}"} -e .

@@ -116,3 +116,156 @@ def test_not_a_bag_and_existing_output_are_refused(tmp_path):
         read_recording(tmp_path / 'junk', RIG)
     with pytest.raises(BagError, match='never overwritten'):
         BagWriter(tmp_path / 'junk', RIG)
+
+
+# bags that lost their writer, were cut or damaged ------------------------------------------
+WRITER = """
+import sys, time
+from vss_ros.bag import BagWriter, FLUSH_EVERY, joint_state, TOPIC_COMMAND, TOPIC_JOINTS
+from vss_ros.rig import load_rig
+rig = load_rig()
+w = BagWriter(sys.argv[1], rig, {'source': 'test'}, flush_every=FLUSH_EVERY)
+t0 = time.monotonic()
+k = 0
+print('writing', flush=True)
+while True:
+    t = k / rig.sample_rate
+    while time.monotonic() - t0 < t:
+        time.sleep(0.001)
+    w.write(TOPIC_JOINTS, 100.0 + t, joint_state(100.0 + t, ('q1', 'q2', 'r'),
+                                                 (0.02, 0.001 * k, 0.0)))
+    w.write(TOPIC_COMMAND, 100.0 + t, joint_state(100.0 + t, ('q1', 'q2'), velocity=(0, 0)))
+    k += 1
+"""
+
+
+def test_a_killed_writer_leaves_a_bag_readable_to_its_last_flush(tmp_path):
+    """SIGKILL a process writing a bag in real time: all but the last flush period is read,
+    and the note says what was recovered."""
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    from vss_ros.bag import FLUSH_EVERY
+    path = tmp_path / 'bag'
+    env = dict(os.environ, PYTHONPATH=str(__import__('pathlib').Path(__file__).parents[1]))
+    proc = subprocess.Popen([sys.executable, '-c', WRITER, str(path)], stdout=subprocess.PIPE,
+                            text=True, env=env)
+    assert proc.stdout.readline().strip() == 'writing'
+    start = time.monotonic()
+    time.sleep(3.0)
+    os.kill(proc.pid, signal.SIGKILL)
+    ran = time.monotonic() - start
+    proc.wait()
+    data = read_recording(path, RIG)
+    span = data.t[-1] - data.t[0]
+    assert ran - span <= FLUSH_EVERY + 0.2, (ran, span)
+    assert data.missing == 0
+    assert 'unfinished bag: recovered' in data.recovery and 'samples' in data.recovery
+
+
+def _complete_bag(tmp_path, rec, name='bag'):
+    path = tmp_path / name
+    write_recording(path, RIG, rec)
+    return path
+
+
+def test_a_bag_cut_in_half_is_read_to_the_cut_saying_what_was_lost(tmp_path, rec):
+    path = _complete_bag(tmp_path, rec)
+    mcap = path / 'bag.mcap'
+    raw = mcap.read_bytes()
+    mcap.write_bytes(raw[:len(raw) // 2])
+    data = read_recording(path, RIG)
+    span = data.t[-1] - data.t[0]
+    full = rec.t[-1] - rec.t[0]
+    assert 0.3 * full < span < 0.7 * full
+    assert 'lost:' in data.recovery and 'of the' in data.recovery   # counted from metadata
+    assert_allclose(data.y[:10], rec.y[:10], rtol=0, atol=0)
+
+
+def test_flipped_bytes_give_a_recovered_bag_or_one_line_never_a_traceback(tmp_path, rec):
+    from conftest import vss
+    rng = np.random.default_rng(1)
+    for trial in range(4):
+        path = _complete_bag(tmp_path, rec, f'bag{trial}')
+        mcap = path / f'bag{trial}.mcap'
+        raw = bytearray(mcap.read_bytes())
+        for i in rng.integers(100, len(raw), 200):
+            raw[i] ^= 0xFF
+        mcap.write_bytes(bytes(raw))
+        res = vss('replay', path, check=False)
+        assert 'Traceback' not in res.stderr, res.stderr
+        if res.returncode == 0:
+            assert 'damaged bag: recovered' in res.stderr
+        else:
+            assert res.returncode == 2 and len(res.stderr.strip().splitlines()) == 1, res.stderr
+
+
+def test_bag_repair_writes_a_complete_bag(tmp_path, rec):
+    from conftest import vss
+    from rosbags.highlevel import AnyReader
+
+    from vss_ros.bag import TYPESTORE
+    path = _complete_bag(tmp_path, rec)
+    mcap = path / 'bag.mcap'
+    raw = mcap.read_bytes()
+    mcap.write_bytes(raw[:int(len(raw) * 0.8)])
+    (path / 'metadata.yaml').unlink()                 # as a recorder killed at once leaves
+    res = vss('bag', 'repair', path, tmp_path / 'fixed')
+    assert 'recovered' in res.stdout and 'complete bag written' in res.stdout
+    with AnyReader([tmp_path / 'fixed'], default_typestore=TYPESTORE) as r:
+        n = sum(1 for c, _, _ in r.messages() if c.topic == TOPIC_JOINTS)
+    # no metadata: no rig in it, so the rig file is given
+    data = read_recording(tmp_path / 'fixed', RIG)
+    assert data.recovery == '' and n == np.isfinite(data.y[:, 0]).sum() > len(rec.t) // 2
+    assert vss('bag', 'repair', path, tmp_path / 'fixed', check=False).returncode == 2
+
+
+@pytest.mark.ros
+@pytest.mark.slow
+def test_a_graph_killed_after_25_s_replays_at_least_24_s(tmp_path):
+    """``vss graph --duration 30 --record BAG`` SIGKILLed once it has recorded 25 s of
+    samples (the count in the metadata it keeps in step; a loaded host simulates slower
+    than real time): ``vss replay`` reads at least 24 s of samples and says it recovered."""
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    from conftest import ROOT, vss
+    bag = tmp_path / 'live'
+    env = dict(os.environ, PYTHONPATH=str(ROOT))
+    proc = subprocess.Popen([sys.executable, '-m', 'vss_ros.apps.cli', 'graph', '--duration',
+                             '30', '--record', str(bag)], stdout=subprocess.DEVNULL,
+                            stderr=subprocess.DEVNULL, env=env)
+    try:
+        end = time.monotonic() + 400.0
+        while time.monotonic() < end and proc.poll() is None:
+            if _recorded(bag / 'metadata.yaml', TOPIC_JOINTS) >= 25 * RIG.sample_rate:
+                break
+            time.sleep(0.05)
+        assert proc.poll() is None, 'the graph ended before it recorded 25 s'
+        time.sleep(0.2)                  # beyond the last flush: lost
+        os.kill(proc.pid, signal.SIGKILL)
+    finally:
+        proc.kill()
+        proc.wait()
+    assert not (bag / 'live.mcap').read_bytes().endswith(b'\x89MCAP0\r\n')   # unfinished
+    res = vss('replay', bag)
+    assert 'unfinished bag: recovered' in res.stderr
+    data = read_recording(bag, RIG)
+    assert data.t[-1] - data.t[0] >= 24.0, data.recovery
+
+
+def _recorded(meta, topic) -> int:
+    """Messages of ``topic`` a bag's metadata.yaml counts (0 while it is absent)."""
+    from ruamel.yaml import YAML
+    try:
+        info = YAML(typ='safe').load(meta.read_text())['rosbag2_bagfile_information']
+    except Exception:  # noqa: BLE001 - not written yet, or being replaced
+        return 0
+    return sum(t['message_count'] for t in info['topics_with_message_count']
+               if t['topic_metadata']['name'] == topic)

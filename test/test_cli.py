@@ -70,15 +70,19 @@ def test_replay_finds_a_wall_that_is_not_where_the_rig_file_says(tmp_path):
     bag = tmp_path / 'rec'
     vss('simulate', '--out', bag, '--duration', 40, '--profile', 'random', '--seed', 3,
         '--wall-rest', 0.014)                               # the rig file says 0.010 m
-    vss('replay', bag, '--json', tmp_path / 'a.json')
-    exact = json.loads((tmp_path / 'a.json').read_text())
-    assert abs(exact['kw']['value'] - 1000.0) > 150.0      # taken as exact: far off
+    out = vss('replay', bag, '--json', tmp_path / 'a.json').stdout
+    tested = json.loads((tmp_path / 'a.json').read_text())
+    # the rig file's place is tested on the data: rejected, the offset named, then learnt
+    assert tested['wall_place']['rejected'] and 'the data reject the rig file' in out
+    assert tested['wall_place']['offset'] == pytest.approx(0.004, abs=0.001)
+    assert tested['kw']['low95'] <= 1000.0 <= tested['kw']['high95']
     out = vss('replay', bag, '--wall-rest-std', 0.01, '--json', tmp_path / 'b.json').stdout
     res = json.loads((tmp_path / 'b.json').read_text())
     assert res['kw']['low95'] <= 1000.0 <= res['kw']['high95']
     assert abs(res['kw']['value'] - 1000.0) < 40.0
     assert abs(res['wall_rest']['value'] - 0.014) < 1e-3
     assert 'wall_rest = ' in out and 'truth 0.014' in out and 'wall learnt afresh at' in out
+    assert not res['wall_place']['rejected'] and res['wall_place']['width'] == 0.01
 
 
 def test_a_wall_schedule_is_recorded_as_the_truth_of_each_sample(tmp_path):

@@ -108,7 +108,7 @@ def test_detectors_take_the_delay_of_the_svf_they_are_fed_by():
     est = Estimator(RIG, EstimatorConfig(), slow)
     assert est.cfg[Cfg.SVF_DELAY] == pytest.approx(group_delay(slow.wn, slow.a))
     assert est.cfg[Cfg.SVF_DELAY] == pytest.approx(0.1146, abs=1e-4)
-    est.configure(EstimatorConfig(change_time=0.2))         # retuned: the SVF stays
+    est.configure(EstimatorConfig(change_rate=0.02))         # retuned: the SVF stays
     assert est.cfg[Cfg.SVF_DELAY] == pytest.approx(group_delay(slow.wn, slow.a))
     assert kernel_config(RIG, EstimatorConfig())[Cfg.SVF_DELAY] == pytest.approx(
         group_delay(SvfConfig().wn, SvfConfig().a))

@@ -249,3 +249,47 @@ def test_a_device_of_another_protocol_version_is_refused_naming_both():
     assert session.state is State.FAULT
     assert 'version 2' in session.fault and 'version 1' in session.fault
     assert 'firmware' in session.fault
+
+
+def test_a_trip_while_the_link_is_stale_is_counted():
+    """A silence long enough to make the link stale (UNHOMED on the host) also trips the
+    device's watchdog: counted when the samples come back showing it."""
+    ls = Lockstep().run(2.0, command=(0.0, 0.3))
+    assert ls.session.stats.watchdog_trips == 0
+    ls.run(0.5, link=False)
+    assert ls.dev.latched and ls.session.state is State.UNHOMED
+    ls.run(3.0)
+    assert ls.session.stats.watchdog_trips == 1 and ls.session.state is State.READY
+
+
+def test_a_sample_lost_on_the_link_is_counted_once():
+    ls = Lockstep().run(2.0, command=(0.0, 0.3))
+    before = ls.session.stats.lost
+    out = ls.dev.tick()                 # one sample the host never sees
+    assert out
+    ls.run(0.5, command=(0.0, 0.3))
+    assert ls.session.stats.lost - before == 1
+    assert ls.session.stats.device_skipped == 0
+
+
+def test_a_noisy_line_is_named_as_such_in_the_handshake():
+    """Frames that arrive but fail their CRC: a vss_ros device behind a noisy line, not a
+    foreign device or a wrong baud rate."""
+    cfg = LinkConfig(hello_attempts=2, hello_timeout=0.05)
+    tx = Pipe()
+    session = LinkSession(RIG, tx, cfg)
+    session.start(0.0)
+    dev = DeviceCore(RIG)
+    now = 0.0
+    with pytest.raises(LinkFault, match='noisy line') as exc:
+        for _ in range(40):
+            dev.receive(bytes(tx.buf))
+            tx.buf.clear()
+            out = bytearray(dev.tick())
+            for i in range(3, len(out), 7):           # flip a bit every 7 bytes
+                if out[i] not in (0, 1):
+                    out[i] ^= 0x02
+            now += 0.005
+            session.receive(bytes(out), now)
+            session.poll(now)
+    assert 'not a vss_ros device' not in str(exc.value)

@@ -22,7 +22,7 @@ from vss_ros.protocol import (
     HelloRequest,
 )
 from vss_ros.rig import load_rig
-from vss_ros_sim.device import DeviceCore
+from vss_ros_sim.device import DeviceCore, DeviceOptions
 
 ROOT = Path(__file__).resolve().parent.parent
 RIG = load_rig()
@@ -68,9 +68,9 @@ def test_the_watchdog_cap_is_the_longest_that_keeps_the_promise(rate):
     assert lim.WATCHDOG_MS_MIN <= lim.watchdog_max_ms(rate) <= lim.WATCHDOG_MS_MAX
 
 
-def _config_reply(config):
-    """The emulator's answer to one CONFIG: ConfigAck or Error."""
-    dev = DeviceCore(RIG)
+def _config_reply(config, baud=lim.BAUD_DEFAULT):
+    """The emulator's answer to one CONFIG on a link of ``baud``: ConfigAck or Error."""
+    dev = DeviceCore(RIG, options=DeviceOptions(baud=baud))
     dev.receive(encode(HelloRequest(), 0))
     dev.out.clear()
     dev.receive(encode(config, 1))
@@ -80,13 +80,15 @@ def _config_reply(config):
 
 @pytest.mark.parametrize('fields, bad', [
     ((lim.SCALE_MIN, lim.SCALE_MIN, lim.WATCHDOG_MS_MIN, 200), None),
-    ((lim.SCALE_MAX, lim.SCALE_MAX, lim.WATCHDOG_MS_MAX, 1000), None),
+    ((lim.SCALE_MAX, lim.SCALE_MAX, lim.WATCHDOG_MS_MAX, 400), None),
     ((lim.SCALE_MIN - 1, 16, 80, 200), 0),
     ((1, lim.SCALE_MIN - 1, 80, 200), 1),
     ((1, 16, lim.WATCHDOG_MS_MIN - 1, 200), 2),
     ((1, 16, lim.WATCHDOG_MS_MAX + 1, 200), 2),
     ((1, 16, 80, 300), 3),
     ((1, 16, 80, 0), 3),
+    ((1, 16, 80, 500), 3),             # 120000 bit/s of samples: not at 115200 baud
+    ((1, 16, 80, 1000), 3),
 ])
 def test_the_emulator_takes_and_refuses_configs_as_declared(fields, bad):
     assert lim.bad_config_field(*fields) == bad
@@ -97,9 +99,12 @@ def test_the_emulator_takes_and_refuses_configs_as_declared(fields, bad):
         assert body == Error(ErrorCode.BAD_CONFIG, 2, bad)
 
 
-def test_every_declared_rate_is_taken_by_the_emulator():
+def test_every_declared_rate_is_taken_by_the_emulator_where_the_baud_carries_it():
     for rate in lim.SAMPLE_RATES:
-        assert _config_reply(Config(1, 16, 80, rate)) == ConfigAck(1, 16, 80, rate)
+        assert _config_reply(Config(1, 16, 80, rate), 1_000_000) == ConfigAck(1, 16, 80, rate)
+        carried = rate * lim.SAMPLE_BITS <= 115200
+        assert (_config_reply(Config(1, 16, 80, rate)) == ConfigAck(1, 16, 80, rate)) == carried
+        assert lim.sample_rate_carried(rate) == carried == (rate <= 400)
 
 
 def test_the_emulator_powers_on_with_the_declared_values():
@@ -117,7 +122,7 @@ def test_the_emulator_stops_within_the_promise_at_the_host_cap(rate):
     device stops the motors within STOP_WITHIN_MS of the last command (device time)."""
     cfg = LinkConfig(watchdog_ms=lim.watchdog_max_ms(rate))
     cfg.check_rate(rate)
-    dev = DeviceCore(RIG.replace(sample_rate=float(rate)))
+    dev = DeviceCore(RIG.replace(sample_rate=float(rate)), options=DeviceOptions(baud=1_000_000))
     dev.receive(encode(HelloRequest(), 0) + encode(Config(1, 16, cfg.watchdog_ms, rate), 1)
                 + encode(Enable(1), 2))
     dev.tick()

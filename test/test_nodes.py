@@ -331,9 +331,7 @@ def test_wall_changed_with_vss_param_set_is_tracked_live():
         # re-run, then learnt slowly); within 6 %, and the interval says how far
         assert late.size > 100 and np.all(np.abs(late - 1000.0) < 60.0), late[::20]
         assert np.mean(np.abs(late - 1000.0) <= 1.96 * sd[win]) > 0.9
-        # the count comes with the 1 Hz diagnostics. Two CI runs had none 3.5 and 8.5 s
-        # after the change, the estimate right; offline the same at 2 of 287 change times:
-        # the wall re-learnt by fading, whose episode went uncounted (test_unknown_world)
+        # the count comes with the 1 Hz diagnostics
         end = time.monotonic() + 5.0
         changes = 0
         while changes < 1 and time.monotonic() < end:

@@ -41,12 +41,12 @@ def test_every_setting_is_a_parameter_and_every_parameter_a_setting():
 
 def test_kernel_config_fills_every_slot_from_the_declarations():
     rig = load_rig()
-    cfg = EstimatorConfig(alpha_k=3.0, kw0_std=1234.0, change_time=0.2, belt_anticipation=False)
+    cfg = EstimatorConfig(alpha_k=3.0, kw0_std=1234.0, change_rate=0.02, belt_anticipation=False)
     c = kernel_config(rig, cfg)
     assert c.shape == (N_CFG,)
     slots = [t.slot for t in TUNABLES if t.slot is not None]
     assert len(slots) == len(set(slots))
-    assert c[Cfg.ALPHA_K] == 3.0 and c[Cfg.KW0_STD] == 1234.0 and c[Cfg.CHANGE_TIME] == 0.2
+    assert c[Cfg.ALPHA_K] == 3.0 and c[Cfg.KW0_STD] == 1234.0 and c[Cfg.CHANGE_RATE] == 0.02
     assert c[Cfg.BELT] == 0.0 and c[Cfg.TS] == rig.ts
     # off is 0 in the settings, infinity in the kernels
     assert math.isinf(c[Cfg.R_DOT_NOISE]) and math.isinf(c[Cfg.SPRING_LIMIT])

@@ -24,9 +24,11 @@ def test_wall_found_where_it_is_not_where_the_rig_file_says(offset):
     rest = R10.wall_rest + offset
     rec = simulate(R10, 60.0, kvsa_reference=400.0, wall=Wall(1000.0, 2.0, rest),
                    profile=Profile(kind='random', seed=3), effects=PARASITIC)
-    exact = estimate(R10, rec.t, rec.y, rec.t, rec.u, EstimatorConfig())
-    kw_exact = exact.final('kw')[0]
-    assert abs(kw_exact - 1000.0) > 200.0           # the rig file's wall taken as exact
+    # the rig file's place, tested: rejected with the offset named, then learnt
+    tested = estimate(R10, rec.t, rec.y, rec.t, rec.u, EstimatorConfig())
+    assert tested.place_offset == pytest.approx(offset, abs=1e-3)
+    kw, lo, hi = tested.final('kw')
+    assert lo <= 1000.0 <= hi and abs(kw - 1000.0) < 30.0, (kw, lo, hi)
     res = estimate(R10, rec.t, rec.y, rec.t, rec.u, EstimatorConfig(wall_rest_std=0.01))
     kw, lo, hi = res.final('kw')
     xw, xlo, xhi = res.final('wall_rest')
@@ -79,31 +81,26 @@ def test_wall_that_can_only_pull():
     dw, sd_dw = res.dw[-1], math.sqrt(res.var[-1, State.DW])
     assert abs(kw - 1000.0) < 2.0 * sd_kw and abs(dw - 500.0) < 4.0 * sd_dw, (kw, sd_kw,
                                                                             dw, sd_dw)
-    # what the clip costs unmodelled: a biased wall (Dw 380, Kw 1168 at 40 s) or, with the
-    # fading on, a wall chased up and down by the innovations (Kw up to ~3e4 N/m at times)
+    # what the clip costs unmodelled: a wall chased up and down by the innovations
     late = rec.t > 5.0
     assert np.abs(res.kw[late] - 1000.0).max() < 10.0
     two_sided = estimate(R14, rec.t, rec.y, rec.t, rec.u,
                          EstimatorConfig(unilateral_wall=False))
     assert np.abs(two_sided.kw[late] - 1000.0).max() > 500.0
-    two_sided = estimate(R14, rec.t, rec.y, rec.t, rec.u,
-                         EstimatorConfig(unilateral_wall=False, fading_time=0.0))
     assert abs(two_sided.final('dw')[0] - 500.0) > 50.0
 
 
 def test_stiffer_wall_is_counted_as_a_change_wherever_in_the_motion_it_comes():
     """The live graph's case (the rig file's rig, its 0.5 Hz sine, 200 -> 1000 N/m): the
-    change is counted in ``wall_changes`` however it is re-learnt. At 16.93, 16.953 and
-    24.883 s the fading memory re-learnt the wall before the residual test called it, and
-    its episode, summed only while unbroken, never reached a change: counted on none of the
-    three (two live CI runs reported 0 changes the same way); the others spread the step
-    over one period of the sine."""
+    change is counted in ``wall_changes`` wherever in the sine's period it comes (the step
+    times spread over one period)."""
     rig = load_rig()                # the bundled rig file, as plant_sim runs it
     for tc in (16.93, 16.953, 24.883, 20.0, 20.4, 20.8, 21.2, 21.6):
         rec = simulate(rig, tc + 3.0, wall=[(0.0, Wall(200.0, 2.0)), (tc, Wall(1000.0, 2.0))])
         res = estimate(rig, rec.t, rec.y, rec.t, rec.u)
         starts = res.restarts()
-        assert starts.size == 1 and tc < starts[0] < tc + 0.5, (tc, starts)
+        # counted once its odds held for the bank's spacing (glr.GLR_SPACING) after it
+        assert starts.size == 1 and tc < starts[0] < tc + 1.0, (tc, starts)
         late = rec.t > tc + 2.5
         assert np.all(np.abs(res.kw[late] - 1000.0) < 60.0), tc
 
@@ -131,7 +128,7 @@ def test_stiffness_step_in_contact_is_detected_and_relearnt():
                    profile=Profile(kind='random', seed=3), effects=PARASITIC)
     res = estimate(R10, rec.t, rec.y, rec.t, rec.u, EstimatorConfig())
     changes = res.restarts()
-    assert changes.size == 1 and 20.0 < changes[0] < 20.4, changes
+    assert changes.size == 1 and 20.0 < changes[0] < 20.8, changes
     # learnt afresh from where the change came: the damping is not bent by it (restarted in
     # place, Dw ended at 6-44 N s/m for a true 2 with an interval excluding it)
     dw, low, high = res.final('dw')
@@ -256,6 +253,53 @@ def test_returning_wall_is_learnt_as_fast_as_a_fresh_start_on_the_same_samples()
     assert relearnt <= time_to_2pc(rec.t[k:], fresh.kw, 200.0, 31.0, R10.ts) + 1.0, relearnt
     i = np.searchsorted(rec.t, 31.5)
     assert abs(res.dw[i] - 2.0) < 1.96 * math.sqrt(res.var[i, State.DW]) < 10.0
+
+
+
+@pytest.mark.parametrize('bits, rate, effects, seeds, tol', [
+    (12, 200.0, PARASITIC, (3, 4), 0.05), (14, 400.0, None, (4, 8), 0.02)])
+def test_wall_gone_then_a_new_one_with_its_place_learnt_is_a_jump_from_no_wall(
+        bits, rate, effects, seeds, tol):
+    """The 1000 N/m wall gone at 30 s is learnt afresh as no wall (Kw 0 +- 3-5 N/m) and a
+    200 N/m one comes at the same place at 31 s, before the absence test called the old one
+    gone. The change bank tests a jump against a wall not seen (its warm-up is for a wall
+    being learnt): the new wall is learnt afresh from where it came, Kw within ``tol`` and
+    its interval holding 200 from 2 s after. While the bank waited, the filter, sure of
+    Kw ~ 0, moved the learnt place 11-15 mm instead: Kw 110 at the place's clip, 30 % off
+    and covered 0 % for 15 s."""
+    walls = [(0.0, Wall(1000.0, 2.0)), (30.0, Wall(1000.0, 2.0, 1.0)),
+             (31.0, Wall(200.0, 2.0))]
+    rig = encoder_rig(bits, rate)
+    for seed in seeds:
+        rec = simulate(rig, 40.0, kvsa_reference=400.0, wall=walls,
+                       profile=Profile(kind='random', seed=seed), effects=effects)
+        res = estimate(rig, rec.t, rec.y, rec.t, rec.u, EstimatorConfig(wall_rest_std=0.005))
+        back = res.restarts()[res.restarts() > 31.0]
+        assert back.size >= 1 and back[0] < 31.4, (seed, back)
+        late = rec.t >= 33.0
+        err = np.abs(res.kw[late] / 200.0 - 1.0)
+        assert err.max() < tol, (seed, err.max())
+        assert coverage(res.kw[late], res.var[late, State.KW], 200.0) > 0.9, seed
+
+
+
+def test_wall_gone_then_back_at_its_learnt_place_at_10_bit_is_its_return():
+    """At 10 bit the absence test calls the lost 1000 N/m wall gone first, and the contact
+    detector finds the 200 N/m one at its place with the lever already beyond it: the return
+    of the gone wall, learnt afresh from where it came with its learnt place kept. Placed by
+    the hinge fit instead (its window holding the free samples at the same depths) this
+    motion started at Kw 45 +- 99, Dw 157 +- 18 for 2, 36 % off at 2 s after."""
+    walls = [(0.0, Wall(1000.0, 2.0)), (30.0, Wall(1000.0, 2.0, 1.0)),
+             (31.0, Wall(200.0, 2.0))]
+    rec = simulate(R10, 40.0, kvsa_reference=400.0, wall=walls,
+                   profile=Profile(kind='random', seed=4), effects=PARASITIC)
+    res = estimate(R10, rec.t, rec.y, rec.t, rec.u, EstimatorConfig(wall_rest_std=0.005))
+    back = res.restarts()[res.restarts() > 31.0]
+    assert back.size == 1 and back[0] < 31.4, back
+    late = rec.t >= 33.0
+    assert np.all(np.abs(res.kw[late] / 200.0 - 1.0) < 0.08), res.kw[late].min()
+    assert coverage(res.kw[late], res.var[late, State.KW], 200.0) > 0.9
+    assert np.all(res.dw[late] < 10.0), res.dw[late].max()
 
 
 UNKNOWN = EstimatorConfig(wall_rest_std=0.01)
@@ -443,13 +487,11 @@ def _stiffer_at_30_s(bits, seed, duration):
     return rec, estimate(rig, rec.t, rec.y, rec.t, rec.u, EstimatorConfig())
 
 
-def test_a_change_the_fading_found_is_learnt_afresh_from_where_it_came():
-    """A change the torque residual's run test does not call (the fading filter's widened
-    Kw swings the residual's sign) but a fading episode does (Kw's variance widened 100
-    times) is learnt afresh from its likeliest sample, as a detected one. Before, it was
-    only counted: an 11-bit stiffer wall took Dw to 475 +- 47 N s/m for 2 in 0.2 s, still
-    111 +- 23 five seconds later; a 200 N/m wall back 1 s after a loss at 10 bit stayed at
-    Kw 0 +- 41 (Dw 46 +- 20 from the lever's ringing), covered 85 % of the time after it."""
+def test_a_change_is_learnt_afresh_from_where_it_came():
+    """A stiffer wall at 11 bit and a 200 N/m wall back 1 s after a loss at 10 bit are each
+    learnt afresh from the sample the change came at: Dw's interval holds the truth from
+    0.5 s after (the lever's ringing, some 27 Hz, is not taken for damping; 475 +- 47 N s/m
+    for 2 when the change was only counted), Kw within 1 % at the end."""
     rec, res = _stiffer_at_30_s(11, seed=11, duration=40.0)
     changes = res.restarts()
     assert changes.size == 1 and 30.0 <= changes[0] < 30.3, changes
@@ -464,13 +506,10 @@ def test_a_change_the_fading_found_is_learnt_afresh_from_where_it_came():
     assert coverage(res.kw[late], res.var[late, State.KW], 200.0) > 0.9
 
 
-def test_a_wall_relearnt_at_a_change_is_not_faded_while_the_lever_rings():
-    """A wall learnt afresh from kw0, dw0 at a change is not faded in its first FADE_GATE s:
-    the stiffer wall sets the lever ringing (some 27 Hz, 7 samples a period at 200 Hz), the
-    linearisation about a Kw still 3000 N/m wide makes the innovations large, and the
-    fading, holding Kw and Dw at their prior widths, let each sample move them by a prior's
-    width. Before, a 12-bit 200 -> 1000 N/m step took Dw to 250-720 +- 47 N s/m for 2 within
-    0.5 s on 4 of 9 motions, back only by 5 s (Kw +2 % with an sd of 0.7 % at 2 s)."""
+def test_a_wall_relearnt_at_a_change_is_not_thrown_by_the_lever_ringing():
+    """A wall learnt afresh from kw0, dw0 at a 12-bit 200 -> 1000 N/m step: the lever rings
+    (some 27 Hz, 7 samples a period at 200 Hz) while Kw is still wide; Dw stays below 20 N s/m
+    for 2 with an interval that holds it, and Kw within 2 %, from 0.5 s after the step."""
     for seed in (9, 11):
         rec, res = _stiffer_at_30_s(12, seed, duration=34.0)
         late = rec.t > 30.5
@@ -491,10 +530,6 @@ def test_more_unmodelled_torque_than_assumed_is_learnt_not_taken_for_a_changing_
     rec = simulate(rig, 60.0, kvsa_reference=400.0, wall=Wall(1000.0, 2.0),
                    profile=Profile(kind='random', seed=3),
                    effects=Effects(torque_disturbance=0.006))
-    fixed = estimate(rig, rec.t, rec.y, rec.t, rec.u,
-                     EstimatorConfig(torque_noise_learn_time=0.0))
-    _, lo, hi = fixed.final('kw')
-    assert not lo <= 1000.0 <= hi, (lo, hi)
     res = estimate(rig, rec.t, rec.y, rec.t, rec.u, EstimatorConfig())
     kw, lo, hi = res.final('kw')
     assert abs(kw - 1000.0) < 5.0 and lo <= 1000.0 <= hi, (kw, lo, hi)

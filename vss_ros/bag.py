@@ -42,6 +42,11 @@ class BagError(ValueError):
     """A recording that cannot be used as it is; the message says what to do."""
 
 
+# called with one line when ``read_recording`` had to recover a bag (the command-line tools
+# print it); None: the note is only in ``BagData.recovery``
+on_recovery = None
+
+
 @dataclass
 class BagData:
     """Contract signals of one recording on the rig's uniform sample grid.
@@ -60,6 +65,7 @@ class BagData:
     rig: Rig | None
     scenario: dict
     path: Path
+    recovery: str = ''      # for a bag read by recovery: what was recovered and lost
 
     @property
     def missing(self) -> int:
@@ -85,10 +91,15 @@ def joint_state(t: float, names, position=(), velocity=(), effort=(), frame: str
 
 
 class BagWriter:
-    """Write JointState topics to a new rosbag2 (MCAP by default)."""
+    """Write JointState topics to a new rosbag2 (MCAP by default).
+
+    An MCAP bag survives its writer being killed: ``metadata.yaml`` is written at once and
+    kept in step, and ``flush()`` (at least every ``FLUSH_EVERY`` s of log time) closes the
+    pending chunk into the file, so ``recover_bag`` reads all but the last moments.
+    """
 
     def __init__(self, path: str | Path, rig: Rig, scenario: dict | None = None,
-                 storage: str = 'mcap') -> None:
+                 storage: str = 'mcap', flush_every: float | None = None) -> None:
         plugin = StoragePlugin.MCAP if storage == 'mcap' else StoragePlugin.SQLITE3
         self.path = Path(path)
         if self.path.exists():
@@ -99,6 +110,11 @@ class BagWriter:
         self.writer.set_custom_data(SCENARIO_KEY, json.dumps(scenario or {}))
         self.writer.open()
         self.connections: dict[str, object] = {}
+        self.mcap = plugin is StoragePlugin.MCAP
+        self.flush_every = flush_every      # [s] of log time; None: only at close
+        self._flushed_ns = None
+        if flush_every is not None:
+            self.flush()
 
     def write(self, topic: str, t: float, msg, log_time: float | None = None) -> None:
         """Write ``msg``; the bag's log time is ``log_time`` (default: ``t``) [s]."""
@@ -106,8 +122,9 @@ class BagWriter:
         if conn is None:
             conn = self.writer.add_connection(topic, JOINT_STATE, typestore=TYPESTORE)
             self.connections[topic] = conn
-        self.writer.write(conn, int(round((t if log_time is None else log_time) * 1e9)),
-                          TYPESTORE.serialize_cdr(msg, JOINT_STATE))
+        t_ns = int(round((t if log_time is None else log_time) * 1e9))
+        self.writer.write(conn, t_ns, TYPESTORE.serialize_cdr(msg, JOINT_STATE))
+        self._maybe_flush(t_ns)
 
     def write_raw(self, topic: str, msgtype: str, t_ns: int, data: bytes) -> None:
         conn = self.connections.get(topic)
@@ -115,6 +132,29 @@ class BagWriter:
             conn = self.writer.add_connection(topic, msgtype, typestore=TYPESTORE)
             self.connections[topic] = conn
         self.writer.write(conn, t_ns, data)
+        self._maybe_flush(t_ns)
+
+    def _maybe_flush(self, t_ns: int) -> None:
+        if self.flush_every is None:
+            return
+        if self._flushed_ns is None:
+            self._flushed_ns = t_ns
+        elif t_ns - self._flushed_ns >= self.flush_every * 1e9:
+            self._flushed_ns = t_ns
+            self.flush()
+
+    def flush(self) -> None:
+        """Put everything written so far into the file (a chunk) and metadata.yaml."""
+        if not self.mcap or self.writer.storage is None:
+            return
+        storage = self.writer.storage
+        if storage.chunk.bio.tell():
+            storage.close_chunk()
+        storage.bio.flush()
+        meta = self.writer.metapath
+        tmp = meta.with_suffix('.yaml.tmp')
+        tmp.write_text(_metadata_text(self.writer), 'utf8')
+        tmp.replace(meta)
 
     def close(self) -> None:
         self.writer.close()
@@ -187,15 +227,14 @@ def _recording_rig(path: Path, rig: Rig | None, bag_rig: Rig | None, check_rig: 
     return rig
 
 
-def _messages(reader) -> dict[str, list]:
+def _messages(items) -> dict[str, list]:
     """The joint samples (t, [r, q1, q2]), commands (t, [u1, u2]) and ground truth (t, names,
-    positions, efforts) of an open reader, in the bag's order."""
+    positions, efforts) of (topic, message) pairs in the bag's order."""
     data: dict[str, list] = {TOPIC_JOINTS: [], TOPIC_COMMAND: [], TOPIC_TRUTH: []}
     idx_cache: dict = {}
-    conns = [c for c in reader.connections if c.topic in data]
-    for conn, _ts, raw in reader.messages(connections=conns):
-        msg = reader.deserialize(raw, conn.msgtype)
-        topic = conn.topic
+    for topic, msg in items:
+        if topic not in data:
+            continue
         if topic == TOPIC_JOINTS:
             key = (topic, tuple(msg.name))
             if key not in idx_cache:
@@ -252,29 +291,30 @@ def read_recording(path: str | Path, rig: Rig | None = None, *,
     path = Path(path)
     if not path.exists():
         raise BagError(f'bag {path} does not exist')
+    recovery = ''
     try:
-        reader = AnyReader([path], default_typestore=TYPESTORE)
-        reader.open()
-    except Exception as exc:  # rosbags raises several unrelated types for bad bags
-        raise BagError(f'{path} is not a readable rosbag2 bag: {exc}') from None
-    try:
-        topics = {c.topic for c in reader.connections}
-        for need in (TOPIC_JOINTS, TOPIC_COMMAND):
-            if need not in topics:
-                raise BagError(f'bag {path} has no {need} topic (it has: '
-                               f'{", ".join(sorted(topics)) or "none"}); a rig recording needs '
-                               f'{TOPIC_JOINTS} and {TOPIC_COMMAND} (README: nodes and topics): '
-                               'record both')
-        custom = {}
-        for r in getattr(reader, 'readers', []):
-            meta = getattr(getattr(r, 'storage', None), 'metadata', None)
-            custom.update(getattr(meta, 'custom', None) or {})
-        bag_rig = rig_from_json(custom[RIG_KEY]) if RIG_KEY in custom else None
-        scenario = json.loads(custom.get(SCENARIO_KEY, '{}') or '{}')
-        rig = _recording_rig(path, rig, bag_rig, check_rig)
-        data = _messages(reader)
-    finally:
-        reader.close()
+        items, topics, custom = _read_whole(path)
+    except Exception as exc:  # noqa: BLE001 - rosbags raises many types for bad bags
+        why = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+        try:
+            good, custom, recovery = recover_bag(path)
+        except BagError as rexc:
+            raise BagError(f'{path} is not a readable rosbag2 bag ({why}) and {rexc}') from None
+        recovery = f'{path}: {why}: ' + recovery
+        if on_recovery is not None:
+            on_recovery(recovery)
+        topics = {m[0] for m in good}
+        items = [(m[0], TYPESTORE.deserialize_cdr(m[3], m[1])) for m in good]
+    for need in (TOPIC_JOINTS, TOPIC_COMMAND):
+        if need not in topics:
+            raise BagError(f'bag {path} has no {need} topic (it has: '
+                           f'{", ".join(sorted(topics)) or "none"}); a rig recording needs '
+                           f'{TOPIC_JOINTS} and {TOPIC_COMMAND} (README: nodes and topics): '
+                           'record both')
+    bag_rig = rig_from_json(custom[RIG_KEY]) if RIG_KEY in custom else None
+    scenario = json.loads(custom.get(SCENARIO_KEY, '{}') or '{}')
+    rig = _recording_rig(path, rig, bag_rig, check_rig)
+    data = _messages(items)
     tj, yj, slot = _sample_grid(path, data[TOPIC_JOINTS], rig)
     n = int(slot[-1]) + 1
     t = tj[0] + np.arange(n) / rig.sample_rate
@@ -301,4 +341,306 @@ def read_recording(path: str | Path, rig: Rig | None = None, *,
             col[tslot] = vals[:, i]
             truth[name] = col
     return BagData(t=t, y=y, u_t=u_t, u=u, truth=truth, rig=bag_rig, scenario=scenario,
-                   path=path)
+                   path=path, recovery=recovery)
+
+
+def _read_whole(path: Path):
+    """(topic, message) pairs, topics and custom data of a sound bag, read with rosbags;
+    any exception of rosbags for a bag it cannot read whole."""
+    reader = AnyReader([path], default_typestore=TYPESTORE)
+    reader.open()
+    try:
+        custom = {}
+        for r in getattr(reader, 'readers', []):
+            meta = getattr(getattr(r, 'storage', None), 'metadata', None)
+            custom.update(getattr(meta, 'custom', None) or {})
+        topics = {c.topic for c in reader.connections}
+        conns = [c for c in reader.connections
+                 if c.topic in (TOPIC_JOINTS, TOPIC_COMMAND, TOPIC_TRUTH)]
+        items = [(c.topic, reader.deserialize(raw, c.msgtype))
+                 for c, _ts, raw in reader.messages(connections=conns)]
+    finally:
+        reader.close()
+    return items, topics, custom
+
+
+# recovery of unfinished and damaged bags -----------------------------------------------------
+_MCAP_MAGIC = b'\x89MCAP0\r\n'
+FLUSH_EVERY = 0.25      # [s] of log time between the recorder's chunk flushes
+
+
+def _metadata_text(writer: Writer) -> str:
+    """The ``metadata.yaml`` that rosbags' writer would write at close, for the messages
+    written so far (kept in step while recording, so a killed recorder leaves one)."""
+    from io import StringIO
+
+    from rosbags.rosbag2.metadata import dump_qos_v9
+    from ruamel.yaml import YAML
+    start = writer.min_timestamp if writer.counts else 0
+    duration = max(0, writer.max_timestamp - start) if writer.counts else 0
+    count = sum(writer.counts.values())
+    name = writer.storage.path.name
+    info = {
+        'version': writer.version, 'storage_identifier': 'mcap',
+        'relative_file_paths': [name], 'duration': {'nanoseconds': duration},
+        'starting_time': {'nanoseconds_since_epoch': start}, 'message_count': count,
+        'topics_with_message_count': [
+            {'topic_metadata': {'name': c.topic, 'type': c.msgtype,
+                                'serialization_format': 'cdr',
+                                'offered_qos_profiles': dump_qos_v9([]),
+                                'type_description_hash': c.digest},
+             'message_count': writer.counts[c.id]} for c in writer.connections],
+        'compression_format': '', 'compression_mode': '',
+        'files': [{'path': name, 'starting_time': {'nanoseconds_since_epoch': start},
+                   'duration': {'nanoseconds': duration}, 'message_count': count}],
+        'custom_data': writer.custom_data or None, 'ros_distro': 'rosbags'}
+    yaml = YAML(typ='safe')
+    yaml.default_flow_style = False
+    out = StringIO()
+    yaml.dump({'rosbag2_bagfile_information': info}, out)
+    return out.getvalue()
+
+
+@dataclass
+class Recovered:
+    """What a scan of an MCAP file from its start found: ``messages`` (topic, msgtype, log
+    time [ns], CDR bytes) in file order; ``complete`` if it ended in a valid footer;
+    ``damage``: where and what stopped or skipped the scan (empty for a sound file)."""
+
+    messages: list
+    complete: bool
+    damage: list
+    size: int
+
+
+def _u64(b: bytes, i: int) -> int:
+    return int.from_bytes(b[i:i + 8], 'little')
+
+
+def _u32(b: bytes, i: int) -> int:
+    return int.from_bytes(b[i:i + 4], 'little')
+
+
+def _string(b: bytes, i: int) -> tuple[str, int]:
+    n = _u32(b, i)
+    if i + 4 + n > len(b):
+        raise ValueError('string beyond its record')
+    return b[i + 4:i + 4 + n].decode(), i + 4 + n
+
+
+def _records(buf: bytes, pos: int, end: int, sink, schemas, channels) -> int:
+    """Parse MCAP records in ``buf[pos:end]``; returns where parsing stopped (``end`` when
+    all were whole). ValueError for a record that cannot be one."""
+    while pos < end:
+        if pos + 9 > end:
+            return pos
+        op, n = buf[pos], _u64(buf, pos + 1)
+        body_at = pos + 9
+        if body_at + n > end:                # cut short: the rest is not there, but the
+            if op == 0x06:                   # whole records of an uncompressed chunk are
+                _partial_chunk(buf[body_at:end], sink, schemas, channels)
+            return pos
+        body = buf[body_at:body_at + n]
+        if op == 0x03:                       # schema
+            sid = int.from_bytes(body[:2], 'little')
+            name, _ = _string(body, 2)
+            schemas[sid] = name
+        elif op == 0x04:                     # channel
+            cid, sid = int.from_bytes(body[:2], 'little'), int.from_bytes(body[2:4], 'little')
+            topic, _ = _string(body, 4)
+            if sid not in schemas:
+                raise ValueError(f'channel {topic} names an unknown schema {sid}')
+            channels[cid] = (topic, schemas[sid])
+        elif op == 0x05:                     # message
+            cid = int.from_bytes(body[:2], 'little')
+            if cid not in channels:
+                raise ValueError(f'message of an unknown channel {cid}')
+            sink.append((*channels[cid], _u64(body, 6), bytes(body[22:])))
+        elif op == 0x06:                     # chunk
+            usize = _u64(body, 16)
+            comp, i = _string(body, 28)
+            csize = _u64(body, i)
+            data = body[i + 8:i + 8 + csize]
+            if len(data) != csize:
+                raise ValueError('chunk data beyond its record')
+            if comp:
+                from rosbags.rosbag2.storage_mcap import decompress
+                data = decompress(data, comp, usize, 0)
+            if len(data) != usize:
+                raise ValueError('chunk size mismatch')
+            got: list = []
+            if _records(data, 0, len(data), got, schemas, channels) != len(data):
+                raise ValueError('chunk records cut short')
+            sink += got
+        elif op == 0x02:                     # footer: the end
+            return -1
+        elif op == 0 or op > 0x0F:
+            raise ValueError(f'no MCAP record (opcode 0x{op:02X})')
+        pos = body_at + n
+    return pos
+
+
+def _partial_chunk(body: bytes, sink, schemas, channels) -> None:
+    """The whole records at the start of a cut, uncompressed chunk."""
+    try:
+        comp, i = _string(body, 28)
+        if comp:
+            return
+        data = body[i + 8:]
+        _records(data, 0, len(data), sink, schemas, channels)
+    except Exception:  # noqa: BLE001 - what parsed is kept, the rest is lost
+        return
+
+
+def scan_mcap(path: Path) -> Recovered:
+    """Every message that can be read from the start of an MCAP file, also one whose writer
+    was killed (no summary, no footer) or that was cut or damaged: a damaged chunk is
+    skipped and the scan resumes at the next chunk that parses."""
+    buf = Path(path).read_bytes()
+    if buf[:8] != _MCAP_MAGIC:
+        return Recovered([], False, ['no MCAP file magic at the start'], len(buf))
+    msgs: list = []
+    damage: list = []
+    schemas: dict = {}
+    channels: dict = {}
+    pos = 8
+    while pos < len(buf):
+        try:
+            got: list = []
+            stop = _records(buf, pos, len(buf), got, schemas, channels)
+            msgs += got
+            if stop == -1:
+                return Recovered(msgs, True, damage, len(buf))
+            if stop < len(buf):
+                nxt = _next_chunk(buf, stop + 1, schemas, channels)
+                damage.append(f'cut short at byte {stop} of {len(buf)}'
+                              + (f' (a damaged length); resumed at byte {nxt}' if nxt else ''))
+                if nxt is not None:
+                    pos = nxt
+                    continue
+            return Recovered(msgs, False, damage, len(buf))
+        except Exception as exc:  # noqa: BLE001 - any parse failure is damage here
+            # keep what parsed before the bad record, then find the next chunk that parses
+            good, bad_at = _salvage(buf, pos, schemas, channels, msgs)
+            nxt = _next_chunk(buf, bad_at + 1, schemas, channels)
+            damage.append(f'damaged record at byte {bad_at} ({exc}); '
+                          + (f'resumed at byte {nxt}' if nxt is not None else 'nothing after'))
+            if nxt is None:
+                return Recovered(msgs, False, damage, len(buf))
+            pos = nxt
+    return Recovered(msgs, False, damage, len(buf))
+
+
+def _salvage(buf, pos, schemas, channels, msgs) -> tuple[bool, int]:
+    """Parse record by record from ``pos`` up to the first bad one; (True, its offset)."""
+    while pos < len(buf):
+        n = _u64(buf, pos + 1) if pos + 9 <= len(buf) else 0
+        got: list = []
+        try:
+            if _records(buf, pos, min(pos + 9 + n, len(buf)), got, schemas, channels) != \
+                    pos + 9 + n:
+                return True, pos
+        except Exception:  # noqa: BLE001 - any parse failure marks the bad record
+            return True, pos
+        msgs += got
+        pos += 9 + n
+    return True, pos
+
+
+def _next_chunk(buf, start, schemas, channels) -> int | None:
+    at = start
+    while True:
+        at = buf.find(b'\x06', at)
+        if at < 0 or at + 9 > len(buf):
+            return None
+        n = _u64(buf, at + 1)
+        if 0 < n <= len(buf) - at - 9:
+            try:
+                if _records(buf, at, at + 9 + n, [], dict(schemas), dict(channels)) == at + 9 + n:
+                    return at
+            except Exception:  # noqa: BLE001 - not a chunk here: look further
+                pass
+        at += 1
+
+
+def _bag_metadata(path: Path) -> dict:
+    """``metadata.yaml``'s bag information ({} when absent or unreadable)."""
+    from ruamel.yaml import YAML
+    try:
+        meta = YAML(typ='safe').load((path / 'metadata.yaml').read_text())
+        return dict(meta['rosbag2_bagfile_information'])
+    except Exception:  # noqa: BLE001 - a missing or damaged metadata file: nothing known
+        return {}
+
+
+def recover_bag(path: str | Path) -> tuple[list, dict, str]:
+    """Read what can be read of a bag directory whose MCAP has no index or is damaged:
+    (messages (topic, msgtype, log ns, CDR), custom data, a one-line account of what was
+    recovered and what was lost). BagError if nothing can be recovered."""
+    path = Path(path)
+    meta = _bag_metadata(path)
+    files = sorted(path.glob('*.mcap')) if path.is_dir() else [path]
+    if not files:
+        raise BagError(f'{path} holds no .mcap file: not a rosbag2 MCAP bag')
+    messages: list = []
+    damage: list = []
+    complete = True
+    for f in files:
+        rec = scan_mcap(f)
+        messages += rec.messages
+        damage += [f'{f.name}: {d}' for d in rec.damage]
+        complete &= rec.complete
+    good = []
+    bad = 0
+    for m in messages:
+        try:
+            TYPESTORE.deserialize_cdr(m[3], m[1])
+            good.append(m)
+        except Exception:  # noqa: BLE001 - a damaged message is skipped and counted
+            bad += 1
+    if not good:
+        raise BagError(f'{path}: no readable message in it ({"; ".join(damage) or "empty"}); '
+                       'nothing to recover')
+    t = np.array([m[2] for m in good]) * 1e-9
+    n_joint = sum(m[0] == TOPIC_JOINTS for m in good)
+    note = (f'{"damaged" if damage or bad else "unfinished"} bag: recovered {len(good)} '
+            f'messages ({n_joint} samples) over {t.max() - t.min():.2f} s')
+    lost = []
+    if bad:
+        lost.append(f'{bad} damaged messages skipped')
+    want = meta.get('message_count')
+    if isinstance(want, int) and want > len(good):
+        dur = meta.get('duration', {}).get('nanoseconds', 0) * 1e-9
+        lost.append(f'{want - len(good)} of the {want} messages its metadata counts '
+                    f'({dur:.2f} s recorded)')
+    if not complete:
+        lost.append('whatever came after the last flush (the recorder flushes every '
+                    f'{FLUSH_EVERY:g} s)' if not damage else '; '.join(damage))
+    note += '; lost: ' + ('; '.join(lost) if lost else 'nothing')
+    note += '. `vss bag repair` writes a complete copy'
+    return good, dict(meta.get('custom_data') or {}), note
+
+
+def repair_bag(path: str | Path, out: str | Path | None = None) -> tuple[Path, str]:
+    """Write a complete bag (MCAP, index and metadata) with every message that can be read
+    from ``path``; ``out`` defaults to ``PATH_repaired``. Returns (out, what was recovered
+    and lost). BagError if ``out`` exists or nothing can be read."""
+    path = Path(path)
+    if not path.exists():
+        raise BagError(f'bag {path} does not exist')
+    out = Path(out) if out is not None else path.with_name(path.name + '_repaired')
+    if out.exists():
+        raise BagError(f'{out} exists already: give another output path or delete it')
+    good, custom, note = recover_bag(path)
+    writer = Writer(out, version=9, storage_plugin=StoragePlugin.MCAP)
+    for key, value in custom.items():
+        writer.set_custom_data(key, value)
+    writer.open()
+    conns: dict = {}
+    for topic, msgtype, t_ns, raw in good:
+        conn = conns.get(topic)
+        if conn is None:
+            conn = conns[topic] = writer.add_connection(topic, msgtype, typestore=TYPESTORE)
+        writer.write(conn, t_ns, raw)
+    writer.close()
+    return out, note

@@ -37,6 +37,19 @@ CATALOGUE = {
     'spring_saturation': Cause('limit', 'rad'),
     'hunt_crossley': Cause('exponent', '-'),
 }
+# a wrong rig-file value is a cause too: ``rig.<key>`` (docs/model.md §1.6), its parameter
+# ``value`` the key's true value; these are the values the output error depends on (the drive
+# lag, the command delay and the encoder resolutions do not enter it: the analysis takes the
+# measured motor positions)
+RIG_CAUSES = {
+    'rig.spring_stiffness': Cause('value', 'N/m'),
+    'rig.pivot_travel': Cause('value', 'm'),
+    'rig.belt_stiffness': Cause('value', 'Nm/rad'),
+    'rig.lever_length': Cause('value', 'm'),
+    'rig.output_inertia': Cause('value', 'kg m^2'),
+    'rig.output_damping': Cause('value', 'Nms/rad'),
+    'rig.wall_rest': Cause('value', 'm'),
+}
 EXTRA = {
     'frame_damping': Cause('damping', 'Nms/rad'),
     'encoder_eccentricity': Cause('amplitude', 'rad'),
@@ -51,11 +64,17 @@ class EffectError(ValueError):
     """An effect name or parameter the catalogue does not have."""
 
 
+def is_rig_cause(name: str) -> bool:
+    """A wrong rig-file value (``rig.<key>``), not an effect."""
+    return name.startswith('rig.')
+
+
 def cause_spec(name: str) -> Cause:
-    """The catalogue's (or an extra block's) entry of cause ``name``."""
-    spec = CATALOGUE.get(name) or EXTRA.get(name)
+    """The catalogue's (a rig value's, or an extra block's) entry of cause ``name``."""
+    spec = CATALOGUE.get(name) or RIG_CAUSES.get(name) or EXTRA.get(name)
     if spec is None:
-        raise EffectError(f'unknown effect {name!r}; known: ' + ', '.join([*CATALOGUE, *EXTRA]))
+        raise EffectError(f'unknown effect {name!r}; known: '
+                          + ', '.join([*CATALOGUE, *RIG_CAUSES, *EXTRA]))
     return spec
 
 

@@ -31,6 +31,7 @@ from typing import Callable, NamedTuple, Protocol
 import numpy as np
 
 from vss_ros.link_limits import (
+    SAMPLE_BITS,
     SAMPLE_RATE_DEFAULT,
     SAMPLE_RATES,
     SCALE_MAX,
@@ -274,6 +275,9 @@ class LinkSession:
         self.clock = ClockMap(self.cfg.clock_window)
         self._last_dev: float | None = None
         self._rx_seq: int | None = None
+        self._lost_since_sample = 0              # frames lost since the last sample
+        self._watchdog_seen = False              # the last sample showed WATCHDOG
+        self.crc_errors = 0
         self._pending: dict[int, float] = {}     # command seq -> time sent, oldest first
         self._last_cmd_seen: int | None = None
         self._enabled = False
@@ -405,6 +409,7 @@ class LinkSession:
                 self._to_fault(str(item))
             elif isinstance(item, ProtocolError):
                 self.stats.bad_frames += 1
+                self.crc_errors += str(item).startswith('CRC mismatch')
                 self.stats.last_error = f'bad frame: {item}'
             else:
                 reading = self._packet(item, now)
@@ -423,6 +428,7 @@ class LinkSession:
                 self.stats.reordered += 1
                 return False
             self.stats.lost += d - 1
+            self._lost_since_sample += d - 1
         self._rx_seq = seq
         return True
 
@@ -452,6 +458,16 @@ class LinkSession:
                 name = f'code {body.code}'
             self.stats.last_error = (f'device error {name} (frame type {body.frame_type}, '
                                      f'detail {body.detail})')
+            if body.code == ErrorCode.BAD_CONFIG and body.frame_type == 0x2:
+                field_ = ('scale1', 'scale2', 'watchdog_ms', 'sample_rate')[body.detail & 3]
+                rate = int(round(self.rig.sample_rate))
+                why = (f'sample rate {rate} Hz: the device takes '
+                       f'{", ".join(map(str, SAMPLE_RATES))} Hz where its baud rate carries '
+                       f'them ({SAMPLE_BITS} bit/s per Hz: up to 400 Hz at 115200); set a '
+                       'lower rig.sample_rate or build the firmware for a faster link '
+                       '(make -C firmware VSS_BAUD=1000000) and set the bridge baud to match'
+                       if field_ == 'sample_rate' else f'{field_} out of the device range')
+                self._to_fault(f'the device refused the CONFIG: {why}')
             if body.code == ErrorCode.VERSION:
                 self._to_fault(str(VersionMismatch(PROTOCOL_VERSION, body.detail)).replace(
                     'the device speaks', 'the device was sent'))
@@ -506,8 +522,12 @@ class LinkSession:
         stamp, dev = self.clock.stamp(s.time_us, now)
         self.stats.jitter.append(now - stamp)
         if self._last_dev is not None and dev - self._last_dev > 1.5 * self.rig.ts:
-            # the device's clock jumped: samples it never sent (an overrun on the device)
-            self.stats.device_skipped += round((dev - self._last_dev) / self.rig.ts) - 1
+            # the device's clock jumped: sample periods without a sample here; those whose
+            # frames were lost on the link (sequence gaps) are counted there, the rest the
+            # device never sent (an overrun on the device)
+            gap = round((dev - self._last_dev) / self.rig.ts) - 1
+            self.stats.device_skipped += max(gap - self._lost_since_sample, 0)
+        self._lost_since_sample = 0
         self._last_dev = dev
         self.last_sample = s
         steps = 1 << self.rig.output_encoder_bits
@@ -524,11 +544,17 @@ class LinkSession:
                                          & 0xFFFF) < 0x8000:
                     self._pending.pop(next(iter(self._pending)))
             self._last_cmd_seen = s.last_command
+        # a trip is the WATCHDOG bit coming on, in whatever state this host is (stale,
+        # UNHOMED after a lost link, homing); the first sample of a session may show one
+        # latched before it
+        latched = bool(s.status & Status.WATCHDOG)
+        if latched and not self._watchdog_seen:
+            self.stats.watchdog_trips += 1
+        self._watchdog_seen = latched
         # while homing, a latched watchdog in samples sent before our ENABLE is old news
         if s.status & Status.WATCHDOG and (self.state is State.READY or (
                 self.state is State.HOMING
                 and (self._homing_seen or s.homing is Homing.HOMING))):
-            self.stats.watchdog_trips += 1
             self._enabled = False
             self.state = State.UNHOMED
             self._attempt = 0
@@ -637,6 +663,12 @@ class LinkSession:
             return ('the device did not answer the hello (no bytes in '
                     f'{self.cfg.hello_attempts * self.cfg.hello_timeout:g} s): is the firmware '
                     'of firmware/ flashed and the baud rate right?')
+        if self.stats.frames or self.crc_errors >= max(2, self.stats.bad_frames / 2):
+            return (f'the device answered with {self.bytes_in} bytes: {self.stats.frames} '
+                    f'valid frames and {self.crc_errors} that failed their CRC '
+                    f'({self.stats.bad_frames} bad in all), but no valid hello in '
+                    f'{self.cfg.hello_attempts} tries: a vss_ros device behind a noisy line; '
+                    'check the cable, its connectors and grounding, and the USB hub')
         return (f'the device answered with {self.bytes_in} bytes but no valid vss_ros hello '
                 f'({self.stats.bad_frames} bad frames; first bytes {self.first_bytes[:24]!r}): '
                 'this is not a vss_ros device or the baud rate is wrong; check the port and '

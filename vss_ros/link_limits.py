@@ -26,6 +26,14 @@ SAMPLE_RATE_DEFAULT = 200   # [Hz] the firmware's power-on rate
 SCALE_MIN = 1               # [counts/s per setpoint LSB] scale1, scale2 (fields 0, 1): uint16
 SCALE_MAX = 65535
 SCALE_POWER_ON = 1          # the device's scales before its first CONFIG
+SAMPLE_BITS = 240           # [bit] one SAMPLE on the wire: 24 bytes of 10 bit times (8N1)
+BAUD_DEFAULT = 115200       # [bit/s] the host link's default baud rate
+
+
+def sample_rate_carried(sample_rate: int, baud: int = BAUD_DEFAULT) -> bool:
+    """Whether a link of ``baud`` [bit/s] carries the sample stream of ``sample_rate`` [Hz]
+    (``SAMPLE_BITS`` per sample): 400 Hz at 115200 (83 %), 1000 Hz from 240000 up."""
+    return sample_rate * SAMPLE_BITS <= baud
 
 
 def watchdog_cap_ms(sample_rate: float) -> int:
@@ -44,11 +52,13 @@ def watchdog_max_ms(sample_rate: float) -> int:
     return min(WATCHDOG_MS_HOST_MAX, watchdog_cap_ms(sample_rate))
 
 
-def bad_config_field(scale1: int, scale2: int, watchdog_ms: int, sample_rate: int) -> int | None:
-    """The device's rule for a CONFIG: the index of the first field it refuses (the detail of
-    its ERROR BAD_CONFIG), None when it takes them all."""
+def bad_config_field(scale1: int, scale2: int, watchdog_ms: int, sample_rate: int,
+                     baud: int = BAUD_DEFAULT) -> int | None:
+    """The device's rule for a CONFIG on a link of ``baud``: the index of the first field it
+    refuses (the detail of its ERROR BAD_CONFIG), None when it takes them all."""
     ok = (scale1 >= SCALE_MIN, scale2 >= SCALE_MIN,
-          WATCHDOG_MS_MIN <= watchdog_ms <= WATCHDOG_MS_MAX, sample_rate in SAMPLE_RATES)
+          WATCHDOG_MS_MIN <= watchdog_ms <= WATCHDOG_MS_MAX,
+          sample_rate in SAMPLE_RATES and sample_rate_carried(sample_rate, baud))
     return next((i for i, good in enumerate(ok) if not good), None)
 
 
@@ -78,6 +88,9 @@ def c_header() -> str:
             'inline bool sample_rate_accepted(uint16_t hz) {',
             '  return ' + ' ||\n         '.join(
                 ' || '.join(tests[i:i + 4]) for i in range(0, len(tests), 4)) + ';',
+            '}', '', '// CONFIG sample_rate: the link of `baud` carries its samples',
+            'inline bool sample_rate_carried(uint16_t hz, uint32_t baud) {',
+            f'  return uint32_t(hz) * {SAMPLE_BITS}UL <= baud;',
             '}', '', '}  // namespace vss', '', '#endif', '']
     return '\n'.join(out)
 

@@ -13,8 +13,9 @@ from numba import njit
 import numpy as np
 
 from vss_ros.estimator import Estimator, EstimatorConfig, State, STATE_NAMES, Z95
+from vss_ros.estimator.disruption import restart_slots
 from vss_ros.rig import Rig
-from vss_ros.svf import discretise, svf_run, SvfConfig
+from vss_ros.svf import discretise, svf_segments, SvfConfig
 from vss_ros.update_law import N_UL, wall_torque_rate
 
 
@@ -75,7 +76,12 @@ class EstimateResult:
     innovations (r, q1, q2, r_dot, Kvsa); contact (n,) bool; svf (n, 4, 3); wall_starts (n,)
     the count of wall (re)starts so far; repeats (n,) the earlier periods each sample's
     readings repeat bit for bit (``estimator.repeats``); torque_noise [Nm/sqrt(Hz)] the filter ran
-    with at the end (``torque_noise`` or more, ``Estimator.torque_noise``).
+    with at the end (``torque_noise`` or more, ``Estimator.torque_noise``); wall_rest_std [m]
+    the wall place's width asked for (the rig file's unless set; 0: exact, tested);
+    place_rejected [s] when the data rejected a place declared exact (None: never) and
+    place_offset [m] the offset they showed then (learnt from there on); disruptions: the
+    gaps longer than ``disruption_gap`` (``estimator.disruption``), disruption_ends [s]
+    the samples that ended them.
     """
 
     t: np.ndarray
@@ -89,6 +95,11 @@ class EstimateResult:
     wall_starts: np.ndarray
     repeats: np.ndarray
     torque_noise: float = math.nan
+    wall_rest_std: float = math.nan
+    place_rejected: float | None = None
+    place_offset: float = math.nan
+    disruptions: int = 0
+    disruption_ends: np.ndarray | None = None
 
     def restarts(self) -> np.ndarray:
         """Times [s] at which the wall was learnt afresh: a contact found in the data, a
@@ -134,21 +145,23 @@ def estimate(rig: Rig, t: np.ndarray, y: np.ndarray, u_t: np.ndarray, u: np.ndar
         missing samples: predict only).
     y : (n, 3) encoder readings [r (rad), q1 (m), q2 (rad)].
     u_t, u : command stamps [s] and setpoints (m, 2) [m/s, rad/s] as sent.
-    svf_states : optional (n, 4, 3) SVF output as recorded live (else recomputed).
+    svf_states : optional (n, 4, 3) SVF output as recorded live (else recomputed, restarted
+        after each gap longer than ``config.disruption_gap``, as the live estimator's).
     """
     config = config or EstimatorConfig()
     svf = svf or SvfConfig()
     y = np.asarray(y, dtype=np.float64)
     if config.sensor_delay > 0.0:
         y, u_t = align_to_sensor_delay(t, y, u_t, config.sensor_delay)
+    missing = np.isnan(y).any(axis=1)
+    ends = restart_slots(missing, config.disruption_gap, rig.ts)
     if svf_states is None:
         Ad, Bd = discretise(svf.wn, svf.a, rig.ts)
-        svf_states = svf_run(Ad, Bd, np.ascontiguousarray(hold_missing(y)))
+        svf_states = svf_segments(Ad, Bd, np.ascontiguousarray(hold_missing(y)), ends)
     ci = command_index(t, u_t, rig)
     U = np.where(ci[:, None] >= 0, np.asarray(u)[np.clip(ci, 0, None)], 0.0)
     phys = rig.physics_array()
     UL = _ul_inputs(svf_states, phys, config.belt_anticipation)
-    missing = np.isnan(y).any(axis=1)
     UL[missing] = np.nan
     Z = np.column_stack([y, svf_states[:, 1, 0]])
     Z[missing] = np.nan
@@ -162,4 +175,9 @@ def estimate(rig: Rig, t: np.ndarray, y: np.ndarray, u_t: np.ndarray, u: np.ndar
                           innov=_pad(b.innov), innov_var=_pad(b.innov_var),
                           contact=_pad(b.contact) > 0.5, svf=svf_states,
                           cov_kw_dw=_pad(b.cov_kw_dw), wall_starts=_pad(b.starts),
-                          torque_noise=est.torque_noise, repeats=_pad(b.repeats))
+                          torque_noise=est.torque_noise, repeats=_pad(b.repeats),
+                          wall_rest_std=est.given.wall_rest_std,
+                          place_rejected=(float(t[first + est.place_rejected_at])
+                                          if est.place_rejected else None),
+                          place_offset=est.place_offset, disruptions=est.disruptions,
+                          disruption_ends=np.asarray(t)[ends])

@@ -36,11 +36,19 @@ class ProtocolError(ValueError):
 class VersionMismatch(ProtocolError):
     """The other side speaks another protocol version."""
 
-    def __init__(self, theirs: int, ours: int = PROTOCOL_VERSION) -> None:
-        self.theirs, self.ours = theirs, ours
+    def __init__(self, theirs: int, ours: int = PROTOCOL_VERSION, frame_type: int = 0) -> None:
+        self.theirs, self.ours, self.frame_type = theirs, ours, frame_type
         super().__init__(f'the device speaks link protocol version {theirs}, this host speaks '
                          f'version {ours}: flash the firmware of this vss_ros release '
                          f'(firmware/) or install the vss_ros release that matches the device')
+
+
+class UnknownType(ProtocolError):
+    """A valid frame (COBS, CRC, version) of a type this protocol does not define."""
+
+    def __init__(self, frame_type: int) -> None:
+        self.frame_type = frame_type
+        super().__init__(f'unknown frame type 0x{frame_type:X}')
 
 
 class FrameType(enum.IntEnum):
@@ -80,7 +88,7 @@ class ErrorCode(enum.IntEnum):
     VERSION = 2         # frame of another protocol version; detail = that version
     BAD_CONFIG = 3      # configuration out of range; detail = index of the bad field
     NOT_READY = 4       # motion refused: not enabled, watchdog latched or not homed
-    UNKNOWN_TYPE = 5    # detail = the type
+    UNKNOWN_TYPE = 5    # a type the receiver does not take; the ERROR's type field names it
 
 
 class HelloRequest(NamedTuple):
@@ -210,11 +218,11 @@ def decode_frame(data: bytes) -> Packet:
     vt, seq = _HEADER.unpack_from(body)
     version, t = vt >> 4, vt & 0x0F
     if version != PROTOCOL_VERSION:
-        raise VersionMismatch(version)
+        raise VersionMismatch(version, frame_type=t)
     try:
         ftype = FrameType(t)
     except ValueError:
-        raise ProtocolError(f'unknown frame type 0x{t:X}') from None
+        raise UnknownType(t) from None
     cls, layout = _LAYOUT[ftype]
     payload = body[_HEADER.size:]
     if len(payload) != layout.size:
@@ -295,6 +303,11 @@ def setpoint_range(unit_per_count: float, scale: int) -> tuple[float, float]:
     """(resolution, range) [unit/s] of a setpoint channel with this scale."""
     lsb = unit_per_count * scale
     return lsb, lsb * INT16_MAX
+
+
+def frame_type(body: Body) -> int:
+    """The frame type number (section 3) of a body."""
+    return int(_TYPE_OF[type(body)])
 
 
 def frame_size(body: Body) -> int:

@@ -51,6 +51,7 @@ class Rig:
     belt_stiffness : Kb [Nm/rad], belt stiffness seen at the output.
     lever_length : L [m] from the output axis to the wall attachment.
     wall_rest : xw0 [m], contact when ``r L > xw0``.
+    wall_rest_std : [m] how well ``wall_rest`` is known (1 sigma; 0: exactly).
     sample_rate : [Hz] of sensors, commands and estimator.
     output_encoder_bits : resolution of the absolute output encoder.
     q1_resolution : [m] motor-1 encoder step at the joint.
@@ -68,6 +69,7 @@ class Rig:
     belt_stiffness: float = 894.9
     lever_length: float = 0.2
     wall_rest: float = 0.01
+    wall_rest_std: float = 0.005
     sample_rate: float = 200.0
     output_encoder_bits: int = 10
     q1_resolution: float = 1.0e-5
@@ -84,9 +86,10 @@ class Rig:
                 continue
             if not isinstance(value, (int, float)) or not math.isfinite(value):
                 raise RigError(f'rig.{f.name} must be a finite number, got {value!r}')
-            if f.name in ('command_delay',) and value < 0.0:
+            if f.name in ('command_delay', 'wall_rest_std') and value < 0.0:
                 raise RigError(f'rig.{f.name} must be >= 0, got {value}')
-            if f.name not in ('command_delay', 'drive_time_constant') and value <= 0.0:
+            if (f.name not in ('command_delay', 'drive_time_constant', 'wall_rest_std')
+                    and value <= 0.0):
                 raise RigError(f'rig.{f.name} must be > 0, got {value}')
         if not 1 <= self.output_encoder_bits <= 24:
             raise RigError('rig.output_encoder_bits must be 1..24, got '
@@ -123,10 +126,13 @@ class Rig:
                          self.wall_rest], dtype=np.float64)
 
     def mismatch(self, other: Rig, rtol: float = 1e-9) -> list[str]:
-        """Names and values of the physical keys in which two rigs differ."""
+        """Names and values of the physical keys in which two rigs differ.
+
+        ``wall_rest_std`` is knowledge of the rig, not the rig: not compared.
+        """
         out = []
         for f in fields(self):
-            if f.name == 'name':
+            if f.name in ('name', 'wall_rest_std'):
                 continue
             a, b = float(getattr(self, f.name)), float(getattr(other, f.name))
             if not math.isclose(a, b, rel_tol=rtol, abs_tol=0.0):

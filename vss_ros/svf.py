@@ -115,6 +115,15 @@ def svf_run(Ad: np.ndarray, Bd: np.ndarray, U: np.ndarray) -> np.ndarray:
     return out
 
 
+def svf_segments(Ad: np.ndarray, Bd: np.ndarray, U: np.ndarray,
+                 starts: np.ndarray) -> np.ndarray:
+    """``svf_run`` restarted at rest on each row of ``starts`` (the samples that end a
+    disruption, ``estimator.disruption.restart_slots``): (samples, 4, channels)."""
+    edges = [0, *[int(k) for k in starts if 0 < k < U.shape[0]], U.shape[0]]
+    return np.concatenate([svf_run(Ad, Bd, np.ascontiguousarray(U[a:b]))
+                           for a, b in zip(edges, edges[1:])])
+
+
 @dataclass
 class StateVariableFilter:
     """Streaming SVF over ``channels`` signals; ``step(u)`` returns (4, channels)."""
@@ -154,10 +163,14 @@ class GridSvf:
     Samples are numbered by their slot on the grid (``round((t - t0) / Ts)``). A slot that
     never came holds the last input, and so does a non-finite value in a channel (the
     replay's ``hold_missing``): the filter's time stays on the grid and live equals offline.
+    A slot more than ``restart_after`` slots after the last one ends a disruption
+    (``estimator.disruption``): the filter restarts at rest on it, as the replay's
+    ``svf_segments``.
     """
 
-    def __init__(self, filt: StateVariableFilter) -> None:
+    def __init__(self, filt: StateVariableFilter, restart_after: int | None = None) -> None:
         self.filter = filt
+        self.restart_after = restart_after
         self.reset()
 
     def reset(self) -> None:
@@ -170,8 +183,11 @@ class GridSvf:
         if self.last_k is not None:
             if k <= self.last_k:
                 return None
-            for _ in range(k - self.last_k - 1):
-                self.filter.step(self.last_u)
+            if self.restart_after is not None and k - self.last_k > self.restart_after:
+                self.filter.reset()
+            else:
+                for _ in range(k - self.last_k - 1):
+                    self.filter.step(self.last_u)
         u = np.asarray(u, dtype=np.float64)
         self.last_u = np.where(np.isfinite(u), u, self.last_u)
         self.last_k = k

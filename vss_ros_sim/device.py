@@ -8,8 +8,13 @@ ENABLE, HOME, COMMAND; a SAMPLE frame every period once configured. It mirrors
 - Setpoints: ``int16 * scale`` in 32 bit, clamped to the drive limit (``max_rate``) with
   the SATURATED bit; applied only when enabled, not latched and homed.
 - Watchdog: armed while enabled; no valid COMMAND for ``watchdog_ms`` -> motors stop,
-  WATCHDOG latched, drives disabled, until ENABLE(1). Checked every sample: the motors stop
-  within ``watchdog_ms`` + one period (85 ms at the default 80 ms and 200 Hz).
+  WATCHDOG latched, drives disabled, until ENABLE(1) (ENABLE(0) and HELLO_REQUEST keep it).
+  A command is timed by its arrival in device time (integer microseconds; ``PtyDevice``
+  maps the host clock onto its sample schedule) and the watchdog checked at every sample:
+  the motors stop ``watchdog_ms`` to ``watchdog_ms`` + one period after the command
+  (80-85 ms at the default 80 ms and 200 Hz), never earlier in real time.
+- CONFIG: a sample rate the link's ``baud`` cannot carry is refused (BAD_CONFIG, field 3).
+  A new rate takes effect at the next sample; the device time runs on continuously.
 - CONFIG and power-on values: the limits of ``vss_ros.link_limits``, as the firmware's.
 - Homing: q1 to its reference switch (count ``q1_home``), q2 to its index pulse, which
   comes once per motor revolution (2000 counts = 0.095 rad at the joint); latching the wrong
@@ -35,7 +40,12 @@ import numpy as np
 
 from vss_ros.controller import q1_reference
 from vss_ros.effects import Effects
-from vss_ros.link_limits import bad_config_field, SCALE_POWER_ON, WATCHDOG_MS_DEFAULT
+from vss_ros.link_limits import (
+    bad_config_field,
+    BAUD_DEFAULT,
+    SCALE_POWER_ON,
+    WATCHDOG_MS_DEFAULT,
+)
 from vss_ros.protocol import (
     Command,
     Config,
@@ -45,6 +55,7 @@ from vss_ros.protocol import (
     encode,
     Error,
     ErrorCode,
+    frame_type,
     FrameDecoder,
     Hello,
     HelloRequest,
@@ -54,6 +65,7 @@ from vss_ros.protocol import (
     ProtocolError,
     Sample,
     Status,
+    UnknownType,
     VersionMismatch,
 )
 from vss_ros.rig import Rig
@@ -72,6 +84,7 @@ class DeviceOptions:
     off_centre: float = 0.0          # probability that a homing latches the wrong index
     off_centre_homings: int = 0      # the first N homings end off-centre
     homing_speed: float = 0.5        # [rad/s] of q2 while homing
+    baud: int = BAUD_DEFAULT         # [bit/s] the host link's (the rates it carries)
     seed: int = 0
 
 
@@ -100,7 +113,8 @@ class DeviceCore:
         self.homing = Homing.UNHOMED
         self.homings = 0
         self.time_us = 0
-        self.last_valid = 0.0
+        self.last_valid_us = 0             # device time of the last valid command [us]
+        self._arrival_us = 0
         self.tripped_at = math.nan
         self.last_seq = 0
         self.setpoint = (0, 0)             # counts/s
@@ -114,15 +128,26 @@ class DeviceCore:
     def now(self) -> float:
         return self.time_us * 1e-6
 
+    @property
+    def last_valid(self) -> float:
+        """Device time [s] of the last valid command (or ENABLE(1))."""
+        return self.last_valid_us * 1e-6
+
     # frames in -------------------------------------------------------------------------
     def _send(self, body) -> None:
         self.out += encode(body, self.seq)
         self.seq = (self.seq + 1) & 0xFFFF
 
-    def receive(self, data: bytes) -> None:
+    def receive(self, data: bytes, at_us: int | None = None) -> None:
+        """Bytes from the host that arrived at device time ``at_us`` [us] (default: the next
+        sample's instant); a valid command feeds the watchdog from there."""
+        # never after the next sample's instant: that sample echoes what arrives now
+        self._arrival_us = self.time_us if at_us is None else min(at_us, self.time_us)
         for item in self.decoder.feed(data):
             if isinstance(item, VersionMismatch):
-                self._send(Error(ErrorCode.VERSION, 0, PROTOCOL_VERSION))
+                self._send(Error(ErrorCode.VERSION, item.frame_type, PROTOCOL_VERSION))
+            elif isinstance(item, UnknownType):
+                self._send(Error(ErrorCode.UNKNOWN_TYPE, item.frame_type, 0))
             elif isinstance(item, ProtocolError):
                 self.bad_frames += 1
                 self._send(Error(ErrorCode.BAD_FRAME, 0, self.bad_frames & 0xFFFF))
@@ -131,15 +156,16 @@ class DeviceCore:
 
     def _frame(self, seq: int, body) -> None:
         if isinstance(body, HelloRequest):
+            # a fresh session: homing in progress is abandoned, HOMED and the latch stay
             self.streaming = False
             self.enabled = False
-            self.setpoint = (0, 0)
+            self._stop()
             self._send(Hello(PROTOCOL_VERSION, *FIRMWARE, self.opt.device_id,
                              1.0 / self.rig.q1_resolution, 1.0 / self.rig.q2_resolution,
                              self.rig.output_encoder_bits, self.rate, self.opt.max_rate1,
                              self.opt.max_rate2, self.q1_home))
         elif isinstance(body, Config):
-            bad = bad_config_field(*body)
+            bad = bad_config_field(*body, baud=self.opt.baud)
             if bad is not None:
                 self._send(Error(ErrorCode.BAD_CONFIG, 2, bad))
                 return
@@ -151,20 +177,21 @@ class DeviceCore:
             self._send(ConfigAck(*body))
         elif isinstance(body, Enable):
             self.enabled = bool(body.enable)
-            self.latched = False
-            self.last_valid = self.now
-            if not self.enabled:
+            if self.enabled:                # only ENABLE(1) clears a latched watchdog
+                self.latched = False
+                self.last_valid_us = self._arrival_us
+            else:
                 self._stop()
         elif isinstance(body, Home):
             if not self.enabled:
-                self._send(Error(ErrorCode.NOT_READY, 4, 0))
+                self._send(Error(ErrorCode.NOT_READY, 4, 1 if self.latched else 0))
                 return
             self._start_homing()
         elif isinstance(body, Command):
             if not self.enabled:
                 self._send(Error(ErrorCode.NOT_READY, 5, 1 if self.latched else 0))
                 return
-            self.last_valid = self.now
+            self.last_valid_us = self._arrival_us
             self.last_seq = seq
             if self.homing is not Homing.HOMED:
                 return      # a keep-alive; homing drives the motors itself
@@ -172,8 +199,8 @@ class DeviceCore:
             v2, s2 = device_setpoint(body.u2, self.scale[1], self.opt.max_rate2)
             self.saturated |= s1 or s2
             self.pending.append((self.now + self.opt.drive_delay, (v1, v2)))
-        else:
-            self._send(Error(ErrorCode.UNKNOWN_TYPE, 0, 0))
+        else:                               # a device-to-host frame
+            self._send(Error(ErrorCode.UNKNOWN_TYPE, frame_type(body), 0))
 
     def _set_rate(self, rate: int) -> None:
         """A new sample period: the plant keeps its state, its step follows the period."""
@@ -226,7 +253,7 @@ class DeviceCore:
     def tick(self) -> bytes:
         """One sample period: watchdog, sample, plant step. Returns the bytes to send."""
         ts = 1.0 / self.rate
-        if self.enabled and self.now - self.last_valid >= self.watchdog_ms * 1e-3:
+        if self.enabled and self.time_us - self.last_valid_us >= self.watchdog_ms * 1000:
             self.enabled = False
             self.latched = True
             self.tripped_at = self.now
@@ -292,6 +319,7 @@ class PtyDevice:
         self.core = core
         self.master, self.slave, self.port, self.link = open_pty(link)
         self._stop = threading.Event()
+        self._held: list[tuple[int, bytes]] = []    # (arrival [us], bytes) for a later sample
         self.thread = threading.Thread(target=self._run, name='vss-device', daemon=True)
 
     @property
@@ -303,26 +331,24 @@ class PtyDevice:
         return self
 
     def _run(self) -> None:
-        ts = 1.0 / self.core.rate
-        start = time.monotonic()
-        k = 0
+        # the schedule is the device's own clock: the next sample (device time t_k) is due
+        # at epoch + (t_k - t0), so a new rate takes effect with the period that follows the
+        # sample it first applies to, with nothing to restart
+        epoch, t0 = time.monotonic(), self.core.time_us
         while not self._stop.is_set():
-            ts = 1.0 / self.core.rate
-            due = start + k * ts
-            while True:
-                wait = due - time.monotonic()
-                r, _, _ = select.select([self.master], [], [], max(wait, 0.0))
+            t_k = self.core.time_us
+            due = epoch + (t_k - t0) * 1e-6
+            # bytes are timed by their arrival in device time (sample k is at t_k, due at
+            # due); those read before sample k are echoed by it, the rest by the next one
+            while (wait := due - time.monotonic()) > 0.0:
+                r, _, _ = select.select([self.master], [], [], wait)
                 if r:
-                    try:
-                        data = os.read(self.master, 4096)
-                    except OSError:
-                        data = b''
-                    if data:
-                        self.core.receive(data)
-                if wait <= 0.0:
-                    break
+                    self._receive(t_k + int((time.monotonic() - due) * 1e6))
             if time.monotonic() - due > 1.0:      # suspended: resynchronise (lose samples)
-                start, k = time.monotonic(), 0
+                epoch, t0 = time.monotonic(), t_k
+                due = epoch
+            while self._held and self._held[0][0] <= self.core.time_us:
+                self.core.receive(*reversed(self._held.pop(0)))
             out = self.core.tick()
             if out:
                 try:
@@ -331,7 +357,26 @@ class PtyDevice:
                     pass                          # nobody reads the port: the UART drops
                 except OSError:
                     pass
-            k += 1
+            r, _, _ = select.select([self.master], [], [], 0.0)   # running late, too
+            if r:
+                self._receive(t_k + int((time.monotonic() - due) * 1e6))
+
+    def _receive(self, at_us: int) -> None:
+        """Read the port; bytes that arrived after the next sample's instant (this emulator
+        running late) are held for the sample after it, so their echo and their watchdog
+        time agree and the motors never stop early in real time."""
+        try:
+            data = os.read(self.master, 4096)
+        except OSError:
+            return
+        if not data:
+            return
+        # held for one sample at most (a running-late emulator catches up by one period)
+        at_us = min(at_us, self.core.time_us + int(round(1e6 / self.core.rate)))
+        if at_us <= self.core.time_us and not self._held:
+            self.core.receive(data, at_us)
+        else:
+            self._held.append((at_us, data))
 
     def close(self) -> None:
         self._stop.set()

@@ -3,8 +3,9 @@
 ``LinkProxy(device_port)`` opens the device's port as a client, exposes a new
 pseudo-terminal (``proxy.port``, or a symlink ``link``) for the bridge, and forwards bytes
 both ways frame by frame (split at the 0x00 delimiter), applying ``Faults``: frame loss,
-single-bit corruption, duplication, reordering (a frame held back behind the next), and
-stalls in which nothing passes either way. Faults can be changed while it runs.
+single-bit corruption, duplication, reordering (a frame held back behind the next), bit
+flips of single bytes (a noisy line: any byte, delimiters too), and stalls in which nothing
+passes either way. Faults can be changed while it runs.
 """
 from __future__ import annotations
 
@@ -27,6 +28,7 @@ class Faults:
     corrupt: float = 0.0     # probability one bit of a frame is flipped
     duplicate: float = 0.0   # probability a frame is sent twice
     reorder: float = 0.0     # probability a frame is held back behind the next one
+    flip: float = 0.0        # probability each byte passed on has one bit flipped
 
 
 class _Direction:
@@ -49,7 +51,7 @@ class _Direction:
         while True:
             i = self.buf.find(0)
             if i < 0:
-                return bytes(out)
+                break
             frame = bytes(self.buf[:i + 1])
             del self.buf[:i + 1]
             self.frames += 1
@@ -70,6 +72,11 @@ class _Direction:
             if self.held is not None:
                 out += self.held
                 self.held = None
+        if faults.flip > 0.0 and out:
+            hit = np.flatnonzero(self.rng.random(len(out)) < faults.flip)
+            for j in hit:
+                out[j] ^= 1 << int(self.rng.integers(0, 8))
+        return bytes(out)
 
 
 class LinkProxy:

@@ -259,10 +259,12 @@ static void test_config_limits() {
   CHECK(config_reply(1, SCALE_MIN - 1, 80, r) == 1, "scale2 below SCALE_MIN");
   CHECK(config_reply(1, 16, WATCHDOG_MS_MIN - 1, r) == 2, "watchdog below the range");
   CHECK(config_reply(1, 16, WATCHDOG_MS_MAX + 1, r) == 2, "watchdog above the range");
-  // every rate 0 .. 2000 Hz: accepted exactly where sample_rate_accepted says so
+  // every rate 0 .. 2000 Hz: accepted exactly where sample_rate_accepted says so and the
+  // default 115200 baud carries it (400 Hz and below)
   int accepted = 0, wrong = 0;
   for (uint32_t hz = 0; hz <= 2000; ++hz) {
-    int want = sample_rate_accepted(uint16_t(hz)) ? -1 : 3;
+    bool ok = sample_rate_accepted(uint16_t(hz)) && sample_rate_carried(uint16_t(hz), 115200UL);
+    int want = ok ? -1 : 3;
     int got = config_reply(1, 16, 80, uint16_t(hz));
     accepted += want == -1;
     if (got != want) {
@@ -270,8 +272,14 @@ static void test_config_limits() {
       printf("rate %lu Hz: reply %d, expected %d\n", (unsigned long)hz, got, want);
     }
   }
-  CHECK(wrong == 0 && accepted > 0 && accepted < 2001, "%d rates wrong, %d accepted", wrong,
-        accepted);
+  CHECK(wrong == 0 && accepted == 5, "%d rates wrong, %d accepted", wrong, accepted);
+  // a 1000000 baud link carries 1 kHz
+  Device fast(K, capture, 1000000UL);
+  uint8_t cfg[8];
+  put_u16(cfg, 1); put_u16(cfg + 2, 16); put_u16(cfg + 4, 80); put_u16(cfg + 6, 1000);
+  host_send(fast, CONFIG, 0, cfg, 8, 0);
+  f = frames_sent();
+  CHECK(f.size() == 1 && f[0].type == CONFIG_ACK, "1 kHz at 1000000 baud refused");
 }
 
 int main() {

@@ -4,7 +4,9 @@ Top to bottom the page shows the cause with its confidence, its parameters and t
 (the output residual's RMS nominal -> extended in encoder steps, the wall stiffness error);
 the output residual in encoder steps, nominal against extended (its RMS in a moving window
 for each recording and its distribution: a correct model leaves only the encoder's
-quantisation, 1/sqrt(12) of a step RMS); every fitted parameter with its unit and 95 %
+quantisation, 1/sqrt(12) of a step RMS); the residual the chosen cause and its closest rival
+leave, side by side, with whether the recordings tell them apart and the recording that
+would; every fitted parameter with its unit and 95 %
 interval; the candidate causes; the wall stiffness estimated against Kvsa; a window of the
 measured output against both models. Plain HTML5 and CSS: no script, nothing loaded from
 elsewhere, the images are files next to ``index.html``.
@@ -18,8 +20,8 @@ from pathlib import Path
 import matplotlib
 import numpy as np
 
-from vss_ros.analysis.analyze import _specs, MIN_GAIN, MIN_LR
-from vss_ros.effects import CATALOGUE, Effects, field_name
+from vss_ros.analysis.analyze import _specs, MIN_GAIN, MIN_LR, off_value
+from vss_ros.effects import cause_spec, is_rig_cause
 
 matplotlib.use('Agg')
 import matplotlib.pyplot as plt  # noqa: E402
@@ -32,13 +34,13 @@ OFF_TOLERANCE = 1e-6  # of a parameter's search range: this close to "off" is no
 
 def unit(cause: str) -> str:
     """The catalogue's unit of a cause's parameter ('' for a plain number)."""
-    u = CATALOGUE[cause].unit
+    u = cause_spec(cause).unit
     return '' if u == '-' else u
 
 
-def off_value(cause: str) -> float:
-    """The value of a cause's parameter that switches the cause off (0, 1 or infinity)."""
-    return float(getattr(Effects(), field_name(cause)))
+def cause_name(cause: str) -> str:
+    """A cause as the page writes it: ``belt damping``, ``rig.belt_stiffness``."""
+    return cause if is_rig_cause(cause) else cause.replace('_', ' ')
 
 
 def decimals(x: float, digits: int = 3) -> int:
@@ -78,6 +80,8 @@ def is_off(cause: str, value: float, ranges: dict) -> bool:
     """A fitted value at the cause's "off" end of its search range (a friction torque of
     7e-11 Nm, a saturation limit at the largest deflection seen): the cause is not found."""
     off = off_value(cause)
+    if math.isnan(off):
+        return False
     spec = ranges.get(cause)
     span = (spec.high - spec.low) if spec is not None else 1.0
     tol = OFF_TOLERANCE * span
@@ -91,7 +95,7 @@ def parameter_parts(cause: str, value: float | None, interval=None,
     """(key, value with unit, interval or status) of a cause's fitted parameter, e.g.
     ('width', '0.0099 rad', '[0.0095, 0.0104]'): rounded to what the interval supports (else
     3 significant figures); a value at the cause's "off" reads as that value, 'not found'."""
-    key = CATALOGUE[cause].key
+    key = cause_spec(cause).key
     u = unit(cause)
     if value is None:
         return key, '-', 'not fitted'
@@ -205,6 +209,67 @@ def residual_figure(a, rig, path: Path) -> tuple[str, str]:
     return _save(fig, path), alt
 
 
+def rival_figure(a, rig, path: Path) -> tuple[str, str]:
+    """The residual the chosen cause leaves (left) and its closest rival's (right), in
+    encoder steps as the RMS in a moving window, on one scale for each recording."""
+    step = rig.r_resolution
+    n = max(1, int(round(WINDOW / rig.ts)))
+    rows = len(a.exps)
+    models = [(f'chosen: {cause_name(a.extended.cause)}', EXTENDED, a.extended),
+              (f'closest rival: {cause_name(a.rival.cause)}', NOMINAL, a.rival)]
+    windowed = [[moving_rms(r / step, e.use, n) for e, r in zip(a.exps, f.residuals)]
+                for _, _, f in models]
+    top = max(float(np.nanmax(c)) for m in windowed for c in m)
+    fig, axes = plt.subplots(rows, 2, figsize=(9.6, 1.0 + 1.5 * rows), squeeze=False,
+                             sharex=True, sharey=True, layout='constrained')
+    totals = []
+    for col, ((label, colour, fit), w) in enumerate(zip(models, windowed)):
+        pool = np.concatenate([(r / step)[e.use] for e, r in zip(a.exps, fit.residuals)])
+        totals.append(math.sqrt(float(np.mean(pool ** 2))))
+        for i, e in enumerate(a.exps):
+            ax = axes[i, col]
+            ax.axhline(FLOOR_RMS, color='0.2', lw=1.0, ls='--')
+            ax.plot(e.t, w[i], color=colour, lw=1.4)
+            rms = math.sqrt(float(np.mean((fit.residuals[i] / step)[e.use] ** 2)))
+            ax.set_title(f'{label}, {_label(e)}: {rms:.3f} steps', fontsize=8, loc='left')
+            ax.set_ylim(0.0, 1.2 * top)
+            ax.tick_params(labelsize=8)
+            ax.grid(alpha=0.3)
+        axes[-1, col].set_xlabel('t [s]', fontsize=9)
+    for i in range(rows):
+        axes[i, 0].set_ylabel('RMS [steps]', fontsize=9)
+    fig.suptitle('Residual left by the chosen cause and by its closest rival '
+                 '(dashed: the encoder alone)', fontsize=10, fontweight='bold')
+    alt = (f'Output residual in encoder steps, {WINDOW:g} s moving RMS, side by side: '
+           f'{models[0][0]} leaves {totals[0]:.3f} steps RMS, {models[1][0]} '
+           f'{totals[1]:.3f}; the encoder quantisation alone gives {FLOOR_RMS:.2f}.')
+    return _save(fig, path), alt
+
+
+def _rival_section(a, rig, out: Path) -> str:
+    """The chosen cause against its closest rival: the residual each leaves side by side,
+    whether the recordings tell them apart, and the recording that would."""
+    if a.rival is None or a.cause in ('none', 'unexplained'):
+        return ''
+    mse = {c['fit'].cause: c['fit'].mse_test for c in a.candidates}
+    chosen, rival = a.extended.cause, a.rival.cause
+    ratio = ', '.join(f'{cause_name(c)} {mse[c] / a.floor:.3f}' for c in (chosen, rival))
+    if a.indistinguishable:
+        verdict = (f'<p class="notes"><strong>The recordings do not decide:</strong> '
+                   f'{html.escape(a.next_experiment)}.</p>')
+    else:
+        verdict = (f'<p class="meta">The recordings tell them apart: {html.escape(rival)} '
+                   'leaves clearly more of the output unexplained on the held-out blocks.'
+                   '</p>')
+    corr = a.correlations.get(rival)
+    corr_text = (f'; the two change the simulated output with a correlation of {corr:.2f}'
+                 if corr is not None else '')
+    fig = _figure('The chosen cause against its closest rival',
+                  *rival_figure(a, rig, out / 'rival.png'))
+    return (fig + f'<p class="meta">Held-out error, times the quantisation floor: '
+            f'{html.escape(ratio)}{html.escape(corr_text)}.</p>' + verdict)
+
+
 def output_figure(a, path: Path) -> tuple[str, str]:
     """A 4 s window of each recording: measured output against the two models."""
     n = len(a.exps)
@@ -292,7 +357,7 @@ def _title(a) -> str:
         return 'Nothing: the nominal model explains the recordings'
     if a.cause == 'unexplained':
         return 'A discrepancy no catalogued cause explains'
-    return f'What the simulation gets wrong: {a.cause.replace("_", " ")}'
+    return f'What the simulation gets wrong: {cause_name(a.cause)}'
 
 
 def _card(label: str, value: str, note: str) -> str:
@@ -307,7 +372,7 @@ def _percent(x: float | None) -> str:
 
 def _cards(a, j: dict, ranges: dict, step: float) -> str:
     """The header's boxes: cause and confidence, its parameter, the two gains."""
-    cards = [_card('cause', a.cause.replace('_', ' '), f'confidence {a.confidence:.2f}')]
+    cards = [_card('cause', cause_name(a.cause), f'confidence {a.confidence:.2f}')]
     if a.cause not in ('none', 'unexplained') and a.extended.value is not None:
         key, value, note = parameter_parts(a.cause, a.extended.value,
                                            a.intervals.get(a.cause), ranges)
@@ -332,7 +397,7 @@ def _cards(a, j: dict, ranges: dict, step: float) -> str:
 
 def _fitted(a, ranges: dict) -> str:
     """The extended model's parameters (causes with intervals, the walls) as list items."""
-    items = [f'{c.replace("_", " ")}: {parameter_text(c, v, a.intervals.get(c), ranges)}'
+    items = [f'{cause_name(c)}: {parameter_text(c, v, a.intervals.get(c), ranges)}'
              for c, v in (a.extended.mix.items() if a.extended is not a.nominal else ())]
     walls = sorted(set(a.walls))
     given = ' (given)' if a.wall_stiffness is not None else ''
@@ -351,20 +416,26 @@ def _candidates(a, j: dict, ranges: dict, step: float) -> str:
     entries = []
     for c, raw in zip(j['candidates'], a.candidates):
         fit = raw['fit']
-        if not (raw['lr'] > MIN_LR and raw['gain'] > MIN_GAIN):
+        if fit.failed:
+            entries.append((cause_name(fit.cause), f'fit failed: {fit.failed}', None, '-',
+                            'weak'))
+            continue
+        if not ((raw['lr'] or 0.0) > MIN_LR and raw['gain'] > MIN_GAIN):
             cls = 'weak'
         else:
             cls = 'best' if fit.cause == a.cause else ''
-        entries.append((fit.cause.replace('_', ' '),
+        entries.append((cause_name(fit.cause),
                         parameter_text(fit.cause, fit.value, None, ranges),
                         c['residual_rms'] / step, f'{c["score"]:.2f}', cls))
     entries.append(('nominal model (no cause)', '-', nominal, '-', 'reference'))
     entries.append(('encoder quantisation alone', '-', FLOOR_RMS, '-', 'reference'))
-    scale = max(e[2] for e in entries)
+    scale = max(e[2] for e in entries if e[2] is not None)
     return '\n'.join(
         f'<tr{f" class={cls!r}" if cls else ""}><td>{html.escape(name)}</td>'
-        f'<td>{html.escape(params)}</td><td class="num rms"><span style="width:'
-        f'{100.0 * rms / scale:.0f}%"></span>{rms:.3f}</td><td class="num">{score}</td></tr>'
+        f'<td>{html.escape(params)}</td>' + (
+            '<td class="num">-</td>' if rms is None else
+            f'<td class="num rms"><span style="width:{100.0 * rms / scale:.0f}%"></span>'
+            f'{rms:.3f}</td>') + f'<td class="num">{score}</td></tr>'
         for name, params, rms, score, cls in entries)
 
 
@@ -382,6 +453,7 @@ def write_report(out_dir, a, j: dict, datas, rig, lines: list[str]) -> Path:
     ranges = _specs(rig, a.exps)
     residuals = _figure('The residual: what each model leaves of the measured output',
                         *residual_figure(a, rig, out / 'residuals.png'))
+    residuals += _rival_section(a, rig, out)
     later = []
     if a.kw_nominal:
         later.append(_figure('Wall stiffness estimated against the actuator stiffness',

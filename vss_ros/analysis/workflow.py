@@ -11,35 +11,75 @@ import numpy as np
 
 from vss_ros.analysis.analyze import Analysis, analyze
 from vss_ros.bag import read_recording
-from vss_ros.effects import field_name
+from vss_ros.effects import cause_spec, field_name, is_rig_cause
 from vss_ros.estimator import EstimatorConfig
+from vss_ros.estimator.layout import State
 from vss_ros.pipeline import estimate
-from vss_ros.rig import load_rig
+from vss_ros.rig import load_rig, Rig, write_rig
 
 
 def _params(parameters: dict) -> str:
     """``{'width': 0.00995}`` as ``width = 0.00995`` (SI units)."""
     return ', '.join(f'{k} = {v:.4g}' for k, v in parameters.items())
 
+def _named(a: Analysis) -> list[tuple[str, float]]:
+    """The named causes (the main one, then the others) with their values."""
+    return [(item['cause'], float(next(iter(item['parameters'].values()))))
+            for item in [{'cause': a.cause, 'parameters': a.parameters}, *a.others]
+            if item['parameters']]
+
+
 def extended_config(a: Analysis, base: EstimatorConfig | None = None) -> EstimatorConfig:
-    """The estimator configuration that carries the named cause (and any second cause):
-    the estimator's setting of a cause has the cause's field name (``effects.field_name``)."""
+    """The estimator configuration that carries the named effects (the main and any second
+    cause): the estimator's setting of a cause has the cause's field name
+    (``effects.field_name``); a rig value goes to the rig (``extended_rig``)."""
     cfg = base or EstimatorConfig()
-    changes = {}
-    for item in [{'cause': a.cause, 'parameters': a.parameters}, *a.others]:
-        if item['parameters']:
-            changes[field_name(item['cause'])] = float(next(iter(item['parameters'].values())))
+    changes = {field_name(c): v for c, v in _named(a) if not is_rig_cause(c)}
     return cfg.replace(**changes)
 
 
-def final_kw(datas, rig, cfg: EstimatorConfig) -> list[float]:
-    """Kw at the end of each recording, and its time series for the report."""
-    out = []
+def extended_rig(a: Analysis, rig: Rig) -> Rig:
+    """The rig file corrected by the named rig values (``rig.<key>`` causes)."""
+    changes = {c[4:]: v for c, v in _named(a) if is_rig_cause(c)}
+    return rig.replace(**changes) if changes else rig
+
+
+def cause_text(cause: str, value: float, interval, rig: Rig) -> str:
+    """``rig.belt_stiffness: 626 Nm/rad [600, 652], the rig file says 894.9`` for a rig
+    value, ``backlash (width = 0.0099)`` for an effect."""
+    if not is_rig_cause(cause):
+        return f'{cause} ({_params({cause_spec(cause).key: value})})'
+    unit = cause_spec(cause).unit
+    span = (f' [{interval[0]:.4g}, {interval[1]:.4g}]' if interval is not None
+            and all(np.isfinite(interval)) else '')
+    return (f'{cause}: {value:.4g} {unit}{span}, the rig file says '
+            f'{getattr(rig, cause[4:]):.4g}')
+
+
+def final_kw(datas, rig, cfg: EstimatorConfig, sd: bool = False):
+    """Kw [N/m] over the second half of each recording; ``sd``: also the filter's sd of Kw
+    at the end of each, as (means, sds)."""
+    out, sds = [], []
     for d in datas:
         res = estimate(rig, d.t, d.y, d.u_t, d.u, cfg)
         late = d.t - d.t[0] > 0.5 * (d.t[-1] - d.t[0])
         out.append(float(np.nanmean(res.kw[late])))
-    return out
+        sds.append(float(np.sqrt(res.var[-1, State.KW])))
+    return (out, sds) if sd else out
+
+
+def kw_disagrees(kws, sds, wall_stiffness, n: int) -> bool:
+    """Whether the estimator's Kw with the rig file misses a known wall stiffness: the sum
+    over the (independent) recordings of ((Kw - known) / sd)^2 beyond chi-square's 95 %
+    quantile with one degree of freedom a recording. The known wall is then evidence that
+    the nominal model is wrong even where its output error sits at the encoder's floor."""
+    from scipy.stats import chi2
+    if wall_stiffness is None:
+        return False
+    known = np.broadcast_to(np.asarray(wall_stiffness, dtype=np.float64), (n,))
+    z = (np.asarray(kws) - known) / np.asarray(sds)
+    ok = np.isfinite(z)
+    return bool(ok.any() and float(np.sum(z[ok] ** 2)) > float(chi2.ppf(0.95, int(ok.sum()))))
 
 
 def simulated_kw(a: Analysis, datas, rig, cfg: EstimatorConfig) -> list[float]:
@@ -61,7 +101,7 @@ def simulated_kw(a: Analysis, datas, rig, cfg: EstimatorConfig) -> list[float]:
     return out
 
 
-def summary_lines(a: Analysis, j: dict) -> list[str]:
+def summary_lines(a: Analysis, j: dict, rig: Rig | None = None) -> list[str]:
     lines = []
     nom, ext = j['residual_rms']['nominal'], j['residual_rms']['extended']
     floor = j['noise_floor_rms']
@@ -83,10 +123,28 @@ def summary_lines(a: Analysis, j: dict) -> list[str]:
                      'explains the data within the encoder noise')
     elif a.cause == 'unexplained':
         lines.append(f'cause: unexplained (confidence {a.confidence:.2f}): ' + '; '.join(a.notes))
+    elif is_rig_cause(a.cause) and rig is not None:
+        text = cause_text(a.cause, a.extended.value, a.intervals.get(a.cause), rig)
+        lines.append(f'cause: {text}, confidence {a.confidence:.2f}')
     else:
         lines.append(f'cause: {a.cause} ({params}), confidence {a.confidence:.2f}')
+    if a.cause not in ('none', 'unexplained'):
         for o in a.others:
-            lines.append(f'  and also: {o["cause"]} ({_params(o["parameters"])})')
+            v = float(next(iter(o['parameters'].values())))
+            lines.append('  and also: ' + (cause_text(o['cause'], v, a.intervals.get(o['cause']),
+                                                      rig) if rig is not None else
+                                           f'{o["cause"]} ({_params(o["parameters"])})'))
+    if a.indistinguishable:
+        fits = {c['fit'].cause: c['fit'] for c in a.candidates}
+        for s in a.indistinguishable:
+            if s != a.cause and s in fits and fits[s].value is not None:
+                lines.append('  explained as well by: ' + (
+                    cause_text(s, fits[s].value, None, rig) if rig is not None
+                    else f'{s} ({_params(fits[s].parameters)})'))
+        lines.append(f'  {a.next_experiment}')
+    if a.failed:
+        lines.append('  failed fits (left out): ' + '; '.join(
+            f'{c}: {why}' for c, why in a.failed.items()))
     g = j['gain']
     lines.append(f'gain of the extended model: output residual {nom:.3g} -> {ext:.3g} rad '
                  f'({100 * g["residual_rms_reduction"]:.0f} % lower)')
@@ -98,14 +156,16 @@ def summary_lines(a: Analysis, j: dict) -> list[str]:
 
 
 def analyze_bags(paths, rig, wall_stiffness=None, wall_damping=None,
-                 check_rig: bool = True, groups: str = 'shared'):
+                 check_rig: bool = True, groups: str = 'shared', workers: int | None = None,
+                 scheduler: str | None = None):
     """Read, analyse, and run the estimator nominal vs extended: (Analysis, JSON dict, data).
 
     ``wall_stiffness``/``wall_damping``: one value or one per bag; ``groups``: which bags
-    share a wall (``wall_groups``)."""
+    share a wall (``wall_groups``); ``workers``, ``scheduler``: where the candidates are
+    fitted (``analyze._fit_all``)."""
     t0 = time.time()
     datas = [read_recording(b, rig, check_rig=check_rig) for b in paths]
-    kw_nominal = final_kw(datas, rig, EstimatorConfig())
+    kw_nominal, kw_sd = final_kw(datas, rig, EstimatorConfig(), sd=True)
     kw_start = ([max(k, 1.0) for k in kw_nominal] if np.all(np.isfinite(kw_nominal))
                 else None)
     labels = wall_groups(groups, len(datas))
@@ -113,14 +173,17 @@ def analyze_bags(paths, rig, wall_stiffness=None, wall_damping=None,
                                      dtype=np.float64))
     if labels is None and np.unique(known).size > 1:
         labels = [f'kw{k:g}' for k in known]       # known walls that differ: a group each
-    a = analyze(datas, rig, wall_stiffness, wall_damping, kw_start=kw_start, groups=labels)
+    more = {'workers': workers, 'scheduler': scheduler,
+            'kw_off': kw_disagrees(kw_nominal, kw_sd, wall_stiffness, len(datas))}
+    a = analyze(datas, rig, wall_stiffness, wall_damping, kw_start=kw_start, groups=labels,
+                **more)
     if labels is None and len(datas) > 1 and a.cause == 'unexplained':
         # one wall does not fit. Walls that differ between the bags and a rig effect that
         # moves with Kvsa are confounded in the data (a wall per bag fitted an encoder
         # harmonic error to 1.04 x the floor, with Kw falling 3-fold from Kvsa 200 to 800):
         # only the user knows which spring was on; say what a wall per bag would give.
         b = analyze(datas, rig, wall_stiffness, wall_damping, kw_start=kw_start,
-                    groups=wall_groups('per-bag', len(datas)))
+                    groups=wall_groups('per-bag', len(datas)), **more)
         if b.cause != 'unexplained':
             walls = ', '.join(f'{w[0]:.0f}' for w in b.walls)
             a.notes.append(f'with a wall per bag (Kw {walls} N/m) the cause would be '
@@ -129,7 +192,7 @@ def analyze_bags(paths, rig, wall_stiffness=None, wall_damping=None,
                            'say which with --wall-groups (or --wall-stiffness per bag)')
     a.kw_nominal = kw_nominal
     a.kw_simulated = simulated_kw(a, datas, rig, EstimatorConfig())
-    a.kw_extended = (final_kw(datas, rig, extended_config(a))
+    a.kw_extended = (final_kw(datas, extended_rig(a, rig), extended_config(a))
                      if a.cause not in ('none', 'unexplained') else list(kw_nominal))
     j = a.to_json()
     j['wall_time_s'] = round(time.time() - t0, 2)
@@ -153,14 +216,20 @@ def run_analyze(args) -> int:
     rig = load_rig(args.rig)
     a, j, datas = analyze_bags(args.bags, rig, args.wall_stiffness, args.wall_damping,
                                check_rig=not args.ignore_rig_mismatch,
-                               groups=args.wall_groups)
+                               groups=args.wall_groups, workers=getattr(args, 'workers', None),
+                               scheduler=getattr(args, 'scheduler', None))
+    if getattr(args, 'write_rig', None):
+        write_rig(extended_rig(a, rig), args.write_rig)
+        j['rig_written'] = str(args.write_rig)
     if args.report:
         from vss_ros.analysis.report import write_report
         j['report'] = str(write_report(args.report, a, j, datas, rig,
-                                       summary_lines(a, j)))
+                                       summary_lines(a, j, rig)))
     Path(args.json).write_text(json.dumps(j, indent=2, default=float))
-    for line in summary_lines(a, j):
+    for line in summary_lines(a, j, rig):
         print(line)
+    if j.get('rig_written'):
+        print(f'wrote the corrected rig file {j["rig_written"]}')
     print(f'wrote {args.json}' + (f' and {j["report"]}' if args.report else '')
           + f' ({j["wall_time_s"]:.1f} s)', file=sys.stdout)
     return 0

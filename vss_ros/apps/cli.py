@@ -107,9 +107,15 @@ def cmd_replay(args) -> int:
     print('  ' + summary['kw'].line(_truth('kw')))
     print('  ' + summary['dw'].line(_truth('dw')))
     print('  ' + summary['kvsa'].line())
+    exact = result.wall_rest_std == 0.0 and result.place_rejected is None
     print('  ' + summary['wall_rest'].line(_truth('wall_rest'))
-          + ('' if cfg.wall_rest_std > 0.0 else "  (the rig file's, taken as exact)"))
-    if contact is None and cfg.wall_rest_std > 0.0:
+          + ("  (the rig file's, taken as exact: the data agree)" if exact else ''))
+    if result.place_rejected is not None:
+        print(f"  the data reject the rig file's wall place (declared exact): the wall is "
+              f'{1e3 * result.place_offset:+.1f} mm from it at '
+              f'{result.place_rejected - data.t[0]:.2f} s; learnt from there on (wall_rest_std '
+              'above 0 learns it from the start)')
+    if contact is None and not exact:
         print(f'  no contact found in the data: if the lever touched a wall, its torque stayed '
               f"below contact_threshold ({cfg.contact_threshold:g}) times the free motion's "
               f'RMS or contact_torque_min ({cfg.contact_torque_min:g} Nm): lower them in a '
@@ -138,9 +144,14 @@ def cmd_replay(args) -> int:
         write_estimates_csv(csv, result)
         print(f'  estimates csv: {csv}')
     if args.json:
-        Path(args.json).write_text(json.dumps(
-            {k: {'value': v.value, 'low95': v.low, 'high95': v.high,
-                 'identifiable': v.identifiable} for k, v in summary.items()}, indent=2))
+        out = {k: {'value': v.value, 'low95': v.low, 'high95': v.high,
+                   'identifiable': v.identifiable} for k, v in summary.items()}
+        out['wall_place'] = {
+            'width': result.wall_rest_std, 'rejected': result.place_rejected is not None,
+            'offset': None if result.place_rejected is None else result.place_offset,
+            'rejected_at': (None if result.place_rejected is None
+                            else result.place_rejected - float(data.t[0]))}
+        Path(args.json).write_text(json.dumps(out, indent=2))
     return 0
 
 
@@ -174,7 +185,7 @@ def cmd_device(args) -> int:
         core = DeviceCore(rig, Wall(args.wall_stiffness, args.wall_damping), effects,
                           DeviceOptions(off_centre=args.off_centre,
                                         off_centre_homings=args.off_centre_homings,
-                                        seed=args.seed))
+                                        baud=args.baud, seed=args.seed))
         dev = PtyDevice(core, args.link).start()
         kind = (f'the vsaUT-II device emulator (rig {rig.name}, wall {args.wall_stiffness:g} '
                 f'N/m, effects {effects.active() or "none"})')
@@ -187,6 +198,14 @@ def cmd_device(args) -> int:
         signal.signal(sig, lambda *_: done.set())
     done.wait(args.duration if args.duration > 0 else None)
     dev.close()
+    return 0
+
+
+def cmd_bag(args) -> int:
+    from vss_ros.bag import repair_bag
+    out, note = repair_bag(args.bag, args.out)
+    print(note.replace('. `vss bag repair` writes a complete copy', ''))
+    print(f'complete bag written: {out}')
     return 0
 
 
@@ -246,6 +265,13 @@ def _parser_analyze(sub) -> None:
                    'shared by all')
     p.add_argument('--json', required=True, help='write the result (README: vss analyze) here')
     p.add_argument('--report', default=None, help='write an HTML report with plots here')
+    p.add_argument('--write-rig', default=None, metavar='FILE',
+                   help='write the rig file corrected by the rig values found here')
+    p.add_argument('--scheduler', default=None, metavar='ADDRESS',
+                   help='fit the candidates on this running Dask cluster (tcp://host:port); '
+                   "default: Dask's configured scheduler, else local processes")
+    p.add_argument('--workers', type=int, default=None,
+                   help='local worker processes for the candidates (default: the CPU count)')
     p.add_argument('--ignore-rig-mismatch', action='store_true')
     p.set_defaults(func=cmd_analyze)
 
@@ -269,6 +295,10 @@ def _parser_graph(sub) -> None:
     p.add_argument('--baud', type=int, default=115200, help='bridge baud rate')
     p.add_argument('--effect', action='append', metavar='NAME:KEY=VALUE',
                    help='a plant effect in the device emulator (docs/model.md §1.7), repeatable')
+    p.add_argument('--view', action='store_true',
+                   help='serve the live view to Foxglove (ws://127.0.0.1:PORT; the view node)')
+    p.add_argument('--view-port', type=int, default=8765,
+                   help='port of the live view on 127.0.0.1 (0: any free port)')
     p.set_defaults(func=cmd_graph)
 
 
@@ -287,11 +317,24 @@ def _parser_device(sub) -> None:
     p.add_argument('--off-centre-homings', type=int, default=0,
                    help='the first N homings end off-centre')
     p.add_argument('--seed', type=int, default=0)
+    p.add_argument('--baud', type=int, default=115200,
+                   help='the link baud rate it emulates: a sample rate it cannot carry is '
+                   'refused (240 bit/s per Hz)')
     p.add_argument('--duration', type=float, default=0.0,
                    help='[s] to run (0: until interrupted)')
     p.add_argument('--foreign', action='store_true',
                    help='be a device that is not ours (streams text), to test the bridge')
     p.set_defaults(func=cmd_device)
+
+
+def _parser_bag(sub) -> None:
+    p = sub.add_parser('bag', help='bag tools: repair a bag whose recorder was killed or that '
+                       'is truncated or damaged')
+    p.add_argument('action', choices=('repair',))
+    p.add_argument('bag', help='the bag directory (or its .mcap file)')
+    p.add_argument('out', nargs='?', default=None,
+                   help='the complete bag to write (default: BAG_repaired)')
+    p.set_defaults(func=cmd_bag)
 
 
 def _parser_param(sub) -> None:
@@ -309,17 +352,19 @@ def build_parser() -> argparse.ArgumentParser:
                                  'actuator as a stiffness sensor (offline tools).')
     sub = ap.add_subparsers(dest='command', required=True)
     for add in (_parser_simulate, _parser_replay, _parser_analyze, _parser_graph,
-                _parser_device, _parser_param):
+                _parser_device, _parser_bag, _parser_param):
         add(sub)
     return ap
 
 
 def main(argv: list[str] | None = None) -> int:
+    import vss_ros.bag as bag
     from vss_ros.bag import BagError
     from vss_ros.effects import EffectError
     from vss_ros.estimator import ConfigError
     from vss_ros.rig import RigError
     args = build_parser().parse_args(argv)
+    bag.on_recovery = lambda note: print(f'vss {args.command}: {note}', file=sys.stderr)
     try:
         return int(args.func(args) or 0)
     except (BagError, RigError, ConfigError, EffectError, ValueError) as exc:

@@ -8,7 +8,8 @@ By default the five nodes (plant_sim, controller, svf, estimator, recorder) are 
 one process on one EventsExecutor: intra-process hops cost no extra process wake-ups, which
 on a 2-core machine keeps the sample-to-estimate latency lowest (see
 ``benchmarks/graph_latency.py``). ``--processes`` runs each node as its own process through the
-same entry points ``ros2 run`` uses.
+same entry points ``ros2 run`` uses. ``--view`` adds the ``view`` node (Foxglove WebSocket
+server on 127.0.0.1, ``--view-port``).
 """
 from __future__ import annotations
 
@@ -92,6 +93,7 @@ def _node_params(args, rig_file: str) -> dict[str, list]:
         'recorder': common + [Parameter('output', value=str(args.record))],
         'bridge': common + [Parameter('port', value=str(args.port or '')),
                             Parameter('baud', value=int(args.baud))],
+        'view': [Parameter('port', value=int(getattr(args, 'view_port', 8765)))],
     }
 
 
@@ -179,8 +181,10 @@ def run_graph(args) -> int:
         recorder = RecorderNode(context=ctx, parameter_overrides=params['recorder'])
         nodes = [monitor_node, recorder]
         source = 'plant' if args.port is None else 'bridge'
+        view = bool(getattr(args, 'view', False))
+        view_port = params['view'][0].value
         if args.processes:
-            procs = _start_processes(params, source)
+            procs = _start_processes(params, source, view)
         else:
             # the pipeline first: its nodes load their compiled kernels as they are made,
             # holding the interpreter; made after the bridge, that stalls the bridge's
@@ -188,6 +192,10 @@ def run_graph(args) -> int:
             nodes += [ControllerNode(context=ctx, parameter_overrides=params['controller']),
                       SvfNode(context=ctx, parameter_overrides=params['svf']),
                       EstimatorNode(context=ctx, parameter_overrides=params['estimator'])]
+            if view:
+                from vss_ros.nodes.view_node import ViewNode
+                nodes.append(ViewNode(context=ctx, parameter_overrides=params['view']))
+                view_port = nodes[-1].port       # the one it took for port 0
         # as spin_node does: the start-up heap (numba, llvm, rclpy) out of the collector's
         # way; a full collection of it stalls the composed graph, bridge thread included
         gc.collect()
@@ -205,6 +213,9 @@ def run_graph(args) -> int:
         recorder.discover_until(ex, 3.0 if args.processes else 1.0)
         mode = 'separate processes' if args.processes else 'one composed process'
         src = 'plant_sim' if source == 'plant' else f'bridge ({args.port})'
+        if view:
+            print(f'live view: open ws://127.0.0.1:{view_port} in Foxglove '
+                  '(layout: config/foxglove_layout.json)')
         print(f'vss graph: {src}, controller, svf, estimator, recorder in {mode} '
               f'(ROS_DOMAIN_ID={os.environ["ROS_DOMAIN_ID"]}, discovery LOCALHOST); '
               f'{args.duration:g} s simulated at {args.rate_factor:g}x real time; '
@@ -285,13 +296,15 @@ def _start_emulator(args) -> tuple[str, subprocess.Popen]:
     return str(link), proc
 
 
-def _start_processes(params, source: str = 'plant') -> list:
+def _start_processes(params, source: str = 'plant', view: bool = False) -> list:
     """Each node in its own process, through the console entry points' modules."""
     procs = []
     modules = {source: ('vss_ros_sim.plant_sim_node' if source == 'plant'
                         else 'vss_ros.nodes.bridge_node'),
                'controller': 'vss_ros.nodes.controller_node',
                'svf': 'vss_ros.nodes.svf_node', 'estimator': 'vss_ros.nodes.estimator_node'}
+    if view:
+        modules['view'] = 'vss_ros.nodes.view_node'
     env = localhost_env(dict(os.environ))
     for key, module in modules.items():
         ros_args = ['--ros-args', '-r', '__ns:=/vsa']

@@ -28,7 +28,9 @@ def watch_absence(x, P, ul, cfg, phys, mem):
     ``delta`` the deepest the lever went into this wall since it was learnt afresh (a weak
     wall met shallow is below the noise there whatever it is). ``relearn_after`` s of that
     and the wall is *gone*: out of the model (Kw, Dw wait at their prior) until one is found
-    again, by the contact detector when the place is unknown, else by ``watch_return``."""
+    again, by the contact detector when the place is unknown, else by ``watch_return``.
+    A wall not seen is marked (``Mem.UNSEEN``): the change bank tests a jump against it
+    from then on (``glr.glr_watch``), a wall met before it is gone being a jump from none."""
     if mem[Mem.ABSENT] < 0.0:
         if cfg[Cfg.WALL_REST_STD] == 0.0:
             _watch_return(ul, cfg, phys, mem, x[State.WALL_REST])
@@ -46,6 +48,7 @@ def watch_absence(x, P, ul, cfg, phys, mem):
         mem[Mem.ABSENT] = 0.0
         return
     mem[Mem.ABSENT] += cfg[Cfg.TS]
+    mem[Mem.UNSEEN] = 1.0
     if mem[Mem.ABSENT] > cfg[Cfg.RELEARN_AFTER]:
         restart_wall(x, P, cfg, mem)       # at the prior, out of the model till seen
         mem[Mem.ABSENT] = -1.0

@@ -9,7 +9,7 @@ import math
 import numpy as np
 
 from vss_ros.estimator.contact import DETECT_WINDOW
-from vss_ros.estimator.layout import Cfg, Mem, N_CFG, N_MEM, N_REC, N_STATES, State
+from vss_ros.estimator.layout import Cfg, Mem, N_CFG, N_MEM_ALL, N_REC, N_STATES, State
 from vss_ros.estimator.rerun import RELIN_SPAN
 from vss_ros.estimator.restart import FRESH_RATE_STD
 from vss_ros.model import spring_deflection, zero_deflection_stiffness
@@ -105,7 +105,9 @@ class EstimatorConfig:
     wall_rest_std: float = tunable(
         0.0, 'm', 0.0, 0.1,
         "width of the rig file's wall_rest as a prior: > 0 estimates where the wall is "
-        '(found in the data at each contact)', off="the rig file's place is exact",
+        '(found in the data at each contact)',
+        off="the rig file's place, tested on the data: learnt within its rig.wall_rest_std "
+            'once they reject it',
         slot=Cfg.WALL_REST_STD)
     wall_rest_noise: float = tunable(
         1e-3, 'm/sqrt(s)', 0.0, 0.1,
@@ -125,26 +127,27 @@ class EstimatorConfig:
                                     'the wall force is clipped at zero (a string only pulls)',
                                     slot=Cfg.UNILATERAL)
     change_threshold: float = tunable(
-        4.0, '-', 1.0, 1e3, 'wall change: the torque residual beyond this many of its RMS ...',
+        4.0, '-', 1.0, 1e3, 'the wall torque residual within this many of its RMS is its noise '
+        '(the absence test) ...',
         slot=Cfg.CHANGE_Z)
     change_floor: float = tunable(0.003, '-', 0.0, 1.0,
                                   '... an RMS of at least this share of the wall torque',
                                   slot=Cfg.CHANGE_FLOOR)
-    change_time: float = tunable(0.15, 's', 0.0, 1e3, '... on one side this long',
-                                 off='never', slot=Cfg.CHANGE_TIME)
     change_warmup: float = tunable(2.0, 's', 0.0, 1e3,
                                    'in contact after a (re)start before the RMS is learnt',
                                    slot=Cfg.CHANGE_WARMUP)
-    fading_nis: float = tunable(3.0, '-', 1.0, 1e6,
-                                'fading: output innovations mean NIS above this ...',
-                                slot=Cfg.FADE_NIS)
-    fading_time: float = tunable(0.05, 's', 0.0, 10.0,
-                                 '... over this time constant widens Kw, Dw', off='never',
-                                 slot=Cfg.FADE_TIME)
+    change_rate: float = tunable(
+        0.01, '1/s', 0.0, 1e3,
+        'wall change: prior rate of a jump in Kw, Dw in contact (the change bank weighs the '
+        'data against it)', off='never', slot=Cfg.CHANGE_RATE)
     torque_noise_learn_time: float = tunable(
         1.0, 's', 0.0, 1e4,
         'torque_noise raised over this time where the output innovations say it is more '
         '(never lowered below it)', off='torque_noise as given', slot=Cfg.TN_LEARN_TIME)
+    disruption_gap: float = tunable(
+        0.1, 's', 0.01, 1e4,
+        'a gap in the samples longer than this is a disruption (a watchdog trip, a re-home): '
+        'the kinematic states and the SVF restart from the sample after it, the wall is kept')
 
     def __post_init__(self) -> None:
         validate(self, ConfigError)
@@ -154,6 +157,7 @@ class EstimatorConfig:
 
 
 TUNABLES = tunables_of(EstimatorConfig)
+
 
 
 def kernel_config(rig: Rig, cfg: EstimatorConfig, svf: SvfConfig | None = None) -> np.ndarray:
@@ -195,10 +199,12 @@ def torque_noise_in_use(cfg: EstimatorConfig, mem: np.ndarray) -> float:
 
 def new_memory(found: bool = False) -> np.ndarray:
     """The kernels' bookkeeping vector; ``found``: the wall is taken as in touch already."""
-    mem = np.zeros(N_MEM)
+    mem = np.zeros(N_MEM_ALL)
     mem[Mem.FOUND] = 1.0 if found else 0.0
     mem[Mem.Q1_CELL] = math.nan
     mem[Mem.PASS] = -1.0
+    mem[Mem.GLR_ODDS] = -math.inf
+    mem[Mem.GLR_BEST] = -1.0
     return mem
 
 

@@ -142,7 +142,11 @@ def watch_contact(x, P, ul, cfg, phys, mem, buf):
     free motion only (a threshold that kept learning would climb with a slowly rising
     contact). The place is the hinge fit's, widened by the distance the lever travels in the
     SVF's delay (the SVF rounds the hinge). A found wall is kept when the lever leaves it; a
-    nearer one found more than 3 sd from it is a new wall.
+    nearer one found more than 3 sd from it is a new wall. A wall gone in contact
+    (``absence.watch_absence``) found within 3 sd of its place with the lever beyond it is its
+    return: learnt afresh from its likeliest first sample, its place kept
+    (``rerun.rerun_changed``; placed by the fit, whose window then holds the free samples at
+    the same depths, it started poorly).
     """
     L = phys[P_LEVER]
     ts = cfg[Cfg.TS]
@@ -177,6 +181,16 @@ def watch_contact(x, P, ul, cfg, phys, mem, buf):
                                        L, cfg[Cfg.R_STEP], thr - frozen,
                                        max(cfg[Cfg.SVF_DELAY] / ts, 1.0))
     sh = math.sqrt(sh * sh + (abs(ul[1]) * L * cfg[Cfg.SVF_DELAY]) ** 2)
+    xw, pxw = x[State.WALL_REST], P[State.WALL_REST, State.WALL_REST]
+    if (mem[Mem.ABSENT] < 0.0 and rs * L > xw
+            and abs(xh - xw) <= 3.0 * math.sqrt(sh * sh + pxw)):
+        # the gone wall back where it was, met with the lever beyond it: learnt afresh from
+        # where it most likely came, its place kept (as at an exact place)
+        mem[Mem.ABOVE] = 0.0
+        mem[Mem.HIST_FILL] = 0.0
+        mem[Mem.STARTS] += 1.0
+        mem[Mem.REWIND] = -(DETECT_SAMPLES + math.ceil(cfg[Cfg.SVF_DELAY] / ts))
+        return
     if mem[Mem.FOUND] > 0.0:
         mem[Mem.T_OUT] = 0.0
         mem[Mem.ABOVE] = 0.0

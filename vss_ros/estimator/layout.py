@@ -67,18 +67,16 @@ class Cfg(IntEnum):
     WALL_REST = 29          # [m] the rig file's wall place (the prior's mean)
     UNILATERAL = 30         # 1: the wall force is clipped at zero (a string only pulls)
     SVF_DELAY = 31          # [s] the SVF's group delay
-    CHANGE_Z = 32           # change: the torque residual beyond this many RMS ...
-    CHANGE_TIME = 33        # ... on one side this long [s]; 0: never
-    CHANGE_WARMUP = 34      # [s] in contact after a (re)start before the RMS is learnt
-    CHANGE_FLOOR = 35       # the residual's RMS at least this share of the wall torque
-    KW0 = 36                # [N/m] Kw's prior mean
-    DW0 = 37                # [N s/m] Dw's prior mean
-    FADE_NIS = 38           # fading: output innovations' moving NIS above this ...
-    FADE_TIME = 39          # ... over this time constant [s]; 0: never
-    DRIVE_DECAY = 40        # the drives' velocity error's decay over one sample
-    DRIVE_TAU = 41          # [s] the drives' first-order lag
-    TN_LEARN_TIME = 42      # [s] over which the torque noise is learnt upward; 0: never
-    REPEAT_EVERY = 43       # samples between searches for repeating readings
+    CHANGE_Z = 32           # the torque residual within this many RMS is noise (absence)
+    CHANGE_WARMUP = 33      # [s] in contact after a (re)start before the RMS is learnt
+    CHANGE_FLOOR = 34       # the residual's RMS at least this share of the wall torque
+    KW0 = 35                # [N/m] Kw's prior mean
+    DW0 = 36                # [N s/m] Dw's prior mean
+    DRIVE_DECAY = 37        # the drives' velocity error's decay over one sample
+    DRIVE_TAU = 38          # [s] the drives' first-order lag
+    TN_LEARN_TIME = 39      # [s] over which the torque noise is learnt upward; 0: never
+    REPEAT_EVERY = 40       # samples between searches for repeating readings
+    CHANGE_RATE = 41        # [1/s] prior rate of wall changes in contact (glr.py); 0: never
 
 
 N_CFG = len(Cfg)
@@ -102,48 +100,50 @@ class Mem(IntEnum):
     STARTS = 11             # walls learnt afresh so far (contacts found, changes)
     RESID_VAR = 12          # [Nm^2] the change test's residual variance
     RESID_N = 13            # ... samples behind it
-    RUN = 14                # signed run length of the residual beyond its bound
-    CHANGES = 15            # wall changes detected so far
-    REWIND = 16             # > 0: a contact found this step; < 0: a change, samples to re-run
-    REC_HEAD = 17           # the sample record's ring: slot written next
-    REC_FILL = 18           # ... samples in it
-    FADE_NIS = 19           # the output innovations' moving NIS (fading)
-    ABSENT = 20             # [s] in contact with no wall seen; < 0: gone, out of the model
-    FADED = 21              # log variance factor of this fading episode; < 0: counted, then
-                            # minus the quiet time [s] before the next may count
-    SEEN = 22               # samples in a row a gone wall's torque was seen
-    HINGE_KW = 23           # [N/m] the contact detector's hinge fit's Kw
-    HINGE_DW = 24           # [N s/m] ... and Dw
-    V1 = 25                 # [m/s] motor 1's velocity (the drives' lag)
-    V2 = 26                 # [rad/s] motor 2's velocity
-    V_SET = 27              # 1: the drives' velocities are set
-    NEG_N = 28              # negative free-motion wall torque samples
-    NEG_MS = 29             # [Nm^2] ... their mean square
-    Q1_CELL = 30            # [m] the pivot position q1_error belongs to (NaN: none yet)
-    PLACE_FREE = 31         # 1: the wall place is the prior's (learnt from the first sample)
-    FADE_N = 32             # samples since this fading episode began
-    RELEARNT = 33           # 1: the wall is one learnt afresh from kw0, dw0
-    LOG_TN = 34             # log of the torque noise's variance factor (learnt)
-    MEAN_W = 35             # the change test's averages over CHANGE_WINDOW: the samples'
-                            # independent shares ...
-    MEAN_RESID = 36         # ... the residual [Nm] so weighted
-    MEAN_TORQUE = 37        # ... the wall torque [Nm] so weighted
-    MEAN_VAR = 38           # ... the estimate's share of its variance [Nm^2]
-    MEAN_RUN = 39           # samples in a row that average was beyond its bound
-    DEPTH_MAX = 40          # [m] deepest into this wall since it was learnt afresh
-    SAMPLES = 41            # samples stepped
-    CONTACT_SAMPLE = 42     # the sample the last found contact's re-run began at
-    PASS = 43               # that contact's second pass: -1 none, 0 waiting, 1 due
-    CONTACT_PLACE_VAR = 44  # [m^2] the place's variance at that contact
-    CONTACT_PLACE_FREE = 45  # its PLACE_FREE at that contact
-    WIDE_N = 46             # samples in a row the average was beyond CHANGE_Z_WIDEN sd
-    QUIET = 47              # [s] in contact it was within it before
-    QUIET_BEFORE = 48       # ... that quiet time when the excursion began
-    PERIOD = 49             # [samples] the readings repeat exactly with (0: none found)
-    PERIOD_SEARCH = 50      # samples since that period was last searched for
+    CHANGES = 14            # wall changes detected so far
+    REWIND = 15             # > 0: a contact found this step; < 0: a change, samples to re-run
+    REC_HEAD = 16           # the sample record's ring: slot written next
+    REC_FILL = 17           # ... samples in it
+    ABSENT = 18             # [s] in contact with no wall seen; < 0: gone, out of the model
+    SEEN = 19               # samples in a row a gone wall's torque was seen
+    HINGE_KW = 20           # [N/m] the contact detector's hinge fit's Kw
+    HINGE_DW = 21           # [N s/m] ... and Dw
+    V1 = 22                 # [m/s] motor 1's velocity (the drives' lag)
+    V2 = 23                 # [rad/s] motor 2's velocity
+    V_SET = 24              # 1: the drives' velocities are set
+    NEG_N = 25              # negative free-motion wall torque samples
+    NEG_MS = 26             # [Nm^2] ... their mean square
+    Q1_CELL = 27            # [m] the pivot position q1_error belongs to (NaN: none yet)
+    PLACE_FREE = 28         # 1: the wall place is the prior's (learnt from the first sample)
+    RELEARNT = 29           # 1: the wall is one learnt afresh from kw0, dw0
+    LOG_TN = 30             # log of the torque noise's variance factor (learnt)
+    DEPTH_MAX = 31          # [m] deepest into this wall since it was learnt afresh
+    SAMPLES = 32            # samples stepped
+    CONTACT_SAMPLE = 33     # the sample the last found contact's re-run began at
+    PASS = 34               # that contact's second pass: -1 none, 0 waiting, 1 due
+    CONTACT_PLACE_VAR = 35  # [m^2] the place's variance at that contact
+    CONTACT_PLACE_FREE = 36  # its PLACE_FREE at that contact
+    PERIOD = 37             # [samples] the readings repeat exactly with (0: none found)
+    PERIOD_SEARCH = 38      # samples since that period was last searched for
+    GLR_CLOCK = 39          # [s] until the change bank's next candidate (glr.py)
+    GLR_NEXT = 40           # ... the bank's slot it takes
+    GLR_ODDS = 41           # log posterior odds of the likeliest jump not yet taken
+    GLR_BEST = 42           # ... its row in the bank (-1: none)
+    GLR_BACK = 43           # samples back to the start of the candidate taken (0: none)
+    GLR_SINCE = 44          # [s] the likeliest jump's odds have been beyond 1
+    UNSEEN = 45             # 1: the wall was not seen since it was learnt afresh (absence)
+    CONTACT_FOUND_AT = 46   # the sample count the last contact was found at
+    CONTACT_FROM_PRIOR = 47  # 1: the state before that contact held the place's prior
 
 
 N_MEM = len(Mem)
+# after the named slots: the change bank (glr.py), GLR_SLOTS candidates of GLR_WIDTH floats
+# (active, d 2, C 3, Phi N_STATES x 2), then a scratch row of N_STATES
+GLR_SLOTS = 12
+GLR_WIDTH = 6 + 2 * N_STATES
+GLR_BANK = N_MEM
+GLR_TMP = GLR_BANK + GLR_SLOTS * GLR_WIDTH
+N_MEM_ALL = GLR_TMP + N_STATES
 
 # the sample record (``new_record``), one row a sample: z (4), u (4: setpoints, velocity
 # errors), ul (update-law inputs), the earlier periods its readings repeat, prior x, prior P

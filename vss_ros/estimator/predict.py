@@ -18,7 +18,7 @@ from vss_ros.estimator.dynamics import (
     SUBSTEP_DAMPING,
     wall_contact,
 )
-from vss_ros.estimator.fading import fade
+from vss_ros.estimator.glr import glr_predict, glr_watch
 from vss_ros.estimator.integrator import integrate
 from vss_ros.estimator.layout import Cfg, Mem, N_STATES, State
 from vss_ros.model import P_DVSA, P_J, P_LEVER
@@ -127,6 +127,7 @@ def ekf_predict(x, P, u, ul, cfg, phys, qc, mem, buf):
     watch_contact(x, P, ul, cfg, phys, mem, buf)
     watch_change(x, P, ul, cfg, phys, mem)
     watch_absence(x, P, ul, cfg, phys, mem)
+    glr_watch(x, P, cfg, mem)
     n = N_STATES
     ts = cfg[Cfg.TS]
     J, dvsa, L = phys[P_J], phys[P_DVSA], phys[P_LEVER]
@@ -141,6 +142,7 @@ def ekf_predict(x, P, u, ul, cfg, phys, qc, mem, buf):
     F = np.eye(n)
     integrate(x, u, cfg, phys, mem[Mem.FOUND] > 0.0, cfg[Cfg.UNILATERAL] > 0.0, nsub, F,
               np.zeros(n), np.empty(4), np.empty(6), np.empty((3, n)))
+    glr_predict(mem, F)
     # wall parameters: update law (frozen out of contact)
     boost_decay = math.exp(-mem[Mem.T_CONTACT] / cfg[Cfg.SCHEDULE_TAU])
     if contact > 0.0:
@@ -150,7 +152,6 @@ def ekf_predict(x, P, u, ul, cfg, phys, qc, mem, buf):
     # the wall force's second-order error, from the prior (before P is propagated)
     vf = bilinear_force_var(P, L) if contact > 0.0 and cfg[Cfg.EXPONENT] == 1.0 else 0.0
     _propagate(P, F, np.empty((n, n)))
-    fade(P, cfg, mem, contact)
     if vf > 0.0:
         # as an acceleration error held over the interval: on r_dot and r
         g = ts * L / J

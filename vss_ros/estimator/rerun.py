@@ -75,13 +75,20 @@ def rerun_changed(x, P, rec, h, back_run, cfg, phys, qc, mem, buf):
     delays before it (at most CHANGE_CANDIDATES): the recorded samples are run again from the
     earliest candidate, the old wall kept up to the candidate and learnt afresh from it, and
     the candidate whose innovations are likeliest wins."""
-    nr = rec.shape[0]
     d = int(math.ceil(cfg[Cfg.SVF_DELAY] / cfg[Cfg.TS]))
     fill = reach(mem, buf)
     hi = min(back_run + 2 * d, fill - 1)
     lo = max(min(back_run - d, hi), 0)
+    rerun_between(x, P, rec, h, hi, lo, cfg, phys, qc, mem, buf)
+
+
+@njit(cache=True)
+def rerun_between(x, P, rec, h, hi, lo, cfg, phys, qc, mem, buf):
+    """``rerun_changed``'s search: the change point among the samples ``hi`` to ``lo``
+    back (at most CHANGE_CANDIDATES of them, then every sample within a stride of the
+    likeliest), the likeliest re-run kept."""
+    nr = rec.shape[0]
     stride = max(1, (hi - lo + CHANGE_CANDIDATES) // CHANGE_CANDIDATES)
-    mem[Mem.RUN] = 0.0
     mem[Mem.SEEN] = 0.0
     mem0, buf0 = mem.copy(), buf.copy()
     k_hi = (h - hi) % nr
@@ -93,11 +100,22 @@ def rerun_changed(x, P, rec, h, back_run, cfg, phys, qc, mem, buf):
         ll = rerun(x, P, rec, h, hi, c, cfg, phys, qc, mem, buf)
         if ll > best_ll:
             best, best_ll = c, ll
+    coarse = best
+    for c in range(min(coarse + stride - 1, hi), max(coarse - stride, lo - 1), -1):
+        if c == coarse:
+            continue
+        mem[:] = mem0
+        buf[:, :] = buf0
+        restore(x, P, rec, k_hi)
+        ll = rerun(x, P, rec, h, hi, c, cfg, phys, qc, mem, buf)
+        if ll > best_ll:
+            best, best_ll = c, ll
     mem[:] = mem0
     buf[:, :] = buf0
     restore(x, P, rec, k_hi)
     rerun(x, P, rec, h, hi, best, cfg, phys, qc, mem, buf)
     mem[Mem.REWIND] = 0.0           # (a detection within the re-run: of samples done now)
+    mem[Mem.GLR_BACK] = 0.0
 
 
 @njit(cache=True)

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from numba import njit
 
-from vss_ros.estimator.change import reset_mean
+from vss_ros.estimator.glr import glr_reset
 from vss_ros.estimator.layout import Cfg, Mem, State
 
 FRESH_RATE_STD = 0.5    # [rad/s] the lever's rate at a fresh start (and a wall's restart)
@@ -14,7 +14,7 @@ FRESH_RATE_STD = 0.5    # [rad/s] the lever's rate at a fresh start (and a wall'
 def restart_wall(x, P, cfg, mem):
     """Learn Kw and Dw afresh (a new or changed wall, or a gone one back: in the model from
     here) as at a fresh start: from kw0, dw0 at their prior widths, cross-covariances
-    cleared, the boost schedule restarted (``Mem.RELEARNT``: not faded at first, ``fade``)."""
+    cleared, the boost schedule restarted (``Mem.RELEARNT``)."""
     mem[Mem.FOUND] = 1.0
     mem[Mem.RELEARNT] = 1.0
     mem[Mem.PASS] = -1.0
@@ -27,10 +27,10 @@ def restart_wall(x, P, cfg, mem):
     P[State.KW, State.KW] = cfg[Cfg.KW0_STD] ** 2
     P[State.DW, State.DW] = cfg[Cfg.DW0_STD] ** 2
     mem[Mem.T_CONTACT] = 0.0
-    mem[Mem.RUN] = 0.0
     mem[Mem.ABSENT] = 0.0
     mem[Mem.SEEN] = 0.0
-    reset_mean(mem)
+    mem[Mem.UNSEEN] = 0.0
+    glr_reset(mem)
     mem[Mem.DEPTH_MAX] = 0.0
 
 

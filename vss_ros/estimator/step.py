@@ -6,10 +6,18 @@ from numba import njit
 import numpy as np
 
 from vss_ros.estimator.dynamics import drive
-from vss_ros.estimator.layout import Mem, N_STATES, R_P, R_REP, R_U, R_UL, R_X, R_Z, State
+from vss_ros.estimator.glr import GLR_SPACING, mix_output
+from vss_ros.estimator.layout import Cfg, Mem, N_STATES, R_P, R_REP, R_U, R_UL, R_X, R_Z, State
 from vss_ros.estimator.predict import ekf_predict
 from vss_ros.estimator.repeats import last_repeats, repeated_wall, repeats
-from vss_ros.estimator.rerun import reach, relinearise, rerun, rerun_changed, restore
+from vss_ros.estimator.rerun import (
+    reach,
+    relinearise,
+    rerun,
+    rerun_between,
+    rerun_changed,
+    restore,
+)
 from vss_ros.estimator.restart import place_wall
 from vss_ros.estimator.update import ekf_update
 from vss_ros.model import P_LEVER
@@ -55,6 +63,7 @@ def ekf_step(x, P, z, u_cmd, ul, cfg, phys, qc, mem, buf, rec, y_out, s_out, x_p
     P_post[:, :] = P
     if m > 0.0:
         repeated_wall(P_post, m)
+    mix_output(x_post, P_post, cfg, mem)
     ekf_predict(x, P, u, ul, cfg, phys, qc, mem, buf)
     rewind = mem[Mem.REWIND]
     if rewind == 0.0 and mem[Mem.PASS] != 1.0:
@@ -64,7 +73,19 @@ def ekf_step(x, P, z, u_cmd, ul, cfg, phys, qc, mem, buf, rec, y_out, s_out, x_p
     nis, nnis = mem[Mem.NIS_SUM], mem[Mem.NIS_N]
     if rewind == 0.0:             # a slow contact's second pass
         relinearise(x, P, rec, h, cfg, phys, qc, mem, buf)
-    elif rewind < 0.0:            # a changed wall: back to where it most likely changed
+    elif rewind < 0.0 and mem[Mem.GLR_BACK] > 0.0:     # a jump in Kw, Dw (glr.py)
+        back = int(mem[Mem.GLR_BACK])
+        mem[Mem.GLR_BACK] = 0.0
+        span = int(round(GLR_SPACING / cfg[Cfg.TS]))
+        top = min(back + span, int(mem[Mem.REC_FILL]) - 1)
+        if mem[Mem.RELEARNT] == 0.0 and mem[Mem.CONTACT_FROM_PRIOR] == 1.0:
+            # the wall the contact fit placed, on states that held the place's prior before
+            # it was found: never from those (Kw learnt afresh with the place that wide
+            # stays at its prior's width, each waiting for the other)
+            top = min(top, max(int(mem[Mem.SAMPLES] - mem[Mem.CONTACT_FOUND_AT]) - 1, 1))
+        rerun_between(x, P, rec, h, top, max(min(back - span, top), 0), cfg, phys, qc, mem,
+                      buf)
+    elif rewind < 0.0:            # a gone wall back: from where it most likely came
         rerun_changed(x, P, rec, h, min(int(-rewind), fill - 1), cfg, phys, qc, mem, buf)
     else:                         # a contact: back to the estimate's r first beyond it
         xw, pxw = x[State.WALL_REST], P[State.WALL_REST, State.WALL_REST]
@@ -75,6 +96,10 @@ def ekf_step(x, P, z, u_cmd, ul, cfg, phys, qc, mem, buf, rec, y_out, s_out, x_p
                 break
             back += 1
         restore(x, P, rec, (h - back) % nr)
+        std = cfg[Cfg.WALL_REST_STD]
+        mem[Mem.CONTACT_FOUND_AT] = mem[Mem.SAMPLES]
+        wide = std > 0.0 and P[State.WALL_REST, State.WALL_REST] >= 0.25 * std * std
+        mem[Mem.CONTACT_FROM_PRIOR] = 1.0 if wide else 0.0
         place_wall(x, P, mem, xw, pxw, mem[Mem.HINGE_KW], mem[Mem.HINGE_DW], cfg)
         mem[Mem.CONTACT_SAMPLE] = mem[Mem.SAMPLES] - 1.0 - back
         mem[Mem.CONTACT_PLACE_VAR] = pxw

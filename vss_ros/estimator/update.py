@@ -15,6 +15,7 @@ import math
 from numba import njit
 import numpy as np
 
+from vss_ros.estimator.glr import glr_reading
 from vss_ros.estimator.kalman import (
     FREEZE_PLACE,
     FREEZE_WALL,
@@ -92,7 +93,9 @@ def _kvsa_reading(x, P, z, cfg, phys, mem, freeze, K):
     R += (cfg[Cfg.KVSA_FLOOR] * (1.0 + abs(km))) ** 2
     _q1_cell(x, P, cfg, mem)
     y = km - x[State.KVSA]
-    return y, pair_update(x, P, State.KVSA, State.Q1_ERROR, dq1, y, R, freeze, K)
+    S = pair_update(x, P, State.KVSA, State.Q1_ERROR, dq1, y, R, freeze, K)
+    glr_reading(mem, State.KVSA, State.Q1_ERROR, dq1, K, y, S)
+    return y, S
 
 
 @njit(cache=True)
@@ -136,23 +139,24 @@ def ekf_update(x, P, z, cfg, phys, mem, y_out, s_out):
         y = z[0] - x[State.R]
         y_out[0] = y
         s_out[0] = scalar_update(x, P, State.R, y, R, freeze, K)
-        if cfg[Cfg.FADE_TIME] > 0.0:
-            mem[Mem.FADE_NIS] += ((y * y / s_out[0] - mem[Mem.FADE_NIS])
-                                  * min(ts / cfg[Cfg.FADE_TIME], 1.0))
+        glr_reading(mem, State.R, State.R, 0.0, K, y, s_out[0])
         # against the reading's own variance: the inflation is its error's persistence
         learn_torque_noise(mem, cfg, y, s_out[0] - R + R0)
     if not math.isnan(z[1]):
         y = z[1] - x[State.Q1]
         y_out[1] = y
         s_out[1] = scalar_update(x, P, State.Q1, y, cfg[Cfg.Q1_STEP] ** 2 / 12.0, freeze, K)
+        glr_reading(mem, State.Q1, State.Q1, 0.0, K, y, s_out[1])
     if not math.isnan(z[2]):
         y = z[2] - x[State.Q2]
         y_out[2] = y
         s_out[2] = scalar_update(x, P, State.Q2, y, cfg[Cfg.Q2_STEP] ** 2 / 12.0, freeze, K)
+        glr_reading(mem, State.Q2, State.Q2, 0.0, K, y, s_out[2])
     if not math.isnan(z[3]) and not math.isinf(cfg[Cfg.R_DOT_NOISE]):
         y = z[3] - x[State.R_DOT]
         y_out[3] = y
         s_out[3] = scalar_update(x, P, State.R_DOT, y, cfg[Cfg.R_DOT_NOISE] ** 2, freeze, K)
+        glr_reading(mem, State.R_DOT, State.R_DOT, 0.0, K, y, s_out[3])
     if cfg[Cfg.USE_KVSA] > 0.0 and not (math.isnan(z[0]) or math.isnan(z[1])
                                         or math.isnan(z[2])):
         y, s = _kvsa_reading(x, P, z, cfg, phys, mem, freeze, K)

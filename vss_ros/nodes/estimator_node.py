@@ -19,10 +19,11 @@ joint_states and its svf message (same stamp) are both in, or, if the svf messag
 come within ``svf_wait_samples`` later samples, without it (the update law and the SVF
 velocity are skipped for that sample; WARN). A joint_states sample missing
 from the grid is a prediction-only step (WARN). No joint_states for ``stale_timeout`` s is an
-ERROR on ``/diagnostics``. A sample also waits (at most ``command_wait_samples`` later samples)
-for the command that acts over its interval to be final. The command used from t(k) to
-t(k+1) is chosen with the same rule as
-the offline replay (``pipeline.command_index``), so a recorded run replays to the same numbers.
+ERROR on ``/diagnostics``; the rig file's wall place taken as exact (``wall_rest_std`` 0)
+that the data reject is a WARN naming the offset (mm), and learnt from then on. A sample
+also waits (at most ``command_wait_samples`` later samples) for the command that acts over
+its interval to be final. The command used from t(k) to t(k+1) is chosen with the same rule
+as the offline replay (``pipeline.command_index``), so a recorded run replays to the same numbers.
 
 Output ``estimate`` (sensor_msgs/JointState): name = ``estimator.STATE_NAMES`` (r, r_dot, q1, q2,
 kvsa, kw, dw, wall_rest, q1_error), position = posterior mean, effort = posterior variance, stamp =
@@ -46,6 +47,7 @@ from std_srvs.srv import SetBool, Trigger
 from vss_ros.alignment import AlignedStep, SampleAligner
 from vss_ros.controller import q1_reference
 from vss_ros.estimator import Estimator, EstimatorConfig, State, STATE_NAMES
+from vss_ros.estimator.disruption import gap_slots
 from vss_ros.nodes.common import (
     accept,
     boolean,
@@ -123,7 +125,8 @@ class EstimatorNode(Node):
         config, svf = self._configs()
         self.est = Estimator(self.rig, config, svf)
         self.grid = GridSvf(StateVariableFilter(svf.wn, svf.a, self.rig.ts,
-                                                channels=len(CHANNELS)))
+                                                channels=len(CHANNELS)),
+                            restart_after=gap_slots(config.disruption_gap, self.rig.ts))
         self.phys = self.rig.physics_array()
         # the command acting over [t(k), t(k+1)) is the last one stamped <= t(k) + the shift
         self.align = SampleAligner(
@@ -232,7 +235,7 @@ class EstimatorNode(Node):
             return
         self.svf_known.update(values)
         self.svf_config = svf
-        self.est.configure(self.est.config, svf)
+        self.est.configure(self.est.given, svf)
         self.get_logger().info(f'following {self.svf_node}: Wn = {svf.wn:g} rad/s, '
                                f'a = {svf.a:g}')
 
@@ -256,6 +259,7 @@ class EstimatorNode(Node):
             self.est.configure(config, svf)
             if self.svf_source == 'internal':
                 self.grid.filter.retune(svf.wn, svf.a)
+            self.grid.restart_after = gap_slots(config.disruption_gap, self.rig.ts)
             changed = ', '.join(f'{p.name}={p.value}' for p in params)
             self.get_logger().info(f'estimator retuned: {changed}')
         for p in params:
@@ -270,7 +274,7 @@ class EstimatorNode(Node):
         self.processed = 0
         self.bad_messages = 0       # unreadable here; the aligner counts those it refuses
         self.window = {'joint_states': 0, 'svf': 0, 'missing_joint_states': 0,
-                       'missing_svf': 0}
+                       'missing_svf': 0, 'disruptions': 0}
         self.last_joint_wall = time.monotonic()
         self.last_svf_wall = time.monotonic()
 
@@ -337,16 +341,24 @@ class EstimatorNode(Node):
 
     # the estimator step -------------------------------------------------------------------
     def _estimate(self, steps: list[AlignedStep]) -> None:
-        """Step the estimator through the aligned ``steps`` (in slot order)."""
+        """Step the estimator through the aligned ``steps`` (in slot order). The missing
+        samples are one warning per call: a throttled log call costs about a millisecond,
+        and one per slot of a re-home's gap (150 to 600 slots) held the composed graph's
+        executor, the controller's and the bridge's callbacks with it, for up to 0.4 s."""
+        missing = []
         for s in steps:
             if s.z is not None:
                 self._step(s.t, s.z, s.u, s.svf)
                 continue
-            self.window['missing_joint_states'] += 1
-            self.get_logger().warn(f'joint_states sample at t={s.t:.3f} s missing: '
-                                   'predict only', throttle_duration_sec=2.0)
+            missing.append(s.t)
             if self.est.initialised:
                 self.est.predict(s.u, NO_UL)
+        if missing:
+            self.window['missing_joint_states'] += len(missing)
+            what = (f'sample at t={missing[0]:.3f} s' if len(missing) == 1 else
+                    f'{len(missing)} samples from t={missing[0]:.3f} s')
+            self.get_logger().warn(f'joint_states {what} missing: predict only',
+                                   throttle_duration_sec=2.0)
 
     def _step(self, t: float, z: np.ndarray, u: np.ndarray, svf: np.ndarray | None) -> None:
         if svf is None:
@@ -358,7 +370,14 @@ class EstimatorNode(Node):
         else:
             zz = np.array([z[0], z[1], z[2], svf[1, 0]])
             ul = wall_torque_rate(svf, self.phys, self.est.config.belt_anticipation)
+        before = self.est.disruptions
         x, P = self.est.step(zz, u, ul)
+        if self.est.disruptions > before:
+            self.window['disruptions'] += 1
+            self.get_logger().warn(
+                f'joint_states resumed after a gap of {self.est.last_gap:.3f} s (a watchdog '
+                'trip or a re-home?): kinematic states and SVF restarted from this sample, '
+                'the wall kept; re-converging')
         self.processed += 1
         self.last_x, self.last_var = x, np.diag(P)
         self.pub.publish(self.write.encode(t, x, self.last_var))
@@ -378,16 +397,27 @@ class EstimatorNode(Node):
             level = DiagnosticStatus.ERROR
             message = (f'stale inputs: {", ".join(stale)} silent for more than {timeout:g} s; '
                        'is the plant or bridge running?')
+        elif w['disruptions'] or self.est.settling:
+            level = DiagnosticStatus.WARN
+            message = (f'disruption: joint_states resumed after a gap of '
+                       f'{self.est.last_gap:.3f} s (a watchdog trip or a re-home?); kinematic '
+                       'states and SVF restarted, the wall kept; re-converging')
         elif w['missing_joint_states'] or w['missing_svf']:
             level = DiagnosticStatus.WARN
             message = (f'{w["missing_joint_states"]} joint_states and {w["missing_svf"]} svf '
                        'messages missing in the last second: predicted only')
+        elif self.est.place_rejected:
+            level = DiagnosticStatus.WARN
+            message = ("the data reject the rig file's wall place (declared exact: "
+                       f'wall_rest_std 0): the wall is {1e3 * self.est.place_offset:+.1f} mm '
+                       'from it; learning it')
         else:
             level, message = DiagnosticStatus.OK, 'estimating'
         values = {'joint_states_rate': w['joint_states'], 'svf_rate': w['svf'],
                   'contact': self.est.contact if self.est.initialised else False,
                   'nis_mean': f'{self.est.nis_mean:.3f}',
-                  'torque_noise': f'{self.est.torque_noise:.4g}', **self.stats}
+                  'torque_noise': f'{self.est.torque_noise:.4g}', **self.stats,
+                  'disruptions': self.est.disruptions}
         if self.svf_source == 'topic':
             values['svf_wn'] = f'{self.svf_config.wn:g}'
             values['svf_damping'] = f'{self.svf_config.a:g}'
@@ -399,6 +429,9 @@ class EstimatorNode(Node):
             values['dw'] = f'{self.last_x[State.DW]:.3f}'
             values['dw_std'] = f'{math.sqrt(max(self.last_var[State.DW], 0.0)):.3f}'
             values['wall_rest'] = f'{self.last_x[State.WALL_REST]:.5f}'
+            values['wall_place_rejected'] = self.est.place_rejected
+            if self.est.place_rejected:
+                values['wall_place_offset_mm'] = f'{1e3 * self.est.place_offset:+.2f}'
             values['wall_starts'] = self.est.wall_starts
             values['periods_repeated'] = self.est.periods_repeated
             values['wall_changes'] = self.est.wall_changes

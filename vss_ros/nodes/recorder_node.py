@@ -1,5 +1,9 @@
 """recorder: record topics to a rosbag2 (MCAP) with ``rosbags``; there is no ``ros2 bag`` here.
 
+The bag survives the recorder being killed: its chunks and ``metadata.yaml`` are flushed
+every ``FLUSH_EVERY`` s (``vss_ros.bag.BagWriter``); ``vss replay`` reads such a bag and
+``vss bag repair`` completes it.
+
 Subscriptions are raw (serialized CDR is written as received, no deserialisation), created
 as soon as a topic of ``topics`` appears in the graph with its type. The bag's log time is
 the receive time; messages keep their own header stamps. The rig is stored in the bag's
@@ -12,7 +16,7 @@ from pathlib import Path
 from rclpy.node import Node
 from rclpy.qos import QoSProfile
 
-from vss_ros.bag import BagWriter, TYPESTORE
+from vss_ros.bag import BagWriter, FLUSH_EVERY, TYPESTORE
 from vss_ros.nodes.common import declare_rig, PIPELINE_QOS, spin_node
 
 DEFAULT_TOPICS = ['/vsa/joint_states', '/vsa/command', '/vsa/ground_truth', '/vsa/svf',
@@ -26,11 +30,14 @@ class RecorderNode(Node):
         out = self.declare_parameter('output', 'vsa_recording').value
         self.topics = list(self.declare_parameter('topics', DEFAULT_TOPICS).value)
         self.path = Path(out)
-        self.writer = BagWriter(self.path, self.rig, {'source': 'vss_ros recorder'})
+        # flushed every FLUSH_EVERY s: a killed recorder leaves a bag readable up to then
+        self.writer = BagWriter(self.path, self.rig, {'source': 'vss_ros recorder'},
+                                flush_every=FLUSH_EVERY)
         self.subs = {}
         self.counts: dict[str, int] = {}
         self.closed = False
         self.create_timer(0.1, self._discover)
+        self.create_timer(FLUSH_EVERY, self._flush)
         self._discover()
         self.get_logger().info(f'recording {self.topics} to {self.path}')
 
@@ -57,6 +64,10 @@ class RecorderNode(Node):
         while time.monotonic() < end and len(self.subs) < len(self.topics):
             self._discover()
             executor.spin_once(timeout_sec=0.05)
+
+    def _flush(self) -> None:
+        if not self.closed:
+            self.writer.flush()
 
     def _write(self, topic: str, msgtype: str, data: bytes) -> None:
         if self.closed:

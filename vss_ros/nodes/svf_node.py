@@ -3,7 +3,9 @@
 Output: sensor_msgs/JointState, name = ``svf.SVF_NAMES`` (r, r_dot, r_ddot, r_dddot, q1, ...),
 position = the values, stamped with the source sample's stamp. A gap in the joint_states
 stamps is filled by holding the last input for the missing samples (as the offline replay
-does), so the filter's timing stays on the sample grid (``svf.GridSvf``). ``wn`` and
+does), so the filter's timing stays on the sample grid (``svf.GridSvf``); after a gap
+longer than the estimator's default ``disruption_gap`` (a watchdog trip, a re-home) it
+restarts at rest on the first sample, as the estimator's own filter. ``wn`` and
 ``svf_damping`` are live.
 """
 from __future__ import annotations
@@ -12,6 +14,8 @@ import numpy as np
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 
+from vss_ros.estimator import EstimatorConfig
+from vss_ros.estimator.disruption import gap_slots
 from vss_ros.nodes.common import (
     accept,
     declare_rig,
@@ -41,7 +45,8 @@ class SvfNode(Node):
                                           self.get_parameter('svf_damping').value,
                                           self.rig.ts, channels=len(CHANNELS))
         self.filter.step(np.zeros(len(CHANNELS)))   # load the compiled kernel before data
-        self.grid = GridSvf(self.filter)
+        self.grid = GridSvf(self.filter, restart_after=gap_slots(
+            EstimatorConfig().disruption_gap, self.rig.ts))
         self.read = JointStateDecoder(CHANNELS)
         self.write = JointStateEncoder(SVF_NAMES)
         self.t0: float | None = None

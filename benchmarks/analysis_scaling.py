@@ -14,7 +14,8 @@ from dataclasses import replace
 import tempfile
 import time
 
-from vss_ros.analysis.analyze import analyze, local_cluster
+from vss_ros.analysis.analyze import analyze
+from vss_ros.analysis.jobs import local_cluster
 from vss_ros.bag import read_recording
 from vss_ros.profiles import Profile
 from vss_ros.rig import load_rig

@@ -18,6 +18,8 @@ import numpy as np
 import pytest
 
 from vss_ros.analysis import analyze as A
+from vss_ros.analysis import output_error as OE
+from vss_ros.analysis.jobs import local_cluster
 from vss_ros.bag import read_recording
 from vss_ros.effects import is_rig_cause
 from vss_ros.rig import load_rig
@@ -39,8 +41,8 @@ def short_model(tmp_path, groups, kw=None, dw=None, duration=6.0):
     rig = load_rig()
     case = hidden.draw(3, rig, cause='out_of_catalogue')   # an eccentric output encoder
     paths = hidden.write_bags(case, rig, tmp_path, duration)
-    exps = [A.prepare(read_recording(p, rig), rig) for p in paths]
-    model = A.OutputErrorModel(rig, exps, kw, dw, groups)
+    exps = [OE.prepare(read_recording(p, rig), rig) for p in paths]
+    model = OE.OutputErrorModel(rig, exps, kw, dw, groups)
     return rig, exps, model
 
 
@@ -49,7 +51,7 @@ def test_a_one_parameter_candidate_on_the_sparse_path_is_fitted(tmp_path):
     sparse path fails below three parameters (IndexError in solve_trust_region_2d)."""
     rig, exps, model = short_model(tmp_path, ['a', 'b', 'c'], kw=1000.0, dw=2.0)
     model.fit_place = False     # the candidate's value alone
-    specs = A._specs(rig, exps)
+    specs = OE.param_specs(rig, exps)
     kw, dw = np.full(3, 1000.0), np.full(3, 2.0)
     fit = model.fit('backlash', specs, kw, dw)
     assert fit.failed == '' and math.isfinite(fit.mse_test) and fit.value is not None
@@ -59,14 +61,14 @@ def test_a_failing_candidate_is_reported_failed_and_the_others_still_fit(tmp_pat
     """A rig value whose range reaches a massless output (J = 0: the simulation is not
     finite) fails with its reason; the other candidates are fitted as before."""
     rig, exps, model = short_model(tmp_path, None)
-    specs = A._specs(rig, exps)
-    specs['rig.output_inertia'] = A.ParamSpec('value', 0.0, 1.0, (0.0,))
+    specs = OE.param_specs(rig, exps)
+    specs['rig.output_inertia'] = OE.ParamSpec('value', 0.0, 1.0, (0.0,))
     nominal = model.fit('none', specs, np.array([1000.0]), np.array([2.0]))
     fits = A._fit_all(model, specs, nominal, workers=1)
     failed = {f.cause: f.failed for f in fits if f.failed}
     assert list(failed) == ['rig.output_inertia'] and failed['rig.output_inertia']
     assert all(math.isfinite(f.mse_test) for f in fits if not f.failed)
-    assert len(fits) == len(A.CANDIDATES)
+    assert len(fits) == len(OE.CANDIDATES)
 
 
 def test_an_uncatalogued_discrepancy_with_known_walls_per_bag_is_answered(tmp_path):
@@ -170,7 +172,7 @@ def test_the_fits_on_a_dask_cluster_give_the_same_answer(tmp_path):
     case = hidden.draw(7001, rig, cause='backlash')
     datas = [read_recording(p, rig) for p in hidden.write_bags(case, rig, tmp_path, 6.0)]
     here = A.analyze(datas, rig, workers=1).to_json()
-    cluster = A.local_cluster(2)
+    cluster = local_cluster(2)
     try:
         assert cluster.scheduler_address.startswith('tcp://127.0.0.1:')
         there = A.analyze(datas, rig, scheduler=cluster.scheduler_address).to_json()

@@ -20,7 +20,8 @@ from pathlib import Path
 import matplotlib
 import numpy as np
 
-from vss_ros.analysis.analyze import _specs, MIN_GAIN, MIN_LR, off_value
+from vss_ros.analysis.analyze import MIN_GAIN, MIN_LR
+from vss_ros.analysis.output_error import off_value, param_specs
 from vss_ros.effects import cause_spec, is_rig_cause
 
 matplotlib.use('Agg')
@@ -450,7 +451,7 @@ def write_report(out_dir, a, j: dict, datas, rig, lines: list[str]) -> Path:
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     step = rig.r_resolution
-    ranges = _specs(rig, a.exps)
+    ranges = param_specs(rig, a.exps)
     residuals = _figure('The residual: what each model leaves of the measured output',
                         *residual_figure(a, rig, out / 'residuals.png'))
     residuals += _rival_section(a, rig, out)

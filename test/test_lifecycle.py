@@ -56,7 +56,11 @@ class Managed:
             ex.add_node(node)
             self.threads.append(threading.Thread(target=self._spin, args=(ex,), daemon=True))
             self.threads[-1].start()
-        assert self.change.wait_for_service(10.0) and self.get.wait_for_service(10.0)
+        # discovery of the services can take seconds on a loaded machine; a bench that
+        # cannot start stops its threads (none left spinning into the next test)
+        if not (self.change.wait_for_service(30.0) and self.get.wait_for_service(30.0)):
+            self.close()
+            raise AssertionError('the lifecycle services were not discovered within 30 s')
 
     def _spin(self, ex):
         while not self.stop.is_set() and self.ctx.ok():
@@ -117,8 +121,9 @@ def managed(tmp_path, device_kind):  # noqa: F811 - the fixture imported above
 
     def make(options=None, params=()):
         dev = Device(device_kind, tmp_path / 'device', options)
+        made.append(dev)
         bench = Managed(dev.link, params)
-        made.extend([bench, dev])
+        made.insert(0, bench)
         return dev, bench
 
     yield make
@@ -216,9 +221,11 @@ def test_shutdown_while_homing_stops_the_drives(managed, device_kind):  # noqa: 
     assert b.state() == 'finalized'
     if dev.core is not None:
         assert not dev.core.enabled and dev.core.homing is not Homing.HOMING
+        time.sleep(0.2)                                   # the drive's lag runs out
         q2 = dev.core.plant.s[1]
         time.sleep(0.3)
-        assert abs(dev.core.plant.s[1] - q2) < 1e-6       # the lever stands still
+        # the lever stands still: homing would have moved it 6e-3 rad in 0.3 s
+        assert abs(dev.core.plant.s[1] - q2) < 1e-5
     else:
         b.wait(lambda: len(dev.stop_delays_ms()) > offs, 2.0, 'the drives switched off')
     assert _port_free(dev.link) and b.joints == []

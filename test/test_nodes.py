@@ -287,8 +287,11 @@ def test_vss_param_sets_gets_and_reports_refusals():
     env = dict(os.environ, PYTHONPATH=str(ROOT))
 
     def vss(*args):
-        return subprocess.run([sys.executable, '-m', 'vss_ros.apps.cli', 'param', *args],
-                              capture_output=True, text=True, env=env, timeout=60)
+        # a fresh process discovers the in-process graph within seconds; more on a loaded
+        # machine (the refusal of a node that is not there has its own short timeout)
+        wait = [] if '--timeout' in args else ['--timeout', '20']
+        return subprocess.run([sys.executable, '-m', 'vss_ros.apps.cli', 'param', *args,
+                               *wait], capture_output=True, text=True, env=env, timeout=90)
     try:
         p = vss('set', '/vsa/estimator', 'alpha_k', '250.0')
         assert p.returncode == 0, p.stderr
@@ -313,8 +316,8 @@ def test_wall_changed_with_vss_param_set_is_tracked_live():
         g.wait_sim(8.0)
         t_before = g.estimates[-1][0]           # the change comes between these two
         p = subprocess.run([sys.executable, '-m', 'vss_ros.apps.cli', 'param', 'set',
-                            '/vsa/plant_sim', 'wall_stiffness', '1000.0'],
-                           capture_output=True, text=True, env=env, timeout=60)
+                            '/vsa/plant_sim', 'wall_stiffness', '1000.0', '--timeout', '20'],
+                           capture_output=True, text=True, env=env, timeout=90)
         assert p.returncode == 0, p.stderr
         t_change = g.estimates[-1][0]
         t, kw = g.kw()

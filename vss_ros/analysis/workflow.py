@@ -68,6 +68,20 @@ def final_kw(datas, rig, cfg: EstimatorConfig, sd: bool = False):
     return (out, sds) if sd else out
 
 
+PLACE_HELD = 1e-6   # [m] the extended estimator's wall place: held where the model has it
+
+
+def extended_kw(a: Analysis, datas, rig: Rig) -> list[float]:
+    """Kw [N/m] of the estimator running the extended model as the analysis fitted it: the
+    named effects and rig values, and the wall's place of each recording where the model has
+    it, held there (a width of ``PLACE_HELD``, no random walk). Not learnt again nor tested:
+    a cause and the place can trade off on the data (a play and a wall place both shift the
+    torque in contact), and the analysis has already decided between them."""
+    cfg = extended_config(a).replace(wall_rest_std=PLACE_HELD, wall_rest_noise=0.0)
+    ext = extended_rig(a, rig)
+    return [final_kw([d], ext.replace(wall_rest=x), cfg)[0] for d, x in zip(datas, a.places)]
+
+
 def kw_disagrees(kws, sds, wall_stiffness, n: int) -> bool:
     """Whether the estimator's Kw with the rig file misses a known wall stiffness: the sum
     over the (independent) recordings of ((Kw - known) / sd)^2 beyond chi-square's 95 %
@@ -192,8 +206,8 @@ def analyze_bags(paths, rig, wall_stiffness=None, wall_damping=None,
                            'say which with --wall-groups (or --wall-stiffness per bag)')
     a.kw_nominal = kw_nominal
     a.kw_simulated = simulated_kw(a, datas, rig, EstimatorConfig())
-    a.kw_extended = (final_kw(datas, extended_rig(a, rig), extended_config(a))
-                     if a.cause not in ('none', 'unexplained') else list(kw_nominal))
+    a.kw_extended = (extended_kw(a, datas, rig) if a.cause not in ('none', 'unexplained')
+                     else list(kw_nominal))
     j = a.to_json()
     j['wall_time_s'] = round(time.time() - t0, 2)
     return a, j, datas

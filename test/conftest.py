@@ -1,5 +1,6 @@
 """Test setup: DDS stays on this machine with a domain of its own per run; the
 ``vss`` command as a user runs it."""
+import itertools
 import os
 from pathlib import Path
 import random
@@ -30,6 +31,29 @@ def vss(*args, check=True):
 # with ``pytestmark``; those listed here, which do not import pytest, are marked by name.
 KINDS = ('ros', 'device', 'accuracy')
 MODULE_KINDS = {'test_reference_plant.py': ('accuracy',)}
+
+
+# A domain of its own for every ROS test, in turn from the run's: on loopback Fast DDS sends
+# its discovery to the first few participant ports of a domain, so participants left over by
+# an earlier test (a failed one's) take those ports and two new processes no longer find each
+# other. Domains 1..101 are the ones whose ports stay below the ephemeral range.
+DOMAINS = 101
+_domains = itertools.count(int(os.environ['ROS_DOMAIN_ID']))
+
+
+@pytest.fixture(autouse=True)
+def ros_domain(request):
+    """``ROS_DOMAIN_ID`` for a test marked ros or device (its processes inherit it)."""
+    if not any(request.node.get_closest_marker(k) for k in ('ros', 'device')):
+        yield None
+        return
+    before = os.environ['ROS_DOMAIN_ID']
+    domain = str(1 + next(_domains) % DOMAINS)
+    os.environ['ROS_DOMAIN_ID'] = domain
+    try:
+        yield int(domain)
+    finally:
+        os.environ['ROS_DOMAIN_ID'] = before
 
 
 @pytest.hookimpl(tryfirst=True)   # before ``-m`` selects

@@ -328,10 +328,13 @@ def test_setpoints_clamp_saturate_and_echo_the_command(wire):
         time.sleep(0.05)
         got = [s for s in wire.quiet(0.1) if s.type == SAMPLE]
         assert got and not any(status(s) & SATURATED for s in got)
-        seq, _ = f['last']
         wire.mark()
         s = wire.expect(SAMPLE)
-        assert (seq - s.fields[5]) & 0xFFFF <= 3       # echoes a recent command
+        seq, _ = f['last']
+        # echoes a recent command: at most 3 behind the last the feeder sent (or the one it
+        # is sending: its sequence is noted once the frame is written)
+        behind = ((seq - s.fields[5] + 0x8000) & 0xFFFF) - 0x8000
+        assert -1 <= behind <= 3, (seq, s.fields[5])
 
 
 # section 6: watchdog ---------------------------------------------------------------------

@@ -162,22 +162,30 @@ class _Wire:
         raise RuntimeError('the device did not answer as expected')
 
 
+def _configured(ser, watchdog_ms: int, rate: int) -> _Wire:
+    """A wire to a device that has answered HELLO (it may still be starting: up to 60 s) and
+    acknowledged its configuration (``watchdog_ms`` [ms], ``rate`` [Hz])."""
+    from vss_ros.protocol import Config, ConfigAck, Hello, HelloRequest
+    w = _Wire(ser)
+    for _ in range(120):
+        w.send(HelloRequest())
+        try:
+            w.until(lambda b: isinstance(b, Hello), 0.5)
+            break
+        except RuntimeError:
+            continue
+    w.send(Config(1, 16, watchdog_ms, rate))
+    w.until(lambda b: isinstance(b, ConfigAck))
+    return w
+
+
 def watchdog_trips(kind: str, watchdog_ms: int, n: int, rate: int = 200) -> tuple:
     """n trips: (device ms from the echo, host ms from the last command), each (min, max)."""
-    from vss_ros.protocol import Command, Config, ConfigAck, Enable, Hello, HelloRequest, Status
+    from vss_ros.protocol import Command, Enable, Status
     tmp = Path(tempfile.mkdtemp())
     proc, ser = _device(kind, tmp)
     try:
-        w = _Wire(ser)
-        for _ in range(120):
-            w.send(HelloRequest())
-            try:
-                w.until(lambda b: isinstance(b, Hello), 0.5)
-                break
-            except RuntimeError:
-                continue
-        w.send(Config(1, 16, watchdog_ms, rate))
-        w.until(lambda b: isinstance(b, ConfigAck))
+        w = _configured(ser, watchdog_ms, rate)
         dev, host = [], []
         for _ in range(n):
             w.send(Enable(1))
@@ -198,20 +206,10 @@ def watchdog_trips(kind: str, watchdog_ms: int, n: int, rate: int = 200) -> tupl
 
 def delivered_rate(kind: str, rate: int, baud: int, seconds: float = 5.0) -> tuple:
     """(samples/s by arrival, by device time, lost by sequence) at ``rate`` over ``baud``."""
-    from vss_ros.protocol import Config, ConfigAck, Hello, HelloRequest
     tmp = Path(tempfile.mkdtemp())
     proc, ser = _device(kind, tmp, baud)
     try:
-        w = _Wire(ser)
-        for _ in range(120):
-            w.send(HelloRequest())
-            try:
-                w.until(lambda b: isinstance(b, Hello), 0.5)
-                break
-            except RuntimeError:
-                continue
-        w.send(Config(1, 16, 80, rate))
-        w.until(lambda b: isinstance(b, ConfigAck))
+        w = _configured(ser, 80, rate)
         got = []
         end = time.monotonic() + seconds
         while time.monotonic() < end:

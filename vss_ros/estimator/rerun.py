@@ -83,6 +83,16 @@ def rerun_changed(x, P, rec, h, back_run, cfg, phys, qc, mem, buf):
 
 
 @njit(cache=True)
+def _rerun_from(x, P, rec, h, hi, c, cfg, phys, qc, mem, buf, mem0, buf0, k_hi):
+    """``rerun`` with the change at ``c`` samples back, from the memory, buffers and filter
+    state saved before the search (``mem0``, ``buf0``, record ``k_hi``); its log-likelihood."""
+    mem[:] = mem0
+    buf[:, :] = buf0
+    restore(x, P, rec, k_hi)
+    return rerun(x, P, rec, h, hi, c, cfg, phys, qc, mem, buf)
+
+
+@njit(cache=True)
 def rerun_between(x, P, rec, h, hi, lo, cfg, phys, qc, mem, buf):
     """``rerun_changed``'s search: the change point among the samples ``hi`` to ``lo``
     back (at most CHANGE_CANDIDATES of them, then every sample within a stride of the
@@ -94,26 +104,17 @@ def rerun_between(x, P, rec, h, hi, lo, cfg, phys, qc, mem, buf):
     k_hi = (h - hi) % nr
     best, best_ll = hi, -math.inf
     for c in range(hi, lo - 1, -stride):
-        mem[:] = mem0
-        buf[:, :] = buf0
-        restore(x, P, rec, k_hi)
-        ll = rerun(x, P, rec, h, hi, c, cfg, phys, qc, mem, buf)
+        ll = _rerun_from(x, P, rec, h, hi, c, cfg, phys, qc, mem, buf, mem0, buf0, k_hi)
         if ll > best_ll:
             best, best_ll = c, ll
     coarse = best
     for c in range(min(coarse + stride - 1, hi), max(coarse - stride, lo - 1), -1):
         if c == coarse:
             continue
-        mem[:] = mem0
-        buf[:, :] = buf0
-        restore(x, P, rec, k_hi)
-        ll = rerun(x, P, rec, h, hi, c, cfg, phys, qc, mem, buf)
+        ll = _rerun_from(x, P, rec, h, hi, c, cfg, phys, qc, mem, buf, mem0, buf0, k_hi)
         if ll > best_ll:
             best, best_ll = c, ll
-    mem[:] = mem0
-    buf[:, :] = buf0
-    restore(x, P, rec, k_hi)
-    rerun(x, P, rec, h, hi, best, cfg, phys, qc, mem, buf)
+    _rerun_from(x, P, rec, h, hi, best, cfg, phys, qc, mem, buf, mem0, buf0, k_hi)
     mem[Mem.REWIND] = 0.0           # (a detection within the re-run: of samples done now)
     mem[Mem.GLR_BACK] = 0.0
 

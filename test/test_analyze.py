@@ -151,3 +151,27 @@ def test_recordings_of_different_walls_name_the_cause_of_either_group(tmp_path):
     known, _ = vss_analyze(bags, tmp_path / 'known.json', '--wall-stiffness', '1000,1000,200')
     assert known['cause'] == 'backlash'
     assert known['gain']['kw_error_extended'] < 0.5 * known['gain']['kw_error_nominal']
+
+
+def test_the_motor_encoders_quantisation_is_not_taken_for_a_belt_damping(tmp_path):
+    """Clean 14-bit recordings: the measured q1, q2 drive the model's lightly damped output
+    mode, which adds their quantisation to its residual (a few % of the floor); a belt
+    damping lowers that share without explaining anything, and was named (LR 508). Scored
+    net of each model's share, the answer is none."""
+    from vss_ros.analysis.output_error import OutputErrorModel, prepare
+    from vss_ros.bag import read_recording
+    rig_file = config_path('vsaut2_14bit.yaml')
+    rig = load_rig(rig_file)
+    case = draw(5000, rig, cause='none')
+    bags = write_bags(case, rig, tmp_path, duration=20.0)
+    model = OutputErrorModel(rig, [prepare(read_recording(b, rig), rig) for b in bags])
+    kw, dw = case.wall.stiffness, case.wall.damping
+    share = model.input_noise({}, kw, dw) * 12.0
+    assert 0.02 < share < 0.15
+    assert model.input_noise({'belt_damping': 4.0}, kw, dw) * 12.0 < 0.7 * share
+    # the right model's held-out error is the floor plus its share
+    raw = model.mse({}, kw, dw, 'test') * 12.0
+    assert raw - share == pytest.approx(1.0, abs=0.02) and raw > 1.02
+    j, _ = vss_analyze(bags, tmp_path / 'out.json', rig=rig_file)
+    assert j['cause'] == 'none', j['notes']
+    assert any('quantisation of the motor encoders' in n for n in j['notes'])

@@ -63,6 +63,7 @@ MIN_GAIN = 0.04      # held-out MSE reduction a cause must bring
 MIN_LR = 12.0        # likelihood-ratio statistic (effective samples) a cause must reach
 FLOOR_RATIO = 1.30   # nominal MSE / quantisation floor below which the nominal model is fine
 LEFT_FRACTION = 0.35  # excess left by the best cause above which the data are unexplained
+INPUT_NOTE = 0.01    # input quantisation's share of the floor from which a note says it
 
 
 @dataclass
@@ -262,6 +263,11 @@ def _analyze(model, exps, rig, specs, kw0, dw0, floor, second_cause, workers,
     w = _weights(nominal, cands, n_eff)
     notes = [f'the fit of {c} failed ({why}); the other causes decide'
              for c, why in failed.items()]
+    share = model.input_noise(nominal.mix, nominal.kw, nominal.dw, nominal.xw) / floor
+    if share >= INPUT_NOTE:
+        notes.append(f'the quantisation of the motor encoders, driving the model, adds '
+                     f'{share:.3f} x the floor to its residual; every held-out error here is '
+                     'net of it')
     if not good:
         notes.append('every candidate fit failed: the nominal model alone is reported')
         model.finish(nominal)

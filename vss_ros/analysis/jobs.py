@@ -21,7 +21,7 @@ def run_job(model: OutputErrorModel, specs: dict, job: tuple) -> Fit:
     try:
         mix, kw, dw, xw = model.fit_mix(dict(what), specs, kw, dw, 'train', xw0=xw)
         mse_train = model.mse(mix, kw, dw, 'train', xw)
-        mse_test = model.mse(mix, kw, dw, 'test', xw)
+        mse_test = model.score(mix, kw, dw, xw)
         if not math.isfinite(mse_test):
             raise FloatingPointError('the simulated output is not finite')
     except Exception as exc:   # noqa: BLE001 - a failed pair is not a cause

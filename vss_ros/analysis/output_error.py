@@ -79,6 +79,8 @@ RIG_INDEX = {'rig.spring_stiffness': P_K, 'rig.pivot_travel': P_L, 'rig.output_i
              'rig.lever_length': P_LEVER}
 PLACE_SIGMAS = 3.0   # the wall's place is fitted within this many rig.wall_rest_std
 FIT_TOL = 1e-5      # least squares' relative tolerances (cost and step)
+INPUT_DRAWS = 4     # dithered simulations behind a model's input-quantisation share
+INPUT_SEED = 20071  # their fixed draws: the same for every candidate, wherever it runs
 
 
 def off_value(cause: str) -> float:
@@ -147,7 +149,7 @@ class Fit:
     kw: np.ndarray       # of each wall group [N/m]
     dw: np.ndarray       # [N s/m]
     mse_train: float
-    mse_test: float
+    mse_test: float      # held-out, net of the input quantisation (``score``)
     mse_all: float = math.nan
     residuals: list = field(default_factory=list)
     simulated: list = field(default_factory=list)
@@ -198,6 +200,12 @@ class OutputErrorModel:
         # the prior's residual per sigma, in encoder steps: sqrt(floor x samples per
         # effective sample) (``set_prior_weight``), so that it weighs as the likelihood does
         self.prior_weight = math.sqrt(1.0 / 12.0)
+        # a further quantisation error of the motor encoders, uniform over one step, per
+        # draw and recording (``input_noise``)
+        rng = np.random.default_rng(INPUT_SEED)
+        self.dither = [[(rng.uniform(-0.5, 0.5, e.q1.size) * rig.q1_resolution,
+                         rng.uniform(-0.5, 0.5, e.q2.size) * rig.q2_resolution)
+                        for e in exps] for _ in range(INPUT_DRAWS)]
 
     def per_group(self, values, what: str) -> np.ndarray | None:
         """One value, or one per recording (equal within a wall group), as one per group."""
@@ -258,7 +266,9 @@ class OutputErrorModel:
         mix = {} if cause == 'none' or value is None else {cause: value}
         return self.simulate_mix(mix, kw, dw, xw)
 
-    def simulate_mix(self, mix: dict, kw, dw, xw=None) -> list[np.ndarray]:
+    def simulate_mix(self, mix: dict, kw, dw, xw=None, dither=None) -> list[np.ndarray]:
+        """The simulated readings of each recording [rad]; ``dither``: (dq1, dq2) per
+        recording added to the measured motor positions."""
         if xw is None and PLACE in mix:
             xw = np.full(self.ng, float(mix[PLACE]))
         eff = self.effects(mix).array()
@@ -270,9 +280,12 @@ class OutputErrorModel:
             kw = self._hc_kw(kw, mix['hunt_crossley'])
         w = self.walls(kw, dw, xw)
         out = []
-        for e, g in zip(self.exps, self.gid):
+        for i, (e, g) in enumerate(zip(self.exps, self.gid)):
             r0 = e.r[np.flatnonzero(~np.isnan(e.r))[0]]
-            out.append(output_response(e.q1, e.q2, r0, self.rig.ts, self.sub, p, eff,
+            q1, q2 = e.q1, e.q2
+            if dither is not None:
+                q1, q2 = q1 + dither[i][0], q2 + dither[i][1]
+            out.append(output_response(q1, q2, r0, self.rig.ts, self.sub, p, eff,
                                        w[g].copy()))
         return out
 
@@ -294,6 +307,31 @@ class OutputErrorModel:
 
     def mse(self, mix: dict, kw, dw, which: str, xw=None) -> float:
         return float(np.mean(self.residuals_mix(mix, kw, dw, which, xw) ** 2))
+
+    def input_noise(self, mix: dict, kw, dw, xw=None, which: str = 'test') -> float:
+        """Mean square [steps^2] that the motor encoders' quantisation adds to this model's
+        residual: the model's output with q1, q2 dithered by a further error of their own
+        distribution (uniform over one step), minus without, over fixed draws.
+
+        The measured inputs carry that error already, so the residual of a right model is
+        the floor plus this share. The output's lightly damped mode amplifies it (about 5 %
+        of the floor at 14 bit), and a cause that damps the mode (belt damping) lowers it
+        without explaining anything: an errors-in-variables bias (Soderstrom, Automatica 43,
+        2007). Candidates are scored net of it (``score``).
+        """
+        base = self.simulate_mix(mix, kw, dw, xw)
+        total, count = 0.0, 0
+        for dither in self.dither:
+            for e, s0, s1 in zip(self.exps, base, self.simulate_mix(mix, kw, dw, xw, dither)):
+                m = self.mask(e, which)
+                total += float(np.sum(((s1[m] - s0[m]) / self.step) ** 2))
+                count += int(m.sum())
+        return total / max(count, 1)
+
+    def score(self, mix: dict, kw, dw, xw=None) -> float:
+        """Held-out mean square error [steps^2] net of the input quantisation's share
+        (``input_noise``): what the model leaves beyond the sensors' noise, plus the floor."""
+        return self.mse(mix, kw, dw, 'test', xw) - self.input_noise(mix, kw, dw, xw)
 
     def fit(self, cause: str, specs: dict, kw0, dw0, xw0=None) -> Fit:
         """Fit one cause (or the nominal model, ``cause='none'``) with the wall on the fit
@@ -341,7 +379,7 @@ class OutputErrorModel:
             if mse_off <= mse * (1.0 + FIT_TOL):
                 mse, mix = mse_off, {cause: off}
         return Fit(cause=cause, value=mix.get(cause), kw=kw, dw=dw, mse_train=mse,
-                   mse_test=self.mse(mix, kw, dw, 'test', xw), xw=xw)
+                   mse_test=self.score(mix, kw, dw, xw), xw=xw)
 
     def layout(self, names: list[str], specs: dict, kw, dw, xw):
         """The fit vector's start and bounds: the causes' values, then the unknown walls'

@@ -263,7 +263,7 @@ def _analyze(model, exps, rig, specs, kw0, dw0, floor, second_cause, workers,
     w = _weights(nominal, cands, n_eff)
     notes = [f'the fit of {c} failed ({why}); the other causes decide'
              for c, why in failed.items()]
-    share = model.input_noise(nominal.mix, nominal.kw, nominal.dw, nominal.xw) / floor
+    share = nominal.input_share / floor
     if share >= INPUT_NOTE:
         notes.append(f'the quantisation of the motor encoders, driving the model, adds '
                      f'{share:.3f} x the floor to its residual; every held-out error here is '
@@ -437,7 +437,7 @@ def _refit_all(model: OutputErrorModel, specs, fit: Fit) -> Fit:
                                     xw0=fit.xw)
     value = mix.pop(fit.cause)
     return Fit(cause=fit.cause, value=value, kw=kw, dw=dw, mse_train=fit.mse_train,
-               mse_test=fit.mse_test, second=mix, xw=xw)
+               mse_test=fit.mse_test, second=mix, xw=xw, input_share=fit.input_share)
 
 
 def _best_pair(model: OutputErrorModel, specs, fits: list[Fit], workers=None,

@@ -21,7 +21,7 @@ def run_job(model: OutputErrorModel, specs: dict, job: tuple) -> Fit:
     try:
         mix, kw, dw, xw = model.fit_mix(dict(what), specs, kw, dw, 'train', xw0=xw)
         mse_train = model.mse(mix, kw, dw, 'train', xw)
-        mse_test = model.score(mix, kw, dw, xw)
+        mse_test, share = model.score(mix, kw, dw, xw)
         if not math.isfinite(mse_test):
             raise FloatingPointError('the simulated output is not finite')
     except Exception as exc:   # noqa: BLE001 - a failed pair is not a cause
@@ -29,7 +29,7 @@ def run_job(model: OutputErrorModel, specs: dict, job: tuple) -> Fit:
                    mse_test=math.inf, xw=xw, failed=f'{type(exc).__name__}: {exc}'[:200])
     value = mix.pop(main)
     return Fit(cause=main, value=value, kw=kw, dw=dw, mse_train=mse_train, mse_test=mse_test,
-               second=mix, xw=xw)
+               second=mix, xw=xw, input_share=share)
 
 
 _POOL_STATE: dict = {}

@@ -156,6 +156,7 @@ class Fit:
     second: dict = field(default_factory=dict)   # further causes {name: value}
     xw: np.ndarray | None = None
     failed: str = ''
+    input_share: float = 0.0   # the input quantisation's share taken off mse_test
 
     @property
     def mix(self) -> dict:
@@ -297,8 +298,11 @@ class OutputErrorModel:
         mix = {} if cause == 'none' or value is None else {cause: value}
         return self.residuals_mix(mix, kw, dw, which, xw)
 
-    def residuals_mix(self, mix: dict, kw, dw, which: str, xw=None) -> np.ndarray:
-        sims = self.simulate_mix(mix, kw, dw, xw)
+    def residuals_mix(self, mix: dict, kw, dw, which: str, xw=None,
+                      sims: list | None = None) -> np.ndarray:
+        """Measured minus simulated readings [steps] of the ``which`` samples (``sims``:
+        the simulated readings, when simulated already)."""
+        sims = self.simulate_mix(mix, kw, dw, xw) if sims is None else sims
         parts = []
         for e, s in zip(self.exps, sims):
             m = self.mask(e, which)
@@ -308,10 +312,12 @@ class OutputErrorModel:
     def mse(self, mix: dict, kw, dw, which: str, xw=None) -> float:
         return float(np.mean(self.residuals_mix(mix, kw, dw, which, xw) ** 2))
 
-    def input_noise(self, mix: dict, kw, dw, xw=None, which: str = 'test') -> float:
+    def input_noise(self, mix: dict, kw, dw, xw=None, which: str = 'test',
+                    base: list | None = None) -> float:
         """Mean square [steps^2] that the motor encoders' quantisation adds to this model's
         residual: the model's output with q1, q2 dithered by a further error of their own
-        distribution (uniform over one step), minus without, over fixed draws.
+        distribution (uniform over one step), minus without (``base``: that output, when
+        simulated already), over fixed draws.
 
         The measured inputs carry that error already, so the residual of a right model is
         the floor plus this share. The output's lightly damped mode amplifies it (about 5 %
@@ -319,7 +325,7 @@ class OutputErrorModel:
         without explaining anything: an errors-in-variables bias (Soderstrom, Automatica 43,
         2007). Candidates are scored net of it (``score``).
         """
-        base = self.simulate_mix(mix, kw, dw, xw)
+        base = self.simulate_mix(mix, kw, dw, xw) if base is None else base
         total, count = 0.0, 0
         for dither in self.dither:
             for e, s0, s1 in zip(self.exps, base, self.simulate_mix(mix, kw, dw, xw, dither)):
@@ -328,10 +334,14 @@ class OutputErrorModel:
                 count += int(m.sum())
         return total / max(count, 1)
 
-    def score(self, mix: dict, kw, dw, xw=None) -> float:
-        """Held-out mean square error [steps^2] net of the input quantisation's share
-        (``input_noise``): what the model leaves beyond the sensors' noise, plus the floor."""
-        return self.mse(mix, kw, dw, 'test', xw) - self.input_noise(mix, kw, dw, xw)
+    def score(self, mix: dict, kw, dw, xw=None) -> tuple[float, float]:
+        """(held-out mean square error net of the input quantisation's share, that share)
+        [steps^2] (``input_noise``): what the model leaves beyond the sensors' noise, plus
+        the floor."""
+        sims = self.simulate_mix(mix, kw, dw, xw)
+        raw = float(np.mean(self.residuals_mix(mix, kw, dw, 'test', xw, sims) ** 2))
+        share = self.input_noise(mix, kw, dw, xw, base=sims)
+        return raw - share, share
 
     def fit(self, cause: str, specs: dict, kw0, dw0, xw0=None) -> Fit:
         """Fit one cause (or the nominal model, ``cause='none'``) with the wall on the fit
@@ -378,8 +388,9 @@ class OutputErrorModel:
             mse_off = self.mse({cause: off}, kw, dw, 'train', xw)
             if mse_off <= mse * (1.0 + FIT_TOL):
                 mse, mix = mse_off, {cause: off}
+        mse_test, share = self.score(mix, kw, dw, xw)
         return Fit(cause=cause, value=mix.get(cause), kw=kw, dw=dw, mse_train=mse,
-                   mse_test=self.score(mix, kw, dw, xw), xw=xw)
+                   mse_test=mse_test, xw=xw, input_share=share)
 
     def layout(self, names: list[str], specs: dict, kw, dw, xw):
         """The fit vector's start and bounds: the causes' values, then the unknown walls'

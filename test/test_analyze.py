@@ -11,6 +11,7 @@ from pathlib import Path
 import subprocess
 import sys
 
+import numpy as np
 import pytest
 
 from vss_ros.rig import config_path, load_rig
@@ -175,3 +176,29 @@ def test_the_motor_encoders_quantisation_is_not_taken_for_a_belt_damping(tmp_pat
     j, _ = vss_analyze(bags, tmp_path / 'out.json', rig=rig_file)
     assert j['cause'] == 'none', j['notes']
     assert any('quantisation of the motor encoders' in n for n in j['notes'])
+
+
+def test_a_cause_that_only_mimics_an_uncatalogued_error_is_not_named(tmp_path):
+    """An eccentric output encoder on one sine at 14 bit (outside the catalogue): a spring
+    constant with a Hunt-Crossley wall brings the held-out error near the floor (1.19 x),
+    but leaves a slow, repeatable error a right model does not; a right model (the clean
+    case, its true wall) leaves none. The answer is unexplained, saying what is left."""
+    from vss_ros.analysis.output_error import Fit, OutputErrorModel, prepare
+    from vss_ros.bag import read_recording
+    rig_file = config_path('vsaut2_14bit.yaml')
+    rig = load_rig(rig_file)
+    clean = draw(5000, rig, cause='none')
+    (tmp_path / 'clean').mkdir()
+    (tmp_path / 'ecc').mkdir()
+    bags = write_bags(clean, rig, tmp_path / 'clean', duration=20.0)
+    model = OutputErrorModel(rig, [prepare(read_recording(b, rig), rig) for b in bags])
+    right = Fit(cause='none', value=None, kw=np.array([clean.wall.stiffness]),
+                dw=np.array([clean.wall.damping]), mse_train=0.0, mse_test=0.0)
+    slow, z = model.systematic(right)
+    assert abs(slow) * 12.0 < 0.03 and z < 5.0, (slow * 12.0, z)
+    case = draw(5007, rig, cause='out_of_catalogue')
+    assert case.cause == 'out_of_catalogue'
+    bags = write_bags(case, rig, tmp_path / 'ecc', duration=20.0)
+    j, _ = vss_analyze(bags, tmp_path / 'out.json', rig=rig_file)
+    assert j['cause'] == 'unexplained', (j['cause'], j['notes'])
+    assert any('slow error' in n for n in j['notes']), j['notes']

@@ -53,6 +53,7 @@ from vss_ros.analysis.output_error import (
     param_specs,
     PLACE,
     prepare,
+    SYSTEMATIC_WINDOW,
 )
 from vss_ros.bag import BagData
 from vss_ros.effects import is_rig_cause
@@ -64,6 +65,8 @@ MIN_LR = 12.0        # likelihood-ratio statistic (effective samples) a cause mu
 FLOOR_RATIO = 1.30   # nominal MSE / quantisation floor below which the nominal model is fine
 LEFT_FRACTION = 0.35  # excess left by the best cause above which the data are unexplained
 INPUT_NOTE = 0.01    # input quantisation's share of the floor from which a note says it
+SYSTEMATIC = 0.10    # slow residual (x the floor) beyond which a cause does not explain the data
+SYSTEMATIC_Z = 5.0   # ... when that far beyond the quantisation's (standard errors)
 
 
 @dataclass
@@ -308,10 +311,20 @@ def _analyze(model, exps, rig, specs, kw0, dw0, floor, second_cause, workers,
             notes.append(f'nominal error {ratio_nom:.2f} x the floor, but no candidate '
                          'improves the held-out error significantly')
         else:
-            cause = best_fit.cause
+            cause, ext = best_fit.cause, best_fit
             conf = best['score'] / (best['score'] + w[0] + sum(c['score'] for c in cands[1:]))
             conf = float(conf * min(1.0, (1.0 - left) / (1.0 - LEFT_FRACTION)))
-            ext = best_fit
+            slow, z = model.systematic(best_fit)
+            if slow > SYSTEMATIC * floor and z > SYSTEMATIC_Z:
+                # near the floor in all, but what it leaves is slow and repeatable: the
+                # candidate mimics an error it does not have (an eccentric output encoder
+                # fitted by a spring constant with a Hunt-Crossley wall to 1.19 x the floor)
+                cause, conf = 'unexplained', float(min(1.0, slow / floor / (2 * SYSTEMATIC)))
+                notes.append(f'the best candidate ({_mix_name(best_fit)}) brings the held-out '
+                             f'error to {ratio_best:.2f} x the floor, but leaves a slow error '
+                             f'of {slow / floor:.2f} x the floor over '
+                             f'{SYSTEMATIC_WINDOW:g} s windows ({z:.0f} standard errors beyond '
+                             "the quantisation's): no catalogued cause explains it")
     model.finish(nominal)
     rival, similar, corr = None, [], {}
     if cause not in ('none', 'unexplained'):
@@ -371,6 +384,11 @@ def _analyze(model, exps, rig, specs, kw0, dw0, floor, second_cause, workers,
                    notes, found, indistinguishable=similar,
                    next_experiment=next_experiment(similar), rival=rival, correlations=corr,
                    failed=failed)
+
+
+def _mix_name(fit: Fit) -> str:
+    """The causes of a fit, the main one first (``belt_damping with backlash``)."""
+    return ' with '.join([fit.cause, *fit.second])
 
 
 def _significant(c: dict, lr_only: bool = False) -> bool:

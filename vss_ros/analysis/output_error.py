@@ -26,6 +26,7 @@ PLACE = 'rig.wall_rest'   # the wall's place: fitted (per wall group) only by th
 BLOCK = 2.0          # [s] interleaved fit / held-out blocks
 SETTLE = 1.0         # [s] start-up transient left out
 SUBSTEP_10BIT = 1.25e-3  # [s] output-simulation step at 10 bit; finer for finer encoders
+SYSTEMATIC_WINDOW = 0.1  # [s] a residual's mean over this long is its systematic part
 
 
 @dataclass
@@ -342,6 +343,55 @@ class OutputErrorModel:
         raw = float(np.mean(self.residuals_mix(mix, kw, dw, 'test', xw, sims) ** 2))
         share = self.input_noise(mix, kw, dw, xw, base=sims)
         return raw - share, share
+
+    def systematic(self, fit: Fit) -> tuple[float, float]:
+        """(power [steps^2], z) of the fit's held-out residual that persists over
+        ``SYSTEMATIC_WINDOW``, beyond what the sensors' quantisation alone leaves there.
+
+        The residual's mean square over windows (its slow part) is compared with the same of
+        the residual the model would leave if it were right: its own output with q1, q2
+        dithered (``input_noise``'s draws) read by an encoder of the measured r's grid,
+        minus its output. A right model leaves a few % of the floor (the fit's own error);
+        a model that mimics an uncatalogued error leaves a slow, repeatable part (residual
+        analysis as model validation: Ljung, System Identification, 2nd ed., 1999, §16.6).
+        ``z``: the excess in standard errors of the windows' mean square (chi-square with
+        one degree per window).
+        """
+        sims = self.simulate_mix(fit.mix, fit.kw, fit.dw, fit.xw)
+        m = max(1, int(round(SYSTEMATIC_WINDOW / self.rig.ts)))
+        obs, windows = self._window_power([(e.r - s) / self.step
+                                           for e, s in zip(self.exps, sims)], m)
+        null = 0.0
+        for dither in self.dither:
+            dithered = self.simulate_mix(fit.mix, fit.kw, fit.dw, fit.xw, dither)
+            reads = []
+            for e, s0, s1 in zip(self.exps, sims, dithered):
+                grid = self._grid(e)
+                reads.append(np.round(s1 / self.step - grid) + grid - s0 / self.step)
+            null += self._window_power(reads, m)[0] / len(self.dither)
+        if windows == 0 or null <= 0.0:
+            return 0.0, 0.0
+        return obs - null, (obs / null - 1.0) / math.sqrt(2.0 / windows)
+
+    def _grid(self, e: Experiment) -> float:
+        """The measured r's quantisation grid offset, in steps (0 for an encoder reading
+        whole steps)."""
+        x = e.r[e.use] / self.step
+        return float(np.median(x - np.round(x))) if x.size else 0.0
+
+    def _window_power(self, residuals: list[np.ndarray], m: int) -> tuple[float, int]:
+        """Mean square of the residuals' means over ``m`` samples, within each held-out run
+        of consecutive samples, and the number of such windows."""
+        total, count = 0.0, 0
+        for e, res in zip(self.exps, residuals):
+            idx = np.flatnonzero(self.mask(e, 'test'))
+            for run in np.split(idx, np.flatnonzero(np.diff(idx) > 1) + 1):
+                k = run.size // m
+                if k:
+                    means = res[run[:k * m]].reshape(k, m).mean(axis=1)
+                    total += float(np.sum(means ** 2))
+                    count += k
+        return total / max(count, 1), count
 
     def fit(self, cause: str, specs: dict, kw0, dw0, xw0=None) -> Fit:
         """Fit one cause (or the nominal model, ``cause='none'``) with the wall on the fit

@@ -25,7 +25,8 @@ Method
    failed, with its reason; the others decide.
 4. *Decision.* ``none`` when no candidate improves the held-out error significantly and the
    nominal model sits at the noise floor; ``unexplained`` when a significant discrepancy is
-   left that the best candidate does not bring down to the floor; otherwise the best cause.
+   left that the best candidate does not bring down to the floor, or when what it leaves is
+   slow and repeatable (``OutputErrorModel.systematic``); otherwise the best cause.
    The thresholds are calibrated on clean recordings (``benchmarks/discrepancy.py``).
 5. *Identifiability.* The causes whose held-out likelihood is within ``IND_LR`` of the
    chosen one's explain the data as well: they are listed (``indistinguishable``), share

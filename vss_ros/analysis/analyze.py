@@ -285,7 +285,7 @@ def _analyze(model, exps, rig, specs, kw0, dw0, floor, second_cause, workers,
         # data (twice the single-cause thresholds) replaces it
         lr2 = n_eff * math.log(best_fit.mse_test / pair.mse_test)
         if lr2 > 2 * MIN_LR and 1.0 - pair.mse_test / best_fit.mse_test > 2 * MIN_GAIN:
-            notes.append(f'two causes: {pair.cause} with {", ".join(pair.second)} '
+            notes.append(f'two causes: {_mix_name(pair)} '
                          f'(held-out error {pair.mse_test / floor:.2f} x the floor, '
                          f'single {best_fit.cause}: {best_fit.mse_test / floor:.2f} x)')
             best_fit = pair

@@ -328,8 +328,8 @@ class OutputErrorModel:
         """
         base = self.simulate_mix(mix, kw, dw, xw) if base is None else base
         total, count = 0.0, 0
-        for dither in self.dither:
-            for e, s0, s1 in zip(self.exps, base, self.simulate_mix(mix, kw, dw, xw, dither)):
+        for dithered in self._dithered(mix, kw, dw, xw):
+            for e, s0, s1 in zip(self.exps, base, dithered):
                 m = self.mask(e, which)
                 total += float(np.sum(((s1[m] - s0[m]) / self.step) ** 2))
                 count += int(m.sum())
@@ -359,16 +359,16 @@ class OutputErrorModel:
         """
         sims = self.simulate_mix(fit.mix, fit.kw, fit.dw, fit.xw)
         m = max(1, int(round(SYSTEMATIC_WINDOW / self.rig.ts)))
-        obs, windows = self._window_power([(e.r - s) / self.step
-                                           for e, s in zip(self.exps, sims)], m)
+        runs = [np.split(idx, np.flatnonzero(np.diff(idx) > 1) + 1)
+                for idx in (np.flatnonzero(self.mask(e, 'test')) for e in self.exps)]
+        obs, windows = _window_power(runs, [(e.r - s) / self.step
+                                            for e, s in zip(self.exps, sims)], m)
+        grids = [self._grid(e) for e in self.exps]
         null = 0.0
-        for dither in self.dither:
-            dithered = self.simulate_mix(fit.mix, fit.kw, fit.dw, fit.xw, dither)
-            reads = []
-            for e, s0, s1 in zip(self.exps, sims, dithered):
-                grid = self._grid(e)
-                reads.append(np.round(s1 / self.step - grid) + grid - s0 / self.step)
-            null += self._window_power(reads, m)[0] / len(self.dither)
+        for dithered in self._dithered(fit.mix, fit.kw, fit.dw, fit.xw):
+            reads = [np.round(s1 / self.step - g) + g - s0 / self.step
+                     for s0, s1, g in zip(sims, dithered, grids)]
+            null += _window_power(runs, reads, m)[0] / len(self.dither)
         if windows == 0 or null <= 0.0:
             return 0.0, 0.0
         return obs - null, (obs / null - 1.0) / math.sqrt(2.0 / windows)
@@ -379,19 +379,11 @@ class OutputErrorModel:
         x = e.r[e.use] / self.step
         return float(np.median(x - np.round(x))) if x.size else 0.0
 
-    def _window_power(self, residuals: list[np.ndarray], m: int) -> tuple[float, int]:
-        """Mean square of the residuals' means over ``m`` samples, within each held-out run
-        of consecutive samples, and the number of such windows."""
-        total, count = 0.0, 0
-        for e, res in zip(self.exps, residuals):
-            idx = np.flatnonzero(self.mask(e, 'test'))
-            for run in np.split(idx, np.flatnonzero(np.diff(idx) > 1) + 1):
-                k = run.size // m
-                if k:
-                    means = res[run[:k * m]].reshape(k, m).mean(axis=1)
-                    total += float(np.sum(means ** 2))
-                    count += k
-        return total / max(count, 1), count
+    def _dithered(self, mix: dict, kw, dw, xw=None):
+        """The model's output for each fixed dither of q1, q2 (``self.dither``), one draw at
+        a time."""
+        for dither in self.dither:
+            yield self.simulate_mix(mix, kw, dw, xw, dither)
 
     def fit(self, cause: str, specs: dict, kw0, dw0, xw0=None) -> Fit:
         """Fit one cause (or the nominal model, ``cause='none'``) with the wall on the fit
@@ -564,6 +556,22 @@ class OutputErrorModel:
         allr = np.concatenate([(e.r - s)[e.use] / self.step for e, s in zip(self.exps, sims)])
         fit.mse_all = float(np.mean(allr ** 2))
         return fit
+
+
+def _window_power(runs: list[list[np.ndarray]], residuals: list[np.ndarray],
+                  m: int) -> tuple[float, int]:
+    """Mean square of the residuals' means over ``m`` samples within each run of
+    consecutive samples (``runs``: their indices, per recording), and the number of
+    windows."""
+    total, count = 0.0, 0
+    for rec_runs, res in zip(runs, residuals):
+        for run in rec_runs:
+            k = run.size // m
+            if k:
+                means = res[run[:k * m]].reshape(k, m).mean(axis=1)
+                total += float(np.sum(means ** 2))
+                count += k
+    return total / max(count, 1), count
 
 
 def effective_samples(res: np.ndarray) -> float:
